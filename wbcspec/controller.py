@@ -1,0 +1,419 @@
+"""The prioritized whole-body torque controller of Khatib, Sentis, Park and Warren (2004).
+
+Notation (the paper's): A joint-space inertia, b + g = h bias, Γ generalized force; for a level k
+with stacked Jacobian J_k, the task-consistent Jacobian J_{k|<k} = J_k N_{<k}, its inertia
+Λ_{k|<k} = (J_{k|<k} A⁻¹ J_{k|<k}ᵀ)⁻¹, and Γ_k = J_{k|<k}ᵀ Λ_{k|<k} (F*_k − ẍ⁻_k) (eqs 12-19),
+where ẍ⁻_k = J_k A⁻¹ (Γ_<k − h) + J̇_k v is the acceleration the levels above already induce.
+
+**Whitened coordinates.** With a square root W of A⁻¹ (W Wᵀ = A⁻¹) and ũ = Wᵀ Γ, joint
+accelerations are v̇ = W (ũ − h̃), h̃ = Wᵀ h, and every A⁻¹-weighted operator of the formulation
+becomes Euclidean: J A⁻¹ Jᵀ = J̃ J̃ᵀ with J̃ = J W, the dynamically consistent null-space
+projector N becomes the orthogonal projector onto null(J̃), and J_{k|<k}ᵀ = A W Z B_kᵀ with
+B_k = J̃_k Z, where Z Zᵀ is the projector onto what the levels above leave free. A level then
+solves ``B_k y = F*_k − ẍ⁻_k`` in the least-squares, least-norm sense, ``Γ_k = A W Z y``. This is
+exactly eq. (17)-(19) when B_k has full row rank and eqs. (21)-(26) (control along the
+eigenvectors of J_{k|<k} A⁻¹ J_{k|<k}ᵀ with non-zero eigenvalues) when it does not.
+
+**Rank decisions** are made on B̂ = S B with each row scaled by S = √w / ‖J̃ row‖: the
+row's weight over its own whitened norm (the inverse square root of the effective mass it sees),
+so singular values measure geometry (how much of a row survives the projection) and not inertia
+scale or units. Directions whose normalized singular value σ lies below ``rank_threshold`` are
+dropped, those above ten times it are kept, with a C² blend in log σ between, so a direction
+that becomes uncontrollable fades out without a torque jump. The same blend, multiplied by the
+rows' activations (schedules, barrier zones), decides how much of each direction a level removes
+from the space left to the levels below.
+
+**Floating base.** Supports (feet in flat contact) form level 0 with zero acceleration: every
+level below is then consistent with the contact constraint. The generalized force Γ the levels
+produce is realized by actuator torques and contact wrenches, Γ = Sᵀ τ + J_sᵀ f: the base rows
+fix f up to internal forces (the least-norm f is taken), and τ = (Γ − J_sᵀ f) on the actuated
+joints; the unactuated base receives no torque.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from wbcspec.robot import Robot
+from wbcspec.state import RobotState
+from wbcspec.tasks import Task, TaskEvaluation
+
+ControllerName = Literal["dynamically_consistent", "non_dynamically_consistent"]
+CONTROLLERS: tuple[ControllerName, ...] = ("dynamically_consistent", "non_dynamically_consistent")
+
+
+@dataclass(frozen=True)
+class ControllerSettings:
+    """Numerical choices of the controller.
+
+    Attributes:
+        rank_threshold: normalized singular value below which a direction is dropped; directions
+            above ten times it are fully controlled.
+        null_space_damping: joint-space damping [1/s] of whatever no behavior controls (with its
+            gravity compensated), so free directions neither drift nor fall.
+        friction: Coulomb friction coefficient assumed at the supports (for the cone check).
+    """
+
+    rank_threshold: float = 1e-3
+    null_space_damping: float = 10.0
+    friction: float = 1.0
+
+
+@dataclass
+class Level:
+    """Behaviors that share one priority: stacked, traded off by their weights."""
+
+    priority: int
+    tasks: list[Task]
+
+    @property
+    def dim(self) -> int:
+        return sum(task.dim for task in self.tasks)
+
+    @property
+    def names(self) -> list[str]:
+        return [task.name for task in self.tasks]
+
+
+@dataclass
+class LevelDiagnostics:
+    """What one level did at one tick.
+
+    Attributes:
+        priority: the level's priority.
+        dim: active rows (behaviors whose schedule has started).
+        rank: directions controlled (normalized singular value at least the blend's midpoint).
+        dropped: dim − rank: directions the levels above leave no freedom for.
+        min_singular_value: smallest normalized singular value of the level's task-consistent
+            Jacobian (0 for an empty level).
+        torque: the generalized force this level contributes (n).
+    """
+
+    priority: int
+    dim: int
+    rank: int
+    dropped: int
+    min_singular_value: float
+    torque: np.ndarray
+
+
+@dataclass
+class SupportForces:
+    """Contact wrenches the controller expects at the supports, and their feasibility.
+
+    Attributes:
+        wrenches: per support [force; torque] in world axes at the support frame [N, N m].
+        friction_ratio: per support ‖f_tangential‖ / (μ f_normal) (> 1 leaves the cone).
+        unilateral_violation: per support, the normal force pulls on the floor.
+    """
+
+    wrenches: np.ndarray
+    friction_ratio: np.ndarray
+    unilateral_violation: np.ndarray
+
+
+@dataclass
+class ControlOutput:
+    """One controller tick.
+
+    Attributes:
+        torque: generalized force after saturation (n); zero on unactuated coordinates.
+        commanded: before saturation.
+        saturated: per coordinate, the torque was clipped to its actuator limit.
+        levels: diagnostics, in priority order (the supports first on a floating base).
+        evaluations: per behavior name, its evaluation (absent while its schedule has not begun).
+        supports: expected contact wrenches on a floating base.
+    """
+
+    torque: np.ndarray
+    commanded: np.ndarray
+    saturated: np.ndarray
+    levels: list[LevelDiagnostics]
+    evaluations: dict[str, TaskEvaluation]
+    supports: SupportForces | None = None
+
+
+def rank_blend_eigenvalues(eigenvalues: np.ndarray, high: float) -> np.ndarray:
+    """Controlled fraction of each direction from λ = σ²: 1 at λ ≥ high, 0 at λ ≤ high / 100.
+
+    A C² smoothstep in log₁₀ σ over one decade of σ below √high, so the controlled fraction,
+    and with it the torque, change continuously as a direction becomes (un)controllable.
+    """
+    u = 1.0 + 0.5 * np.log10(np.maximum(eigenvalues, 1e-300) / high)
+    u = np.clip(u, 0.0, 1.0)
+    return u**3 * (10.0 - 15.0 * u + 6.0 * u**2)
+
+
+@dataclass
+class _StackedLevel:
+    jacobian: np.ndarray
+    drift: np.ndarray
+    command: np.ndarray
+    activation: np.ndarray | None
+    sqrt_weight: np.ndarray | float
+
+
+class PrioritizedController:
+    """Prioritized operational space control for any number of levels.
+
+    Args:
+        robot: the robot.
+        levels: behaviors grouped by priority, most important first.
+        controller: "dynamically_consistent" (eqs 17-26) or "non_dynamically_consistent"
+            (eq 28: the same projection, each level's own unprojected inertia, no compensation of
+            the acceleration induced by the levels above).
+        supports: tasks holding the supports (floating base), controlled as level 0.
+        settings: numerical settings.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        levels: list[Level],
+        controller: ControllerName = "dynamically_consistent",
+        supports: list[Task] | None = None,
+        settings: ControllerSettings | None = None,
+    ) -> None:
+        if controller not in CONTROLLERS:
+            raise ValueError(f"unknown controller '{controller}' (valid: {', '.join(CONTROLLERS)})")
+        self.robot = robot
+        self.levels = levels
+        self.controller = controller
+        self.supports = supports or []
+        self.settings = settings or ControllerSettings()
+        if robot.floating and not self.supports:
+            raise ValueError("a floating-base robot needs at least one support")
+        self._limits = robot.torque_limits
+        self._actuated = robot.actuated
+        self._all_levels = (
+            [Level(priority=-1, tasks=self.supports)] if self.supports else []
+        ) + self.levels
+        threshold = self.settings.rank_threshold
+        # Rank decisions on eigenvalues λ = σ² of the normalized Gram matrix.
+        self._eigenvalue_band = (threshold**2, (10.0 * threshold) ** 2)
+
+    @property
+    def tasks(self) -> list[Task]:
+        return [task for level in self.levels for task in level.tasks]
+
+    def reset(self) -> None:
+        for level in self._all_levels:
+            for task in level.tasks:
+                task.reset()
+
+    def compute(self, state: RobotState) -> ControlOutput:
+        """The torque at an updated state (pure computation: no I/O, no simulator).
+
+        Args:
+            state: robot state after `RobotState.update`.
+        """
+        n = state.nv
+        whitening = state.whitening
+        mass_whitening = state.mass_matrix @ whitening
+        bias_whitened = whitening.T @ state.bias
+        # free: square root of the projector onto what the levels above leave (whitened); None
+        # stands for the identity before the first level.
+        free = None
+        whitened_force = np.zeros(n)
+        consistent = self.controller == "dynamically_consistent"
+        low, high = self._eigenvalue_band
+        evaluations: dict[str, TaskEvaluation] = {}
+        diagnostics: list[LevelDiagnostics] = []
+        total = np.zeros(n)
+        for index, level in enumerate(self._all_levels):
+            stacked = self._stack(level, state, evaluations)
+            if stacked is None:
+                diagnostics.append(LevelDiagnostics(level.priority, 0, 0, 0, 0.0, np.zeros(n)))
+                continue
+            whitened_jacobian = stacked.jacobian @ whitening
+            row_norm = np.sqrt((whitened_jacobian * whitened_jacobian).sum(axis=1))
+            scale = np.divide(
+                stacked.sqrt_weight, row_norm, out=np.zeros(len(row_norm)), where=row_norm > 1e-12
+            )
+            scaled_jacobian = scale[:, None] * whitened_jacobian
+            projected = scaled_jacobian if free is None else scaled_jacobian @ free
+            eigenvalues, eigenvectors = np.linalg.eigh(projected @ projected.T)
+            keep = eigenvalues > low
+            if not keep.any():
+                diagnostics.append(
+                    self._diagnostics(level, stacked, eigenvalues, np.zeros(0), np.zeros(n))
+                )
+                continue
+            eigenvalues_kept = eigenvalues[keep]
+            vectors = eigenvectors[:, keep]
+            controlled = self._controlled_fraction(eigenvalues_kept, high, vectors, stacked)
+            if consistent or index == 0:
+                # The acceleration the levels above and the bias already produce in this level.
+                induced = whitened_jacobian @ (whitened_force - bias_whitened) + stacked.drift
+                residual = scale * (stacked.command - induced)
+                coefficients = (vectors.T @ residual) * (controlled / eigenvalues_kept)
+                level_force = projected.T @ (vectors @ coefficients)
+            else:
+                level_force = self._eq28_force(
+                    stacked, scale, scaled_jacobian, projected, whitened_jacobian, bias_whitened
+                )
+            if free is not None:
+                level_force = free @ level_force
+            # The directions this level controls leave the free space, as far as it controls them.
+            basis = projected.T @ (vectors / np.sqrt(eigenvalues_kept))
+            shrink = 1.0 - np.sqrt(np.maximum(1.0 - controlled, 0.0))
+            if free is None:
+                free = np.eye(n) - (basis * shrink) @ basis.T
+            else:
+                free = free - ((free @ basis) * shrink) @ basis.T
+            whitened_force += level_force
+            level_torque = mass_whitening @ level_force
+            total += level_torque
+            diagnostics.append(
+                self._diagnostics(level, stacked, eigenvalues, controlled, level_torque)
+            )
+        # Whatever no behavior controls: gravity compensated and damped in joint space.
+        desired = mass_whitening.T @ (-self.settings.null_space_damping * state.v)
+        remainder = desired + bias_whitened - whitened_force
+        free_force = remainder if free is None else free @ (free.T @ remainder)
+        total += mass_whitening @ free_force
+        supports = None
+        if self.supports:
+            total, supports = self._realize_with_supports(evaluations, total)
+        commanded = total
+        commanded[~self._actuated] = 0.0
+        torque = np.clip(commanded, -self._limits, self._limits)
+        saturated = torque != commanded
+        return ControlOutput(
+            torque=torque,
+            commanded=commanded,
+            saturated=saturated,
+            levels=diagnostics,
+            evaluations=evaluations,
+            supports=supports,
+        )
+
+    @staticmethod
+    def _controlled_fraction(
+        eigenvalues: np.ndarray, high: float, vectors: np.ndarray, stacked: _StackedLevel
+    ) -> np.ndarray:
+        """Per kept direction: its rank blend times the activation of the rows it involves."""
+        if eigenvalues.min() >= high:
+            controlled = np.ones(len(eigenvalues))
+        else:
+            controlled = rank_blend_eigenvalues(eigenvalues, high)
+        if stacked.activation is not None:
+            controlled = controlled * ((vectors * vectors).T @ stacked.activation)
+        return controlled
+
+    def _diagnostics(
+        self,
+        level: Level,
+        stacked: _StackedLevel,
+        eigenvalues: np.ndarray,
+        controlled: np.ndarray,
+        torque: np.ndarray,
+    ) -> LevelDiagnostics:
+        dim = len(stacked.command)
+        rank = int(np.count_nonzero(controlled >= 0.5))
+        smallest = math.sqrt(max(float(eigenvalues[0]), 0.0)) if len(eigenvalues) else 0.0
+        return LevelDiagnostics(level.priority, dim, rank, dim - rank, smallest, torque)
+
+    def _stack(
+        self, level: Level, state: RobotState, evaluations: dict[str, TaskEvaluation]
+    ) -> _StackedLevel | None:
+        """Evaluate the level's active behaviors and stack their rows."""
+        active = []
+        time = state.time
+        for task in level.tasks:
+            if task.activation(time) <= 0.0:
+                continue
+            evaluation = task.evaluate(state)
+            evaluations[task.name] = evaluation
+            active.append((task, evaluation))
+        if not active:
+            return None
+        if len(active) == 1:
+            task, evaluation = active[0]
+            activation = evaluation.activation
+            return _StackedLevel(
+                evaluation.jacobian,
+                evaluation.drift,
+                evaluation.command,
+                None if activation is None else np.broadcast_to(activation, task.dim),
+                math.sqrt(task.weight),
+            )
+        activations = [evaluation.activation for _, evaluation in active]
+        activation = None
+        if any(value is not None for value in activations):
+            activation = np.concatenate(
+                [
+                    np.broadcast_to(1.0 if value is None else value, task.dim)
+                    for (task, _), value in zip(active, activations, strict=True)
+                ]
+            )
+        return _StackedLevel(
+            np.vstack([evaluation.jacobian for _, evaluation in active]),
+            np.concatenate([evaluation.drift for _, evaluation in active]),
+            np.concatenate([evaluation.command for _, evaluation in active]),
+            activation,
+            np.concatenate([np.full(task.dim, math.sqrt(task.weight)) for task, _ in active]),
+        )
+
+    def _eq28_force(
+        self,
+        stacked: _StackedLevel,
+        scale: np.ndarray,
+        scaled_jacobian: np.ndarray,
+        projected: np.ndarray,
+        whitened_jacobian: np.ndarray,
+        bias_whitened: np.ndarray,
+    ) -> np.ndarray:
+        """Eq. (28): Γ = J_{k|<k}ᵀ (Λ_k F*_k + μ_k + p_k), with the level's own inertia Λ_k.
+
+        In whitened coordinates Λ_k (F* + J A⁻¹ h − J̇ v) becomes S (Ĵ Ĵᵀ)⁺ S (…) with the
+        unprojected scaled Jacobian Ĵ, and J_{k|<k}ᵀ = A W Z B̂ᵀ S⁻¹.
+        """
+        low, high = self._eigenvalue_band
+        eigenvalues, eigenvectors = np.linalg.eigh(scaled_jacobian @ scaled_jacobian.T)
+        keep = eigenvalues > low
+        eigenvalues, vectors = eigenvalues[keep], eigenvectors[:, keep]
+        controlled = self._controlled_fraction(eigenvalues, high, vectors, stacked)
+        own = scale * (stacked.command + whitened_jacobian @ bias_whitened - stacked.drift)
+        coefficients = (vectors.T @ own) * (controlled / eigenvalues)
+        return projected.T @ (vectors @ coefficients)
+
+    def _realize_with_supports(
+        self, evaluations: dict[str, TaskEvaluation], generalized: np.ndarray
+    ) -> tuple[np.ndarray, SupportForces]:
+        """Split Γ into actuator torques and the least-norm support wrenches: Γ = Sᵀτ + J_sᵀ f."""
+        support_jacobian = np.vstack([evaluations[task.name].jacobian for task in self.supports])
+        base = ~self._actuated
+        wrench = np.linalg.lstsq(support_jacobian[:, base].T, generalized[base], rcond=None)[0]
+        torque = generalized - support_jacobian.T @ wrench
+        torque[base] = 0.0
+        wrenches = wrench.reshape(len(self.supports), -1)
+        normal = wrenches[:, 2]
+        tangential = np.hypot(wrenches[:, 0], wrenches[:, 1])
+        friction = self.settings.friction
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(normal > 0.0, tangential / (friction * normal), math.inf)
+        return torque, SupportForces(
+            wrenches=wrenches, friction_ratio=ratio, unilateral_violation=normal < 0.0
+        )
+
+
+@dataclass
+class Stack:
+    """A compiled behavior stack: the robot, its state and the controller driving it."""
+
+    robot: Robot
+    controller: PrioritizedController
+    state: RobotState = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.state = RobotState(self.robot)
+
+    def tick(self, q: np.ndarray, v: np.ndarray, time: float) -> ControlOutput:
+        """Update the state at (q, v, time) and compute the torque."""
+        self.state.update(q, v, time)
+        return self.controller.compute(self.state)

@@ -1,0 +1,561 @@
+"""Robot model layer: one MJCF file, a MuJoCo model and a Pinocchio model that are the same robot.
+
+The Pinocchio model is built from the *compiled* MuJoCo model rather than by a second parser
+reading the XML. MuJoCo has already resolved everything that changes the dynamics (inertias
+computed from geoms, defaults classes, `ref` offsets, armature), so walking `mjModel` body by body
+gives a Pinocchio model whose mass matrix, bias forces and Jacobians equal MuJoCo's to round-off,
+keeps one Pinocchio joint per MuJoCo joint (several hinges in one body stay separate, named as in
+the MJCF) and one frame per site and body.
+
+State convention used everywhere in wbcspec is Pinocchio's:
+
+* free joint: ``q[0:3]`` position [m], ``q[3:7]`` quaternion **x, y, z, w**; ``v[0:3]`` linear and
+  ``v[3:6]`` angular velocity, both in the **base** frame.
+* MuJoCo stores ``qpos[3:7]`` as **w, x, y, z**, ``qvel[0:3]`` in the **world** frame and
+  ``qvel[3:6]`` in the body frame, so ``qvel = T v`` with ``T = blkdiag(R, I)``.
+* hinge and slide joints: ``q = qpos − qpos0`` (MuJoCo's ``ref``), ``v = qvel``.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ElementTree
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+from wbcspec.errors import WbcError
+
+BaseType = Literal["fixed", "floating"]
+BASE_TYPES: tuple[BaseType, ...] = ("fixed", "floating")
+
+ROBOTS_DIR = Path(__file__).resolve().parent.parent / "robots"
+
+
+class RobotError(WbcError):
+    """A robot that cannot be found, parsed or represented faithfully."""
+
+
+@dataclass(frozen=True)
+class JointInfo:
+    """One MuJoCo joint with a single degree of freedom (hinge or slide).
+
+    Attributes:
+        name: MuJoCo joint name.
+        kind: "hinge" [rad] or "slide" [m].
+        q_index: index in Pinocchio's configuration vector.
+        v_index: index in Pinocchio's velocity vector (equal to MuJoCo's dof index).
+        lower: lower position limit, or -inf.
+        upper: upper position limit, or +inf.
+        torque_limit: largest actuator torque [N m or N], 0 when the joint is not actuated.
+        armature: reflected rotor inertia [kg m²].
+    """
+
+    name: str
+    kind: str
+    q_index: int
+    v_index: int
+    lower: float
+    upper: float
+    torque_limit: float
+    armature: float
+
+
+@dataclass(frozen=True)
+class ObstacleGeometry:
+    """A static shape added to the world: it collides, is drawn and can be measured against.
+
+    Attributes:
+        name: geom name in the MuJoCo model.
+        shape: "sphere", "box" or "capsule".
+        position: centre in the world [m].
+        size: sphere [radius]; box [hx, hy, hz] half sizes; capsule [radius, half_length] [m].
+        orientation: quaternion w, x, y, z.
+        rgba: colour.
+    """
+
+    name: str
+    shape: str
+    position: tuple[float, float, float]
+    size: tuple[float, ...]
+    orientation: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+    rgba: tuple[float, float, float, float] = (0.9, 0.3, 0.2, 0.5)
+
+
+@dataclass
+class Robot:
+    """A robot loaded from MJCF as a MuJoCo model and an identical Pinocchio model.
+
+    Attributes:
+        name: bundled name or the file's stem.
+        path: the MJCF file that was loaded.
+        base: "fixed" (root welded to the world) or "floating" (free joint).
+        mj_model: compiled MuJoCo model (the simulator's).
+        model: Pinocchio model with one joint per MuJoCo joint and a frame per site and body.
+        joints: the one-DOF joints in DOF order.
+        torque_limits: per velocity coordinate, the largest actuator torque; 0 where unactuated.
+        actuated: boolean mask over velocity coordinates.
+        joint_damping: MuJoCo's passive joint damping per velocity coordinate [N m s/rad].
+        obstacles: static shapes added to the world.
+    """
+
+    name: str
+    path: Path
+    base: BaseType
+    mj_model: mujoco.MjModel
+    model: pin.Model
+    joints: list[JointInfo]
+    torque_limits: np.ndarray
+    actuated: np.ndarray
+    joint_damping: np.ndarray
+    actuator_dof: np.ndarray
+    actuator_gear: np.ndarray
+    q_offset: np.ndarray
+    site_names: list[str]
+    body_names: list[str]
+    keyframe_names: list[str]
+    obstacles: list[ObstacleGeometry] = field(default_factory=list)
+
+    @property
+    def nq(self) -> int:
+        return self.model.nq
+
+    @property
+    def nv(self) -> int:
+        return self.model.nv
+
+    @property
+    def floating(self) -> bool:
+        return self.base == "floating"
+
+    @property
+    def joint_names(self) -> list[str]:
+        return [joint.name for joint in self.joints]
+
+    @property
+    def frame_names(self) -> list[str]:
+        """Names a behavior can use as an operational frame: sites first, then bodies."""
+        return self.site_names + [name for name in self.body_names if name not in self.site_names]
+
+    @property
+    def root_body(self) -> str:
+        return self.body_names[0]
+
+    def joint(self, name: str) -> JointInfo:
+        for joint in self.joints:
+            if joint.name == name:
+                return joint
+        raise KeyError(name)
+
+    def frame_id(self, name: str) -> int:
+        """Pinocchio frame id of a site (preferred) or body."""
+        for frame_type in (pin.FrameType.OP_FRAME, pin.FrameType.BODY):
+            if self.model.existFrame(name, frame_type):
+                return self.model.getFrameId(name, frame_type)
+        raise KeyError(name)
+
+    def mj_body_id(self, name: str) -> int:
+        return mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_BODY, name)
+
+    # --- state map -------------------------------------------------------------------------
+
+    def from_mujoco(self, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Convert a MuJoCo state to Pinocchio's (q, v)."""
+        q = np.array(qpos, dtype=float) - self.q_offset
+        v = np.array(qvel, dtype=float)
+        if self.floating:
+            quat_wxyz = qpos[3:7]
+            q[3:7] = (quat_wxyz[1], quat_wxyz[2], quat_wxyz[3], quat_wxyz[0])
+            rotation = _rotation_from_wxyz(quat_wxyz)
+            v[0:3] = rotation.T @ qvel[0:3]
+        return q, v
+
+    def to_mujoco(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Convert Pinocchio's (q, v) to MuJoCo's (qpos, qvel)."""
+        qpos = np.array(q, dtype=float) + self.q_offset
+        qvel = np.array(v, dtype=float)
+        if self.floating:
+            quat_wxyz = np.array((q[6], q[3], q[4], q[5]))
+            qpos[3:7] = quat_wxyz
+            qvel[0:3] = _rotation_from_wxyz(quat_wxyz) @ v[0:3]
+        return qpos, qvel
+
+    def velocity_map(self, q: np.ndarray) -> np.ndarray:
+        """T with ``qvel = T v``: identity except the free joint's linear block, R."""
+        transform = np.eye(self.nv)
+        if self.floating:
+            transform[0:3, 0:3] = pin.Quaternion(np.asarray(q[3:7])).matrix()
+        return transform
+
+    def keyframe(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """Pinocchio (q, v) of a MuJoCo keyframe."""
+        key_id = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_KEY, name)
+        if key_id < 0:
+            raise KeyError(name)
+        return self.from_mujoco(self.mj_model.key_qpos[key_id], self.mj_model.key_qvel[key_id])
+
+    def neutral(self) -> tuple[np.ndarray, np.ndarray]:
+        """The model's default configuration (MuJoCo's qpos0) at rest."""
+        return self.from_mujoco(self.mj_model.qpos0, np.zeros(self.nv))
+
+    def torque_to_ctrl(self, tau: np.ndarray) -> np.ndarray:
+        """Actuator controls that produce the generalized torque ``tau`` on actuated DOFs."""
+        return tau[self.actuator_dof] / self.actuator_gear
+
+    def joint_limit_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper limits per one-DOF joint in DOF order (Pinocchio coordinates)."""
+        lower = np.array([joint.lower for joint in self.joints])
+        upper = np.array([joint.upper for joint in self.joints])
+        return lower, upper
+
+
+def bundled_robots() -> dict[str, Path]:
+    """Bundled robot names and the MJCF file each loads (its scene when there is one)."""
+    robots = {}
+    if ROBOTS_DIR.is_dir():
+        for folder in sorted(ROBOTS_DIR.iterdir()):
+            scene = folder / "scene.xml"
+            model = folder / f"{folder.name}.xml"
+            if scene.is_file():
+                robots[folder.name] = scene
+            elif model.is_file():
+                robots[folder.name] = model
+    return robots
+
+
+def resolve_robot_path(robot: str | Path, relative_to: Path | None = None) -> tuple[str, Path]:
+    """Find the MJCF file of a bundled robot name or a path.
+
+    Args:
+        robot: bundled name (see `bundled_robots`) or a path to an MJCF file.
+        relative_to: folder a relative path is resolved against (the behavior file's folder).
+
+    Returns:
+        The robot's display name and the file to load.
+    """
+    robots = bundled_robots()
+    text = str(robot)
+    if text in robots:
+        return text, robots[text]
+    path = Path(text).expanduser()
+    if not path.is_absolute() and relative_to is not None:
+        path = relative_to / path
+    if path.is_file():
+        return path.stem, path
+    if path.suffix.lower() == ".xml" or "/" in text or "\\" in text:
+        raise RobotError(f"robot file not found: {path}")
+    from wbcspec.errors import unknown_name_message
+
+    raise RobotError(unknown_name_message("robot", text, robots))
+
+
+def load_robot(
+    robot: str | Path,
+    base: BaseType = "fixed",
+    obstacles: Sequence[ObstacleGeometry] = (),
+    relative_to: Path | None = None,
+) -> Robot:
+    """Load a robot by bundled name or MJCF path.
+
+    Args:
+        robot: bundled name or path to an MJCF file.
+        base: "floating" keeps the free joint; "fixed" removes it, welding the root body where
+            the model places it, and turns off the floor's collisions (a welded robot standing on
+            a floor would push on it with forces no controller models).
+        obstacles: static shapes to add to the world.
+        relative_to: folder a relative robot path is resolved against.
+
+    Raises:
+        RobotError: missing or unreadable file, or an element Pinocchio cannot represent.
+    """
+    if base not in BASE_TYPES:
+        raise RobotError(f"unknown base '{base}' (valid: fixed, floating)")
+    name, path = resolve_robot_path(robot, relative_to)
+    spec = _read_spec(path)
+    free_joints = [joint for joint in spec.joints if joint.type == mujoco.mjtJoint.mjJNT_FREE]
+    if len(free_joints) > 1:
+        raise RobotError(f"{path}: {len(free_joints)} free joints; wbcspec controls one robot")
+    if base == "fixed":
+        _weld_root(spec, free_joints)
+    elif not free_joints:
+        raise RobotError(f"{path}: base 'floating' needs a free joint on the root body")
+    for obstacle in obstacles:
+        _add_obstacle(spec, obstacle)
+    try:
+        mj_model = spec.compile()
+    except Exception as error:  # MuJoCo raises ValueError with its own message
+        raise RobotError(f"{path}: MuJoCo cannot compile the model: {_first_line(error)}") from None
+    _check_representable(mj_model, path)
+    return _build_robot(name, path, base, mj_model, list(obstacles))
+
+
+def _first_line(error: Exception) -> str:
+    text = str(error).strip()
+    return text.splitlines()[0] if text else type(error).__name__
+
+
+def _read_spec(path: Path) -> mujoco.MjSpec:
+    if not path.is_file():
+        raise RobotError(f"robot file not found: {path}")
+    try:
+        ElementTree.parse(path)
+    except ElementTree.ParseError as error:
+        raise RobotError(f"{path}: not an XML file: {error}") from None
+    except (OSError, UnicodeDecodeError) as error:
+        raise RobotError(f"{path}: cannot read: {error}") from None
+    try:
+        return mujoco.MjSpec.from_file(str(path))
+    except Exception as error:
+        raise RobotError(f"{path}: not a valid MJCF model: {_first_line(error)}") from None
+
+
+def _weld_root(spec: mujoco.MjSpec, free_joints: list) -> None:
+    for joint in free_joints:
+        spec.delete(joint)
+    for key in spec.keys:
+        # A keyframe written for the floating robot carries the free joint's 7 + 6 numbers.
+        qpos = list(key.qpos)
+        if free_joints and len(qpos) > 0:
+            key.qpos = qpos[7:]
+        qvel = list(key.qvel)
+        if free_joints and len(qvel) > 0:
+            key.qvel = qvel[6:]
+    for geom in spec.geoms:
+        if geom.type == mujoco.mjtGeom.mjGEOM_PLANE:
+            geom.contype = 0
+            geom.conaffinity = 0
+
+
+_SHAPES = {
+    "sphere": mujoco.mjtGeom.mjGEOM_SPHERE,
+    "box": mujoco.mjtGeom.mjGEOM_BOX,
+    "capsule": mujoco.mjtGeom.mjGEOM_CAPSULE,
+}
+
+
+def _add_obstacle(spec: mujoco.MjSpec, obstacle: ObstacleGeometry) -> None:
+    geom = spec.worldbody.add_geom()
+    geom.name = obstacle.name
+    geom.type = _SHAPES[obstacle.shape]
+    size = list(obstacle.size) + [0.0] * (3 - len(obstacle.size))
+    geom.size = size
+    geom.pos = list(obstacle.position)
+    geom.quat = list(obstacle.orientation)
+    geom.rgba = list(obstacle.rgba)
+    geom.contype = 1
+    geom.conaffinity = 1
+
+
+_ONE_DOF_JOINTS = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+
+
+def _check_representable(m: mujoco.MjModel, path: Path) -> None:
+    """Refuse MuJoCo features whose forces Pinocchio's rigid-body model would not contain."""
+    problems = []
+
+    def name_of(kind: mujoco.mjtObj, index: int) -> str:
+        return mujoco.mj_id2name(m, kind, index) or f"#{index}"
+
+    for joint_id in range(m.njnt):
+        joint_type = int(m.jnt_type[joint_id])
+        label = f"joint '{name_of(mujoco.mjtObj.mjOBJ_JOINT, joint_id)}'"
+        if joint_type == mujoco.mjtJoint.mjJNT_BALL:
+            problems.append(f"{label} is a ball joint (not supported; use three hinges)")
+        if joint_type == mujoco.mjtJoint.mjJNT_FREE and m.jnt_bodyid[joint_id] != 0:
+            if m.body_parentid[m.jnt_bodyid[joint_id]] != 0:
+                problems.append(f"{label}: a free joint must be on a body of the worldbody")
+        if m.jnt_stiffness[joint_id] != 0:
+            problems.append(f"{label} has a spring (stiffness); not supported")
+    for dof in range(m.nv):
+        if m.dof_frictionloss[dof] != 0:
+            label = name_of(mujoco.mjtObj.mjOBJ_JOINT, m.dof_jntid[dof])
+            problems.append(f"joint '{label}' has frictionloss; not supported")
+    if m.ntendon:
+        problems.append(f"{m.ntendon} tendon(s), e.g. '{name_of(mujoco.mjtObj.mjOBJ_TENDON, 0)}'")
+    if m.neq:
+        problems.append(
+            f"{m.neq} equality constraint(s), e.g. '{name_of(mujoco.mjtObj.mjOBJ_EQUALITY, 0)}'"
+        )
+    if m.nflex:
+        problems.append("flex (deformable) elements")
+    if np.any(m.body_gravcomp != 0):
+        body = int(np.flatnonzero(m.body_gravcomp)[0])
+        problems.append(f"body '{name_of(mujoco.mjtObj.mjOBJ_BODY, body)}' has gravcomp")
+    if m.opt.density != 0 or m.opt.viscosity != 0:
+        problems.append("fluid forces (option density/viscosity)")
+    for actuator in range(m.nu):
+        label = f"actuator '{name_of(mujoco.mjtObj.mjOBJ_ACTUATOR, actuator)}'"
+        is_motor = (
+            m.actuator_trntype[actuator] == mujoco.mjtTrn.mjTRN_JOINT
+            and m.actuator_dyntype[actuator] == mujoco.mjtDyn.mjDYN_NONE
+            and m.actuator_gaintype[actuator] == mujoco.mjtGain.mjGAIN_FIXED
+            and m.actuator_biastype[actuator] == mujoco.mjtBias.mjBIAS_NONE
+        )
+        if not is_motor:
+            problems.append(f"{label} is not a joint <motor> (torque actuators only)")
+        elif int(m.jnt_type[m.actuator_trnid[actuator, 0]]) not in _ONE_DOF_JOINTS:
+            problems.append(f"{label} drives a joint that is not a hinge or slide")
+    if problems:
+        more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+        raise RobotError(
+            f"{path}: unsupported by the dynamics model: {problems[0]}{more}"
+        )
+
+
+def _rotation_from_wxyz(quat_wxyz: np.ndarray) -> np.ndarray:
+    matrix = np.zeros(9)
+    mujoco.mju_quat2Mat(matrix, np.asarray(quat_wxyz, dtype=float))
+    return matrix.reshape(3, 3)
+
+
+def _se3(quat_wxyz: np.ndarray, position: np.ndarray) -> pin.SE3:
+    return pin.SE3(_rotation_from_wxyz(quat_wxyz), np.array(position, dtype=float))
+
+
+def _build_robot(
+    name: str, path: Path, base: BaseType, m: mujoco.MjModel, obstacles: list[ObstacleGeometry]
+) -> Robot:
+    model = pin.Model()
+    model.name = name
+    model.gravity = pin.Motion(np.array(m.opt.gravity), np.zeros(3))
+    # For every MuJoCo body: the Pinocchio joint it moves with and its placement in that joint.
+    body_joint = {0: 0}
+    body_in_joint = {0: pin.SE3.Identity()}
+    body_frame = {0: 0}
+    q_offset = []
+    joints: list[JointInfo] = []
+    pending_joints = []
+    for body in range(1, m.nbody):
+        parent = int(m.body_parentid[body])
+        joint_id = body_joint[parent]
+        placement = body_in_joint[parent] * _se3(m.body_quat[body], m.body_pos[body])
+        for mj_joint in range(m.body_jntadr[body], m.body_jntadr[body] + m.body_jntnum[body]):
+            joint_name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, mj_joint) or f"joint{mj_joint}"
+            joint_type = int(m.jnt_type[mj_joint])
+            if joint_type == mujoco.mjtJoint.mjJNT_FREE:
+                # MuJoCo's free joint carries the body's world pose itself (body pos is only qpos0).
+                joint_id = model.addJoint(
+                    joint_id, pin.JointModelFreeFlyer(), pin.SE3.Identity(), joint_name
+                )
+                q_offset.extend([0.0] * 7)
+                placement = pin.SE3.Identity()
+                continue
+            axis = np.array(m.jnt_axis[mj_joint], dtype=float)
+            anchor = np.array(m.jnt_pos[mj_joint], dtype=float)
+            if joint_type == mujoco.mjtJoint.mjJNT_HINGE:
+                joint_model = pin.JointModelRevoluteUnaligned(axis)
+                # MuJoCo rotates the body about the anchor: joint frame at the anchor, body behind it.
+                joint_placement = placement * pin.SE3(np.eye(3), anchor)
+                placement = pin.SE3(np.eye(3), -anchor)
+                kind = "hinge"
+            else:
+                joint_model = pin.JointModelPrismaticUnaligned(axis)
+                joint_placement = placement
+                placement = pin.SE3.Identity()
+                kind = "slide"
+            limited = bool(m.jnt_limited[mj_joint])
+            lower, upper = m.jnt_range[mj_joint] if limited else (-np.inf, np.inf)
+            offset = float(m.qpos0[m.jnt_qposadr[mj_joint]])
+            joint_id = model.addJoint(
+                joint_id,
+                joint_model,
+                joint_placement,
+                joint_name,
+                np.array([1e6]),
+                np.array([1e6]),
+                np.array([lower - offset if limited else -1e6]),
+                np.array([upper - offset if limited else 1e6]),
+            )
+            q_offset.append(offset)
+            pending_joints.append((joint_name, kind, joint_id, lower - offset, upper - offset))
+        inertia = _body_inertia(m, body)
+        model.appendBodyToJoint(joint_id, inertia, placement)
+        body_name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, body) or f"body{body}"
+        frame = model.addBodyFrame(body_name, joint_id, placement, body_frame[parent])
+        body_joint[body] = joint_id
+        body_in_joint[body] = placement
+        body_frame[body] = frame
+
+    site_names = []
+    for site in range(m.nsite):
+        site_name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_SITE, site) or f"site{site}"
+        body = int(m.site_bodyid[site])
+        placement = body_in_joint[body] * _se3(m.site_quat[site], m.site_pos[site])
+        model.addFrame(
+            pin.Frame(site_name, body_joint[body], body_frame[body], placement, pin.FrameType.OP_FRAME)
+        )
+        site_names.append(site_name)
+
+    model.armature = np.array(m.dof_armature, dtype=float)
+    torque_limits = np.zeros(m.nv)
+    actuated = np.zeros(m.nv, dtype=bool)
+    actuator_dof = np.zeros(m.nu, dtype=int)
+    actuator_gear = np.ones(m.nu)
+    for actuator in range(m.nu):
+        mj_joint = m.actuator_trnid[actuator, 0]
+        dof = int(m.jnt_dofadr[mj_joint])
+        gear = float(m.actuator_gear[actuator, 0])
+        ctrl_limit = (
+            np.max(np.abs(m.actuator_ctrlrange[actuator]))
+            if m.actuator_ctrllimited[actuator]
+            else np.inf
+        )
+        force_limit = (
+            np.max(np.abs(m.actuator_forcerange[actuator]))
+            if m.actuator_forcelimited[actuator]
+            else np.inf
+        )
+        torque_limits[dof] += min(abs(gear) * ctrl_limit, force_limit)
+        actuated[dof] = True
+        actuator_dof[actuator] = dof
+        actuator_gear[actuator] = gear
+
+    for joint_name, kind, joint_id, lower, upper in pending_joints:
+        joints.append(
+            JointInfo(
+                name=joint_name,
+                kind=kind,
+                q_index=model.joints[joint_id].idx_q,
+                v_index=model.joints[joint_id].idx_v,
+                lower=float(lower),
+                upper=float(upper),
+                torque_limit=float(torque_limits[model.joints[joint_id].idx_v]),
+                armature=float(m.dof_armature[model.joints[joint_id].idx_v]),
+            )
+        )
+    keyframe_names = [
+        mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_KEY, key) or f"key{key}" for key in range(m.nkey)
+    ]
+    body_names = [
+        mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, body) or f"body{body}"
+        for body in range(1, m.nbody)
+    ]
+    return Robot(
+        name=name,
+        path=path,
+        base=base,
+        mj_model=m,
+        model=model,
+        joints=joints,
+        torque_limits=torque_limits,
+        actuated=actuated,
+        joint_damping=np.array(m.dof_damping, dtype=float),
+        actuator_dof=actuator_dof,
+        actuator_gear=actuator_gear,
+        q_offset=np.array(q_offset),
+        site_names=site_names,
+        body_names=body_names,
+        keyframe_names=keyframe_names,
+        obstacles=obstacles,
+    )
+
+
+def _body_inertia(m: mujoco.MjModel, body: int) -> pin.Inertia:
+    """Spatial inertia of a MuJoCo body expressed in the body frame."""
+    rotation = _rotation_from_wxyz(m.body_iquat[body])
+    rotational = rotation @ np.diag(m.body_inertia[body]) @ rotation.T
+    return pin.Inertia(float(m.body_mass[body]), np.array(m.body_ipos[body]), rotational)

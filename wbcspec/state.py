@@ -1,0 +1,113 @@
+"""The robot's dynamic state at one control tick, computed once and shared by every task."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from wbcspec.robot import Robot
+
+
+class RobotState:
+    """Kinematics and dynamics of the robot at (q, v), in Pinocchio's conventions.
+
+    After `update(q, v)` the attributes hold:
+
+    * ``mass_matrix`` A(q) (n x n, armature included) and ``bias`` b + g (+ joint damping D v,
+      which MuJoCo applies as a passive force).
+    * ``inverse_mass_matrix`` A⁻¹ from Pinocchio's sparse (tree) Cholesky factorization of A,
+      and ``whitening`` W, a square root with W Wᵀ = A⁻¹. In the whitened coordinates
+      ũ = Wᵀ Γ the A⁻¹-weighted projections of the operational space formulation become
+      orthogonal projections (see `wbcspec.controller`).
+    * frame placements, joint Jacobians and the *drift* accelerations (joint accelerations set to
+      zero), from which tasks read ``J`` and ``J̇ v``; the centre of mass, its Jacobian and drift
+      when ``with_com``.
+
+    `update` makes these Pinocchio calls, in this order:
+    ``crba``, ``nonLinearEffects``, ``forwardKinematics(q, v, 0)``, ``computeJointJacobians``,
+    ``updateFramePlacements``, [``centerOfMass(ACCELERATION)``, ``jacobianCenterOfMass``],
+    ``cholesky.decompose``, ``cholesky.computeMinv``; then one numpy Cholesky of A⁻¹ for W.
+
+    Args:
+        robot: the robot whose Pinocchio model to evaluate.
+        with_com: also compute centre-of-mass quantities (a CoM task needs them).
+    """
+
+    def __init__(self, robot: Robot, with_com: bool = True) -> None:
+        self.robot = robot
+        self.model = robot.model
+        self.data = robot.model.createData()
+        self.with_com = with_com
+        self.nv = robot.nv
+        self._zero_acceleration = np.zeros(robot.nv)
+        self._damping = robot.joint_damping if np.any(robot.joint_damping) else None
+        # Pinocchio's centre of mass leaves out the inertia attached to the universe (a welded
+        # root body); the robot's CoM includes it, so that mass is added back as a fixed point.
+        moving_mass = sum(inertia.mass for inertia in robot.model.inertias[1:])
+        fixed = robot.model.inertias[0]
+        self._com_moving_fraction = moving_mass / (moving_mass + fixed.mass)
+        self._com_fixed_part = fixed.mass * fixed.lever / (moving_mass + fixed.mass)
+        self.time = 0.0
+        self.q = pin.neutral(robot.model)
+        self.v = np.zeros(robot.nv)
+        self.mass_matrix = np.eye(robot.nv)
+        self.bias = np.zeros(robot.nv)
+        self.inverse_mass_matrix = np.eye(robot.nv)
+        self.whitening = np.eye(robot.nv)
+        self.com = np.zeros(3)
+        self.com_velocity = np.zeros(3)
+        self.com_drift = np.zeros(3)
+        self.com_jacobian = np.zeros((3, robot.nv))
+
+    def update(self, q: np.ndarray, v: np.ndarray, time: float = 0.0) -> None:
+        """Evaluate everything at (q, v).
+
+        Args:
+            q: configuration (Pinocchio convention, size nq).
+            v: generalized velocity (size nv).
+            time: simulation time [s] (targets and blends read it).
+        """
+        model, data = self.model, self.data
+        self.time = time
+        self.q = q
+        self.v = v
+        self.mass_matrix = pin.crba(model, data, q)
+        self.bias = pin.nonLinearEffects(model, data, q, v)
+        if self._damping is not None:
+            self.bias = self.bias + self._damping * v
+        pin.forwardKinematics(model, data, q, v, self._zero_acceleration)
+        pin.computeJointJacobians(model, data)
+        pin.updateFramePlacements(model, data)
+        if self.with_com:
+            fraction = self._com_moving_fraction
+            com = pin.centerOfMass(model, data, pin.KinematicLevel.ACCELERATION, False)
+            self.com = fraction * com + self._com_fixed_part
+            self.com_velocity = fraction * data.vcom[0]
+            self.com_drift = fraction * data.acom[0]
+            self.com_jacobian = fraction * pin.jacobianCenterOfMass(model, data, False)
+        pin.cholesky.decompose(model, data)
+        self.inverse_mass_matrix = pin.cholesky.computeMinv(model, data)
+        self.whitening = np.linalg.cholesky(self.inverse_mass_matrix)
+
+    # --- frame quantities (valid after update) -----------------------------------------------
+
+    def frame_placement(self, frame_id: int) -> pin.SE3:
+        return self.data.oMf[frame_id]
+
+    def frame_jacobian(self, frame_id: int) -> np.ndarray:
+        """6 x n Jacobian [linear; angular] in world-aligned axes at the frame's origin."""
+        return pin.getFrameJacobian(
+            self.model, self.data, frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        )
+
+    def frame_velocity(self, frame_id: int) -> np.ndarray:
+        """[linear; angular] velocity of the frame's origin in world-aligned axes."""
+        return pin.getFrameVelocity(
+            self.model, self.data, frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        ).vector
+
+    def frame_drift(self, frame_id: int) -> np.ndarray:
+        """J̇ v of the frame: classical [linear; angular] acceleration at zero joint acceleration."""
+        return pin.getFrameClassicalAcceleration(
+            self.model, self.data, frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        ).vector

@@ -1,0 +1,184 @@
+"""Reference trajectories of behavior coordinates, with analytic velocity and acceleration.
+
+Every trajectory is sampled at ``tau``, the time since its behavior started [s], and returns
+``(x, ẋ, ẍ)``. Trajectories that are defined relative to the behavior's value at its start
+receive that value through `bind` before the first sample.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+
+import numpy as np
+
+Sample = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+class Trajectory(ABC):
+    """A reference x(τ) of fixed dimension."""
+
+    def __init__(self) -> None:
+        self.origin: np.ndarray | None = None
+
+    def bind(self, origin: np.ndarray) -> None:
+        """Record the behavior's value at its start (used by relative trajectories)."""
+        self.origin = np.array(origin, dtype=float)
+
+    @abstractmethod
+    def sample(self, tau: float) -> Sample:
+        """Reference position, velocity and acceleration at τ [s] after the behavior's start."""
+
+    def _origin(self) -> np.ndarray:
+        if self.origin is None:
+            raise RuntimeError("trajectory sampled before its start value was bound")
+        return self.origin
+
+
+class Hold(Trajectory):
+    """Keep the value the behavior had when it started."""
+
+    def sample(self, tau: float) -> Sample:
+        origin = self._origin()
+        zero = np.zeros_like(origin)
+        return origin, zero, zero
+
+
+class Constant(Trajectory):
+    """A fixed set-point; ``relative`` makes it an offset from the start value."""
+
+    def __init__(self, value: Sequence[float], relative: bool = False) -> None:
+        super().__init__()
+        self.value = np.array(value, dtype=float)
+        self.relative = relative
+
+    def sample(self, tau: float) -> Sample:
+        value = self._origin() + self.value if self.relative else self.value
+        zero = np.zeros_like(value)
+        return value, zero, zero
+
+
+class Sine(Trajectory):
+    """x = x₀ + c + a ⊙ (sin(2π f τ + φ) − sin φ): starts at x₀ + c and oscillates about it.
+
+    Args:
+        amplitude: a per coordinate.
+        frequency: f per coordinate [Hz].
+        phase: φ per coordinate [rad].
+        offset: c per coordinate, added to the start value.
+    """
+
+    def __init__(
+        self,
+        amplitude: Sequence[float],
+        frequency: Sequence[float],
+        phase: Sequence[float],
+        offset: Sequence[float],
+    ) -> None:
+        super().__init__()
+        self.amplitude = np.array(amplitude, dtype=float)
+        self.angular_frequency = 2.0 * math.pi * np.array(frequency, dtype=float)
+        self.phase = np.array(phase, dtype=float)
+        self.offset = np.array(offset, dtype=float)
+
+    def sample(self, tau: float) -> Sample:
+        angle = self.angular_frequency * tau + self.phase
+        sine, cosine = np.sin(angle), np.cos(angle)
+        centre = self._origin() + self.offset - self.amplitude * np.sin(self.phase)
+        x = centre + self.amplitude * sine
+        xd = self.amplitude * self.angular_frequency * cosine
+        xdd = -self.amplitude * self.angular_frequency**2 * sine
+        return x, xd, xdd
+
+
+class MinimumJerk(Trajectory):
+    """Rest-to-rest minimum-jerk segments through waypoints, then hold the last one.
+
+    The first segment starts from the behavior's start value at τ = 0 (unless the first waypoint
+    is at τ = 0). Each segment follows s(u) = 10u³ − 15u⁴ + 6u⁵, u = (τ − τ₀)/(τ₁ − τ₀), so
+    velocity and acceleration are zero at every waypoint.
+
+    Args:
+        times: strictly increasing waypoint times [s] after the start.
+        values: waypoint values, one row per waypoint.
+        relative: values are offsets from the start value.
+    """
+
+    def __init__(
+        self, times: Sequence[float], values: Sequence[Sequence[float]], relative: bool = False
+    ) -> None:
+        super().__init__()
+        self.times = np.array(times, dtype=float)
+        self.values = np.array(values, dtype=float)
+        self.relative = relative
+        self._knots: tuple[np.ndarray, np.ndarray] | None = None
+
+    def bind(self, origin: np.ndarray) -> None:
+        super().bind(origin)
+        values = self.values + self.origin if self.relative else self.values
+        times = self.times
+        if times[0] > 0.0:
+            times = np.concatenate(([0.0], times))
+            values = np.vstack((self.origin, values))
+        self._knots = (times, values)
+
+    def sample(self, tau: float) -> Sample:
+        if self._knots is None:
+            raise RuntimeError("trajectory sampled before its start value was bound")
+        times, values = self._knots
+        zero = np.zeros(values.shape[1])
+        if tau >= times[-1]:
+            return values[-1], zero, zero
+        if tau <= times[0]:
+            return values[0], zero, zero
+        segment = int(np.searchsorted(times, tau, side="right")) - 1
+        start_time, end_time = times[segment], times[segment + 1]
+        span = end_time - start_time
+        u = (tau - start_time) / span
+        s = u**3 * (10.0 - 15.0 * u + 6.0 * u**2)
+        ds = 30.0 * u**2 * (1.0 - u) ** 2 / span
+        dds = 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u) / span**2
+        delta = values[segment + 1] - values[segment]
+        return values[segment] + s * delta, ds * delta, dds * delta
+
+
+def smoothstep(u: float) -> float:
+    """C² ramp from 0 (u ≤ 0) to 1 (u ≥ 1): 10u³ − 15u⁴ + 6u⁵."""
+    if u <= 0.0:
+        return 0.0
+    if u >= 1.0:
+        return 1.0
+    return u**3 * (10.0 - 15.0 * u + 6.0 * u**2)
+
+
+def smoothstep_array(u: np.ndarray) -> np.ndarray:
+    """Element-wise `smoothstep`."""
+    u = np.clip(u, 0.0, 1.0)
+    return u**3 * (10.0 - 15.0 * u + 6.0 * u**2)
+
+
+class Schedule:
+    """When a behavior acts: blends in over [start, start + blend], out over [stop − blend, stop].
+
+    Args:
+        start: time the behavior starts entering [s].
+        stop: time the behavior has fully left [s], or None for never.
+        blend: duration of each smooth transition [s]; 0 switches instantly.
+    """
+
+    def __init__(self, start: float = 0.0, stop: float | None = None, blend: float = 0.0) -> None:
+        self.start = start
+        self.stop = stop
+        self.blend = blend
+
+    def activation(self, time: float) -> float:
+        """Activation in [0, 1] at ``time`` [s]."""
+        if time < self.start or (self.stop is not None and time >= self.stop):
+            return 0.0
+        if self.blend <= 0.0:
+            return 1.0
+        # Starting at t = 0 means "from the beginning": no ramp for behaviors already there.
+        entering = 1.0 if self.start <= 0.0 else smoothstep((time - self.start) / self.blend)
+        leaving = 1.0 if self.stop is None else smoothstep((self.stop - time) / self.blend)
+        return min(entering, leaving)
