@@ -14,10 +14,10 @@ solves ``B_k y = F*_k − ẍ⁻_k`` in the least-squares, least-norm sense, ``�
 exactly eq. (17)-(19) when B_k has full row rank and eqs. (21)-(26) (control along the
 eigenvectors of J_{k|<k} A⁻¹ J_{k|<k}ᵀ with non-zero eigenvalues) when it does not.
 
-**Rank decisions** are made on B̂ = S B with each row scaled by S = √w / ‖J̃ row‖: the
-row's weight over its own whitened norm (the inverse square root of the effective mass it sees),
-so singular values measure geometry (how much of a row survives the projection) and not inertia
-scale or units. Directions whose normalized singular value σ lies below ``rank_threshold`` are
+**Rank decisions** are made on B̂ = S B with each behavior's rows scaled by S = √w / (RMS of
+its whitened row norms), the inverse square root of the behavior's mean effective mass, so that
+singular values measure geometry (how much of a behavior survives the projection) and not inertia
+scale or units; the same scaling sets the weighted least-squares trade-off inside a level. Directions whose normalized singular value σ lies below ``rank_threshold`` are
 dropped, those above ten times it are kept, with a C² blend in log σ between, so a direction
 that becomes uncontrollable fades out without a torque jump. The same blend, multiplied by the
 rows' activations (schedules, barrier zones), decides how much of each direction a level removes
@@ -155,6 +155,7 @@ class _StackedLevel:
     command: np.ndarray
     activation: np.ndarray | None
     sqrt_weight: np.ndarray | float
+    segments: tuple[np.ndarray, np.ndarray] | None = None
 
 
 class PrioritizedController:
@@ -230,10 +231,7 @@ class PrioritizedController:
                 diagnostics.append(LevelDiagnostics(level.priority, 0, 0, 0, 0.0, np.zeros(n)))
                 continue
             whitened_jacobian = stacked.jacobian @ whitening
-            row_norm = np.sqrt((whitened_jacobian * whitened_jacobian).sum(axis=1))
-            scale = np.divide(
-                stacked.sqrt_weight, row_norm, out=np.zeros(len(row_norm)), where=row_norm > 1e-12
-            )
+            scale = self._row_scale(whitened_jacobian, stacked)
             scaled_jacobian = scale[:, None] * whitened_jacobian
             projected = scaled_jacobian if free is None else scaled_jacobian @ free
             eigenvalues, eigenvectors = np.linalg.eigh(projected @ projected.T)
@@ -293,6 +291,26 @@ class PrioritizedController:
         )
 
     @staticmethod
+    def _row_scale(whitened_jacobian: np.ndarray, stacked: _StackedLevel) -> np.ndarray:
+        """S: per behavior, √weight over the RMS whitened norm of its rows.
+
+        The RMS row norm is the inverse square root of the behavior's mean effective mass, so
+        every behavior enters its level at unit scale whatever its units and inertia, while its
+        own rows keep their relative metric (a posture's mean-square joint error).
+        """
+        squared = (whitened_jacobian * whitened_jacobian).sum(axis=1)
+        if stacked.segments is None:
+            mean = squared.mean()
+            factor = stacked.sqrt_weight / math.sqrt(mean) if mean > 1e-24 else 0.0
+            return np.full(len(squared), factor)
+        starts, counts = stacked.segments
+        mean = np.add.reduceat(squared, starts) / counts
+        factor = np.divide(
+            stacked.sqrt_weight, np.sqrt(mean), out=np.zeros(len(mean)), where=mean > 1e-24
+        )
+        return np.repeat(factor, counts)
+
+    @staticmethod
     def _controlled_fraction(
         eigenvalues: np.ndarray, high: float, vectors: np.ndarray, stacked: _StackedLevel
     ) -> np.ndarray:
@@ -343,6 +361,7 @@ class PrioritizedController:
                 math.sqrt(task.weight),
             )
         activations = [evaluation.activation for _, evaluation in active]
+        dims = [task.dim for task, _ in active]
         activation = None
         if any(value is not None for value in activations):
             activation = np.concatenate(
@@ -356,7 +375,8 @@ class PrioritizedController:
             np.concatenate([evaluation.drift for _, evaluation in active]),
             np.concatenate([evaluation.command for _, evaluation in active]),
             activation,
-            np.concatenate([np.full(task.dim, math.sqrt(task.weight)) for task, _ in active]),
+            np.array([math.sqrt(task.weight) for task, _ in active]),
+            (np.cumsum([0] + dims[:-1]), np.array(dims)),
         )
 
     def _eq28_force(

@@ -81,11 +81,24 @@ class Diagnostic:
     file: str | None = None
 
     def __str__(self) -> str:
+        return self.format()
+
+    def format(self, default_file: str | None = None) -> str:
+        """Formats the diagnostic as one line.
+
+        Args:
+            default_file: File name to show when the diagnostic has neither a location nor a file.
+
+        Returns:
+            ``FILE:LINE:COL: field.path: message``, or ``FILE: field.path: message`` when the
+            position is unknown (the field part is left out for whole-file problems).
+        """
         parts: list[str] = []
+        file = self.file if self.file is not None else default_file
         if self.location is not None:
             parts.append(str(self.location))
-        elif self.file is not None:
-            parts.append(self.file)
+        elif file is not None:
+            parts.append(file)
         if self.field:
             parts.append(self.field)
         parts.append(f"warning: {self.message}" if self.severity == "warning" else self.message)
@@ -99,12 +112,20 @@ class SpecError(WbcError):
     Holds every problem found, so a user can fix them all in one go instead of one per run.
 
     Attributes:
+        file: The file concerned, shown for diagnostics that have no location.
         diagnostics: The problems, in file order where positions are known.
     """
 
-    def __init__(self, diagnostics: Iterable[Diagnostic]) -> None:
+    def __init__(self, file: str | None, diagnostics: Iterable[Diagnostic]) -> None:
+        """Collects the problems of one file.
+
+        Args:
+            file: The file name as given by the user.
+            diagnostics: The problems found.
+        """
+        self.file = file
         self.diagnostics: list[Diagnostic] = list(diagnostics)
-        super().__init__("\n".join(str(diagnostic) for diagnostic in self.diagnostics))
+        super().__init__(self._lines())
 
     @classmethod
     def single(
@@ -119,14 +140,16 @@ class SpecError(WbcError):
 
         Args:
             message: What is wrong.
-            file: File name, used when ``location`` is unknown.
+            file: File name; defaults to the location's.
             location: Position of the problem, if known.
             field: Dotted field path, if the problem concerns one field.
 
         Returns:
             The error, ready to be raised.
         """
-        return cls([Diagnostic(location=location, field=field, message=message, file=file)])
+        if file is None and location is not None:
+            file = location.file
+        return cls(file, [Diagnostic(location=location, field=field, message=message)])
 
     @property
     def errors(self) -> list[Diagnostic]:
@@ -138,8 +161,11 @@ class SpecError(WbcError):
         """The diagnostics of severity ``"warning"``."""
         return [diagnostic for diagnostic in self.diagnostics if diagnostic.severity == "warning"]
 
+    def _lines(self) -> str:
+        return "\n".join(diagnostic.format(self.file) for diagnostic in self.diagnostics)
+
     def __str__(self) -> str:
-        return "\n".join(str(diagnostic) for diagnostic in self.diagnostics)
+        return self._lines()
 
 
 def _single_line(text: str) -> str:

@@ -136,6 +136,14 @@ class YamlDocument:
 class _AliasPlaceholder(ScalarNode):
     """Stands in for a refused alias so composing can go on and find the remaining problems."""
 
+    def __init__(self, anchor: str, start_mark: yaml.Mark, end_mark: yaml.Mark) -> None:
+        super().__init__(_NULL_TAG, "", start_mark, end_mark)
+        self.anchor = anchor
+
+
+def _alias_message(node: _AliasPlaceholder) -> str:
+    return f"YAML aliases are not supported (found '*{node.anchor}'); write the value out in full"
+
 
 class _NestingTooDeepError(Exception):
     def __init__(self, mark: yaml.Mark) -> None:
@@ -194,14 +202,9 @@ class _SpecLoader(yaml.SafeLoader):
         if self.check_event(AliasEvent):
             event = self.get_event()
             # Refusing instead of expanding is what defuses "billion laughs" bombs: the node graph
-            # never grows beyond the size of the text.
-            self.report(
-                event.start_mark,
-                (),
-                f"YAML aliases are not supported (found '*{event.anchor}'); "
-                "write the value out in full",
-            )
-            return _AliasPlaceholder(_NULL_TAG, "", event.start_mark, event.end_mark)
+            # never grows beyond the size of the text. The refusal is reported while building,
+            # where the path of the alias is known.
+            return _AliasPlaceholder(event.anchor, event.start_mark, event.end_mark)
         event = self.peek_event()
         # Aliases are refused, so anchors are never looked up; forgetting a re-used anchor name
         # spares a "duplicate anchor" error that would stop the parse before the alias errors.
@@ -227,6 +230,7 @@ class _SpecLoader(yaml.SafeLoader):
         """
         self.value_locations[path] = _location(self.file, node.start_mark)
         if isinstance(node, _AliasPlaceholder):
+            self.report(node.start_mark, path, _alias_message(node))
             return None
         if isinstance(node, MappingNode):
             if node.tag != _MAP_TAG:
@@ -245,7 +249,8 @@ class _SpecLoader(yaml.SafeLoader):
         first_key_marks: dict[str, yaml.Mark] = {}
         for key_node, value_node in node.value:
             if isinstance(key_node, _AliasPlaceholder):
-                continue  # already reported as an alias
+                self.report(key_node.start_mark, path, _alias_message(key_node))
+                continue
             if key_node.tag == _MERGE_TAG:
                 self.report(
                     key_node.start_mark,
@@ -453,7 +458,7 @@ def load_yaml_source(path: Path) -> YamlDocument:
     if loader.problems_dropped:
         loader.report(None, (), f"{loader.problems_dropped} more problems not shown")
     if loader.problems:
-        raise SpecError(_sorted(loader.problems))
+        raise SpecError(file, _sorted(loader.problems))
     if isinstance(data, dict):
         return YamlDocument(
             path=path,
@@ -480,7 +485,7 @@ def _compose(loader: _SpecLoader) -> Node | None:
 
     Returns:
         The root node; None for an empty document or after a failure (then a problem is
-        recorded, next to any found before it, e.g. aliases ahead of a syntax error).
+        recorded).
     """
     try:
         return loader.get_single_node()

@@ -1,0 +1,51 @@
+# yaml-language-server: $schema=../../schema/behavior.schema.json
+# The paper's Fig. 3: both hands hold their places, the centre of mass is controlled for
+# balance, and a threshold distance is kept to a nearby obstacle while the torso turns towards it.
+name: multitask
+description: Hands fixed, centre of mass held, 12 cm kept from a ball the left arm turns towards.
+robot: humanoid
+base: fixed
+duration: 4.0
+rate: 1000
+initial:
+  keyframe: stand
+obstacles:
+  - name: ball
+    shape: sphere
+    position: [0.05, 0.38, 1.05]
+    size: [0.06]
+behaviors:
+  - name: keep_away     # acts only inside 12 cm of the ball
+    type: obstacle
+    bodies: [left_upper_arm_link, left_forearm_link, torso_link]
+    obstacles: [ball]
+    threshold: 0.12
+    priority: 0
+    gains: {frequency: 3.0, damping_ratio: 1.0}
+  - name: left_hand
+    type: position
+    frame: left_hand
+    priority: 1
+    target: hold
+  - name: right_hand
+    type: position
+    frame: right_hand
+    priority: 1
+    target: hold
+  - name: balance
+    type: com
+    axes: xy
+    priority: 2
+    target: hold
+  - name: turn          # drives the torso towards the ball
+    type: posture
+    joints: [waist_yaw, waist_roll]
+    priority: 3
+    gains: {frequency: 1.0, damping_ratio: 1.0}
+    target:
+      sine: {amplitude: {waist_yaw: 0.0, waist_roll: 0.25}, frequency: 0.25}
+  - name: posture
+    type: posture
+    priority: 4
+    gains: {frequency: 1.0, damping_ratio: 1.0}
+    target: hold

@@ -1,0 +1,8 @@
+name: bad_target
+duration: 2
+behaviors:
+  - name: hand
+    type: position
+    priority: 0
+    frame: left_hand
+    target: hodl

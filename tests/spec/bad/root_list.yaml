@@ -1,0 +1,2 @@
+- name: root_list
+- duration: 2

@@ -1,0 +1,6 @@
+name: unknown_type
+duration: 2
+behaviors:
+  - name: hand
+    type: postion
+    priority: 0

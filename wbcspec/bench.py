@@ -1,0 +1,121 @@
+"""Benchmark of the controller tick against the Pinocchio calls it cannot avoid."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pinocchio as pin
+
+from wbcspec.controller import Level, PrioritizedController
+from wbcspec.robot import BaseType, load_robot
+from wbcspec.state import RobotState
+from wbcspec.tasks import ComTask, PointTask, PostureTask, PoseTask
+from wbcspec.trajectories import Hold
+
+
+def _percentiles(samples: np.ndarray) -> dict[str, float]:
+    return {"median": float(np.median(samples)), "p99": float(np.percentile(samples, 99))}
+
+
+def benchmark_tick(base: BaseType = "fixed", ticks: int = 3000, seed: int = 0) -> dict:
+    """Time the 4-level stack (both hands, CoM, joint posture) on the bundled humanoid.
+
+    The state is the `stand` keyframe perturbed by a seeded 0.1 rad / 0.5 rad/s, so that every
+    level has work to do; the supports on a floating base are both feet.
+
+    Args:
+        base: "fixed" or "floating".
+        ticks: timed ticks (after 200 of warm-up).
+        seed: seed of the perturbation.
+
+    Returns:
+        ``{"tick_us": {"median", "p99"}, "dynamics_floor_us", "ratio", "nv", "levels"}``; the
+        floor is the median of the Pinocchio calls alone (mass matrix, bias, kinematics,
+        Jacobians and drifts of the tasks' frames).
+    """
+    robot = load_robot("humanoid", base)
+    rng = np.random.default_rng(seed)
+    q, v = robot.keyframe("stand")
+    joints = [joint for joint in robot.joints]
+    q_joint = [joint.q_index for joint in joints]
+    q[q_joint] += rng.uniform(-0.1, 0.1, len(joints))
+    v = rng.uniform(-0.5, 0.5, robot.nv)
+    gains = {"stiffness": 100.0, "damping": 20.0}
+    hands = [
+        PointTask(side, robot.frame_id(side), target=Hold(), **gains)
+        for side in ("left_hand", "right_hand")
+    ]
+    levels = [
+        Level(0, [hands[0]]),
+        Level(1, [hands[1]]),
+        Level(2, [ComTask("com", target=Hold(), **gains)]),
+        Level(
+            3,
+            [
+                PostureTask(
+                    "posture",
+                    q_joint,
+                    [joint.v_index for joint in joints],
+                    robot.nv,
+                    target=Hold(),
+                    **gains,
+                )
+            ],
+        ),
+    ]
+    supports = []
+    if robot.floating:
+        supports = [
+            PoseTask(f"support/{foot}", robot.frame_id(foot), target=Hold(), **gains)
+            for foot in ("left_foot", "right_foot")
+        ]
+    controller = PrioritizedController(robot, levels, supports=supports)
+    state = RobotState(robot)
+    frames = [robot.frame_id(name) for name in ("left_hand", "right_hand")]
+    frames += [task.translation.frame_id for task in supports]
+
+    def tick() -> None:
+        state.update(q, v, 0.01)
+        controller.compute(state)
+
+    model, data = robot.model, state.data
+
+    def floor() -> None:
+        pin.crba(model, data, q)
+        pin.nonLinearEffects(model, data, q, v)
+        pin.forwardKinematics(model, data, q, v, np.zeros(robot.nv))
+        pin.computeJointJacobians(model, data)
+        pin.updateFramePlacements(model, data)
+        pin.centerOfMass(model, data, pin.KinematicLevel.ACCELERATION, False)
+        pin.jacobianCenterOfMass(model, data, False)
+        for frame in frames:
+            pin.getFrameJacobian(model, data, frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+            pin.getFrameClassicalAcceleration(
+                model, data, frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+            )
+
+    tick_samples = _time(tick, ticks)
+    floor_samples = _time(floor, ticks)
+    tick_stats = _percentiles(tick_samples)
+    dynamics_floor = float(np.median(floor_samples))
+    return {
+        "base": base,
+        "tick_us": tick_stats,
+        "dynamics_floor_us": dynamics_floor,
+        "ratio": tick_stats["median"] / dynamics_floor,
+        "nv": robot.nv,
+        "levels": len(levels) + (1 if supports else 0),
+    }
+
+
+def _time(function, count: int) -> np.ndarray:
+    for _ in range(200):
+        function()
+    samples = np.empty(count)
+    clock = time.perf_counter
+    for index in range(count):
+        began = clock()
+        function()
+        samples[index] = clock() - began
+    return samples * 1e6

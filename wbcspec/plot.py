@@ -1,0 +1,50 @@
+"""Error-over-time plots of a controller comparison (the paper's Figs. 5-8 as curves)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def plot_errors(compiled, results: dict, path: Path) -> None:
+    """One panel per behavior, one curve per controller; written as a PNG.
+
+    Args:
+        compiled: the compiled behavior (for its name).
+        results: controller name -> `RunResult`.
+        path: PNG file to write.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(results)
+    behaviors = results[names[0]].behaviors
+    figure, axes = plt.subplots(
+        len(behaviors), 1, figsize=(8, 2.4 * len(behaviors)), sharex=True, squeeze=False
+    )
+    for row, behavior in enumerate(behaviors):
+        axis = axes[row, 0]
+        for name in names:
+            result = results[name]
+            series = result.behaviors[row]
+            axis.plot(result.times, np.array(series.errors) * _scale(series.unit), label=name)
+        axis.set_ylabel(f"{behavior.name}\nerror [{_display_unit(behavior.unit)}]")
+        axis.grid(True, alpha=0.3)
+    axes[0, 0].legend(loc="upper right")
+    axes[-1, 0].set_xlabel("time [s]")
+    figure.suptitle(f"{compiled.name}: behavior errors by controller")
+    figure.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+def _scale(unit: str) -> float:
+    return 1000.0 if unit == "m" else 1.0
+
+
+def _display_unit(unit: str) -> str:
+    return "mm" if unit == "m" else unit

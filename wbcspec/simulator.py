@@ -1,0 +1,104 @@
+"""MuJoCo simulation of a robot, read and driven in Pinocchio's state convention."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from wbcspec.robot import Robot
+
+
+@dataclass
+class Contact:
+    """One active contact: position [m], normal force [N] along the contact normal."""
+
+    position: np.ndarray
+    force: np.ndarray
+
+
+class Simulator:
+    """Steps MuJoCo with actuator torques; reports the state as Pinocchio (q, v).
+
+    Args:
+        robot: the robot (its MuJoCo model is simulated).
+        substeps: MuJoCo steps per control tick (the control period is substeps x timestep).
+    """
+
+    def __init__(self, robot: Robot, substeps: int = 1) -> None:
+        self.robot = robot
+        self.model = robot.mj_model
+        self.data = mujoco.MjData(self.model)
+        self.substeps = substeps
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    @property
+    def timestep(self) -> float:
+        return float(self.model.opt.timestep)
+
+    def reset(self, q: np.ndarray, v: np.ndarray | None = None) -> None:
+        """Set the state (Pinocchio convention) at time 0 and clear applied forces."""
+        mujoco.mj_resetData(self.model, self.data)
+        qpos, qvel = self.robot.to_mujoco(q, np.zeros(self.robot.nv) if v is None else v)
+        self.data.qpos[:] = qpos
+        self.data.qvel[:] = qvel
+        mujoco.mj_forward(self.model, self.data)
+
+    def reset_keyframe(self, name: str) -> None:
+        q, v = self.robot.keyframe(name)
+        self.reset(q, v)
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Current (q, v) in Pinocchio's convention."""
+        return self.robot.from_mujoco(self.data.qpos, self.data.qvel)
+
+    def step(self, torque: np.ndarray) -> None:
+        """Apply the generalized torque (actuated coordinates) through ``ctrl`` for one tick.
+
+        Torques pass through the actuators, so MuJoCo's ``ctrlrange`` clamps them as it would a
+        real motor's limit.
+        """
+        self.data.ctrl[:] = self.robot.torque_to_ctrl(torque)
+        for _ in range(self.substeps):
+            mujoco.mj_step(self.model, self.data)
+
+    def apply_wrench(
+        self, body: str, force: np.ndarray, torque: np.ndarray | None = None
+    ) -> None:
+        """Apply an external wrench at the body's centre of mass, world axes [N, N m].
+
+        It stays applied until replaced or cleared with `clear_wrenches`.
+        """
+        body_id = self.robot.mj_body_id(body)
+        if body_id < 0:
+            raise KeyError(body)
+        self.data.xfrc_applied[body_id, :3] = force
+        self.data.xfrc_applied[body_id, 3:] = 0.0 if torque is None else torque
+
+    def clear_wrenches(self) -> None:
+        self.data.xfrc_applied[:] = 0.0
+
+    def contacts(self) -> list[Contact]:
+        """Active contacts with their world positions and contact-frame forces."""
+        contacts = []
+        wrench = np.zeros(6)
+        for index in range(self.data.ncon):
+            contact = self.data.contact[index]
+            mujoco.mj_contactForce(self.model, self.data, index, wrench)
+            frame = np.asarray(contact.frame).reshape(3, 3)
+            # mj_contactForce gives the force in the contact frame (normal first).
+            contacts.append(Contact(np.array(contact.pos), frame.T @ wrench[:3]))
+        return contacts
+
+    def warnings(self) -> dict[str, int]:
+        """MuJoCo warnings raised so far, by name."""
+        names = [warning.name for warning in mujoco.mjtWarning][: len(self.data.warning)]
+        return {
+            name: int(self.data.warning[i].number)
+            for i, name in enumerate(names)
+            if self.data.warning[i].number
+        }

@@ -1,0 +1,788 @@
+"""Compile a behavior file against its robot into the controller core's task stack.
+
+Structure is checked by the pydantic schema (`wbcspec.spec.schema`); this module checks what needs
+the robot: names of frames, joints, bodies, keyframes and obstacles, joint-limit violations of
+targets, gains too stiff for the control rate, and levels shadowed by higher ones at the initial
+state. Each behavior type is built by one function registered in `TASK_BUILDERS`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from wbcspec.controller import (
+    ControllerName,
+    ControllerSettings,
+    Level,
+    PrioritizedController,
+)
+from wbcspec.errors import Diagnostic, SpecError, WbcError, unknown_name_message
+from wbcspec.robot import ObstacleGeometry, Robot, RobotError, load_robot
+from wbcspec.spec.schema import BehaviorFile, load_behavior_spec
+from wbcspec.spec.yaml_source import YamlDocument
+from wbcspec.state import RobotState
+from wbcspec.tasks import (
+    ComTask,
+    EffortTask,
+    JointLimitTask,
+    ObstacleTask,
+    OrientationTask,
+    PointTask,
+    PoseTask,
+    PostureTask,
+    Task,
+)
+from wbcspec.trajectories import Constant, Hold, MinimumJerk, Schedule, Sine, Trajectory
+
+# A controlled level behaves as a unit mass; its discrete-time loop stays well damped while the
+# natural frequency is a small fraction of the control rate.
+MAX_FREQUENCY_FRACTION_OF_RATE = 0.05
+SUPPORT_STIFFNESS = 100.0
+SUPPORT_DAMPING = 20.0
+
+
+@dataclass(frozen=True)
+class Push:
+    """An external force on a body over a time window."""
+
+    body: str
+    force: np.ndarray
+    start: float
+    duration: float
+
+
+@dataclass
+class LevelSummary:
+    """One row of `wbc check`'s table."""
+
+    priority: int
+    behaviors: list[str]
+    dim: int
+    rank: int
+    shadowed: str
+
+
+@dataclass
+class CompiledBehavior:
+    """A behavior file resolved against its robot, ready to simulate.
+
+    Attributes:
+        path: the behavior file.
+        text: its text (recorded with each run).
+        spec: the validated file.
+        robot: the robot with the file's obstacles.
+        initial_q, initial_v: initial state (Pinocchio convention).
+        control_dt: control period [s].
+        pushes: scheduled external forces.
+        summary: the compiled stack, one row per level, at the initial state.
+        warnings: problems that do not stop a run.
+    """
+
+    path: Path
+    text: str
+    spec: BehaviorFile
+    robot: Robot
+    initial_q: np.ndarray
+    initial_v: np.ndarray
+    control_dt: float
+    pushes: list[Push]
+    document: YamlDocument
+    summary: list[LevelSummary] = field(default_factory=list)
+    warnings: list[Diagnostic] = field(default_factory=list)
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    @property
+    def duration(self) -> float:
+        return float(self.spec.duration)
+
+    def build_controller(
+        self, controller: ControllerName | None = None, settings: ControllerSettings | None = None
+    ) -> PrioritizedController:
+        """A fresh controller (fresh tasks, targets unbound) for one run."""
+        levels, supports = _build_stack(self.spec, self.robot, self.document, self.path)
+        return PrioritizedController(
+            self.robot,
+            levels,
+            controller or self.spec.controller,
+            supports=supports,
+            settings=settings,
+        )
+
+
+# --- building tasks ------------------------------------------------------------------------
+
+
+@dataclass
+class _Context:
+    robot: Robot
+    document: YamlDocument
+    path: Path
+    index: int
+    errors: list[Diagnostic]
+
+    def error(self, field_name: str, message: str) -> None:
+        loc = ("behaviors", self.index, field_name) if field_name else ("behaviors", self.index)
+        self.errors.append(
+            Diagnostic(self.document.location(loc), ".".join(map(str, loc)), message, "error")
+        )
+
+
+def _gains(behavior) -> dict[str, float]:
+    stiffness, damping = behavior.gains.stiffness_damping()
+    return {"stiffness": stiffness, "damping": damping}
+
+
+def _common(behavior) -> dict:
+    schedule = Schedule(behavior.start, behavior.stop, behavior.blend)
+    return {"weight": behavior.weight, "schedule": schedule, **_gains(behavior)}
+
+
+def _vector_trajectory(target, dim: int, context: _Context) -> Trajectory | None:
+    """Trajectory of a vector target; None (after recording an error) when malformed."""
+    if target is None or target == "hold":
+        return Hold()
+
+    def vector(values, what: str) -> np.ndarray | None:
+        array = np.atleast_1d(np.asarray(values, dtype=float))
+        if array.size == 1 and dim > 1:
+            array = np.full(dim, float(array[0]))
+        if array.shape != (dim,):
+            context.error("target", f"{what} needs {dim} numbers, got {array.size}")
+            return None
+        return array
+
+    kind = _target_kind(target)
+    if kind == "value":
+        value = vector(target.value, "value")
+        return None if value is None else Constant(value)
+    if kind == "offset":
+        offset = vector(target.offset, "offset")
+        return None if offset is None else Constant(offset, relative=True)
+    if kind == "sine":
+        sine = target.sine
+        amplitude = vector(sine.amplitude, "amplitude")
+        frequency = vector(sine.frequency, "frequency")
+        phase = vector(sine.phase, "phase")
+        offset = vector(getattr(target, "offset", None) or np.zeros(dim), "offset")
+        if amplitude is None or frequency is None or phase is None or offset is None:
+            return None
+        return Sine(amplitude, frequency, phase, offset)
+    if kind == "waypoints":
+        values = [vector(point.value, "waypoint value") for point in target.waypoints]
+        if any(value is None for value in values):
+            return None
+        times = [point.time for point in target.waypoints]
+        return MinimumJerk(times, values, relative=target.relative)
+    context.error("target", f"this behavior type takes no '{kind}' target")
+    return None
+
+
+def _target_kind(target) -> str:
+    if target is None or isinstance(target, str):
+        return "hold"
+    return target.form
+
+
+def _frame(behavior, context: _Context) -> int | None:
+    try:
+        return context.robot.frame_id(behavior.frame)
+    except KeyError:
+        context.error(
+            "frame", unknown_name_message("frame", behavior.frame, context.robot.frame_names)
+        )
+        return None
+
+
+def _absolute_rotation(target) -> np.ndarray | None:
+    """Absolute orientation of a `value` target given as a w, x, y, z quaternion."""
+    w, x, y, z = (float(number) for number in target)
+    quaternion = pin.Quaternion(w, x, y, z)
+    quaternion.normalize()
+    return quaternion.matrix()
+
+
+def build_position(behavior, context: _Context) -> Task | None:
+    frame_id = _frame(behavior, context)
+    target = _vector_trajectory(behavior.target, len(behavior.axes), context)
+    if frame_id is None or target is None:
+        return None
+    return PointTask(
+        behavior.name,
+        frame_id,
+        np.asarray(behavior.point, dtype=float),
+        behavior.axes,
+        target=target,
+        **_common(behavior),
+    )
+
+
+def build_orientation(behavior, context: _Context) -> Task | None:
+    frame_id = _frame(behavior, context)
+    if frame_id is None:
+        return None
+    absolute = None
+    if _target_kind(behavior.target) == "value":
+        if len(behavior.target.value) != 4:
+            context.error("target", "value needs a quaternion [w, x, y, z]")
+            return None
+        absolute = _absolute_rotation(behavior.target.value)
+        target: Trajectory | None = Hold()
+    else:
+        target = _vector_trajectory(behavior.target, 3, context)
+    if target is None:
+        return None
+    return OrientationTask(
+        behavior.name, frame_id, absolute=absolute, target=target, **_common(behavior)
+    )
+
+
+def build_pose(behavior, context: _Context) -> Task | None:
+    frame_id = _frame(behavior, context)
+    if frame_id is None:
+        return None
+    absolute = None
+    if _target_kind(behavior.target) == "value":
+        value = list(behavior.target.value)
+        if len(value) != 7:
+            context.error("target", "value needs [x, y, z, w, qx, qy, qz]")
+            return None
+        absolute = _absolute_rotation(value[3:])
+        target: Trajectory | None = Constant(np.concatenate((value[:3], np.zeros(3))))
+    else:
+        target = _vector_trajectory(behavior.target, 6, context)
+    if target is None:
+        return None
+    return PoseTask(
+        behavior.name,
+        frame_id,
+        np.asarray(behavior.point, dtype=float),
+        absolute=absolute,
+        target=target,
+        **_common(behavior),
+    )
+
+
+def build_com(behavior, context: _Context) -> Task | None:
+    target = _vector_trajectory(behavior.target, len(behavior.axes), context)
+    if target is None:
+        return None
+    return ComTask(behavior.name, behavior.axes, target=target, **_common(behavior))
+
+
+def _joints(behavior, context: _Context) -> list | None:
+    robot = context.robot
+    if behavior.joints == "all":
+        return list(robot.joints)
+    joints = []
+    for position, name in enumerate(behavior.joints):
+        try:
+            joints.append(robot.joint(name))
+        except KeyError:
+            loc = ("behaviors", context.index, "joints", position)
+            context.errors.append(
+                Diagnostic(
+                    context.document.location(loc),
+                    ".".join(map(str, loc)),
+                    unknown_name_message("joint", name, robot.joint_names),
+                    "error",
+                )
+            )
+    return joints if len(joints) == len(behavior.joints) else None
+
+
+def _joint_vector(values, joints: list, context: _Context, what: str, fill: float | None):
+    """A posture vector from a list (in the joints' order) or a joint-name mapping."""
+    if isinstance(values, dict):
+        names = [joint.name for joint in joints]
+        vector = np.full(len(joints), np.nan if fill is None else fill)
+        for name, value in values.items():
+            if name not in names:
+                context.error("target", unknown_name_message("joint", name, names))
+                return None
+            vector[names.index(name)] = value
+        return vector
+    vector = np.asarray(values, dtype=float)
+    if vector.size == 1 and len(joints) > 1:
+        return np.full(len(joints), float(vector))
+    if vector.shape != (len(joints),):
+        context.error("target", f"{what} needs {len(joints)} numbers (one per joint)")
+        return None
+    return vector
+
+
+class _PartialConstant(Constant):
+    """A set-point for some joints; the others hold their start value (NaN marks them)."""
+
+    def sample(self, tau: float):
+        value = np.where(np.isnan(self.value), self._origin(), self.value)
+        zero = np.zeros_like(value)
+        return value, zero, zero
+
+
+def build_posture(behavior, context: _Context) -> Task | None:
+    joints = _joints(behavior, context)
+    if joints is None:
+        return None
+    robot = context.robot
+    target = behavior.target
+    kind = _target_kind(target)
+    trajectory: Trajectory | None
+    if kind == "keyframe":
+        if target.keyframe not in robot.keyframe_names:
+            context.error(
+                "target.keyframe",
+                unknown_name_message("keyframe", target.keyframe, robot.keyframe_names),
+            )
+            return None
+        q, _ = robot.keyframe(target.keyframe)
+        trajectory = Constant(q[[joint.q_index for joint in joints]])
+    elif kind == "value":
+        value = _joint_vector(target.value, joints, context, "value", None)
+        if value is None:
+            return None
+        trajectory = _PartialConstant(value)
+        _check_limits(value, joints, context)
+    elif kind == "offset":
+        offset = _joint_vector(target.offset, joints, context, "offset", 0.0)
+        trajectory = None if offset is None else Constant(offset, relative=True)
+    elif kind == "sine":
+        sine = target.sine
+        dim = len(joints)
+        amplitude = _joint_vector(sine.amplitude, joints, context, "amplitude", 0.0)
+        offset_values = getattr(target, "offset", None)
+        offset = (
+            np.zeros(dim)
+            if offset_values is None
+            else _joint_vector(offset_values, joints, context, "offset", 0.0)
+        )
+        frequency = np.broadcast_to(np.asarray(sine.frequency, dtype=float), (dim,))
+        phase = np.broadcast_to(np.asarray(sine.phase, dtype=float), (dim,))
+        if amplitude is None or offset is None:
+            return None
+        trajectory = Sine(amplitude, frequency, phase, offset)
+    elif kind == "waypoints":
+        values = [
+            _joint_vector(point.value, joints, context, "waypoint value", 0.0)
+            for point in target.waypoints
+        ]
+        if any(value is None for value in values):
+            return None
+        if not target.relative:
+            for value in values:
+                _check_limits(value, joints, context)
+        trajectory = MinimumJerk([point.time for point in target.waypoints], values, target.relative)
+    else:
+        trajectory = Hold()
+    if trajectory is None:
+        return None
+    return PostureTask(
+        behavior.name,
+        [joint.q_index for joint in joints],
+        [joint.v_index for joint in joints],
+        robot.nv,
+        target=trajectory,
+        **_common(behavior),
+    )
+
+
+def _check_limits(values: np.ndarray, joints: list, context: _Context) -> None:
+    for value, joint in zip(values, joints, strict=True):
+        if np.isnan(value):
+            continue
+        if not joint.lower <= value <= joint.upper:
+            context.error(
+                "target",
+                f"target {value:.3f} of joint '{joint.name}' is outside its limits "
+                f"[{joint.lower:.3f}, {joint.upper:.3f}]",
+            )
+
+
+def build_joint_limits(behavior, context: _Context) -> Task | None:
+    joints = _joints(behavior, context)
+    if joints is None:
+        return None
+    return JointLimitTask(
+        behavior.name,
+        [joint.q_index for joint in joints],
+        [joint.v_index for joint in joints],
+        [joint.lower for joint in joints],
+        [joint.upper for joint in joints],
+        behavior.margin,
+        context.robot.nv,
+        **_common(behavior),
+    )
+
+
+def build_obstacle(behavior, context: _Context) -> Task | None:
+    robot = context.robot
+    ok = True
+    for position, body in enumerate(behavior.bodies):
+        if body not in robot.body_names:
+            ok = False
+            loc = ("behaviors", context.index, "bodies", position)
+            context.errors.append(
+                Diagnostic(
+                    context.document.location(loc),
+                    ".".join(map(str, loc)),
+                    unknown_name_message("body", body, robot.body_names),
+                    "error",
+                )
+            )
+    obstacle_names = [obstacle.name for obstacle in robot.obstacles]
+    for position, obstacle in enumerate(behavior.obstacles):
+        if obstacle not in obstacle_names:
+            ok = False
+            loc = ("behaviors", context.index, "obstacles", position)
+            context.errors.append(
+                Diagnostic(
+                    context.document.location(loc),
+                    ".".join(map(str, loc)),
+                    unknown_name_message("obstacle", obstacle, obstacle_names),
+                    "error",
+                )
+            )
+    if not ok:
+        return None
+    return ObstacleTask(
+        behavior.name,
+        robot,
+        list(behavior.bodies),
+        list(behavior.obstacles),
+        behavior.threshold,
+        **_common(behavior),
+    )
+
+
+def build_effort(behavior, context: _Context) -> Task | None:
+    schedule = Schedule(behavior.start, behavior.stop, behavior.blend)
+    return EffortTask(
+        behavior.name,
+        context.robot.nv,
+        stiffness=0.0,
+        damping=0.0,
+        weight=behavior.weight,
+        schedule=schedule,
+    )
+
+
+TASK_BUILDERS: dict[str, Callable[[object, _Context], Task | None]] = {
+    "position": build_position,
+    "orientation": build_orientation,
+    "pose": build_pose,
+    "com": build_com,
+    "posture": build_posture,
+    "joint_limits": build_joint_limits,
+    "obstacle": build_obstacle,
+    "effort": build_effort,
+}
+
+
+def _build_stack(
+    spec: BehaviorFile, robot: Robot, document: YamlDocument, path: Path
+) -> tuple[list[Level], list[Task]]:
+    errors: list[Diagnostic] = []
+    by_priority: dict[int, list[Task]] = {}
+    for index, behavior in enumerate(spec.behaviors):
+        context = _Context(robot, document, path, index, errors)
+        task = TASK_BUILDERS[behavior.type](behavior, context)
+        if task is not None:
+            by_priority.setdefault(behavior.priority, []).append(task)
+    supports = _build_supports(spec, robot, document, errors)
+    if errors:
+        raise SpecError(str(path), errors)
+    levels = [Level(priority, by_priority[priority]) for priority in sorted(by_priority)]
+    return levels, supports
+
+
+def _build_supports(
+    spec: BehaviorFile, robot: Robot, document: YamlDocument, errors: list[Diagnostic]
+) -> list[Task]:
+    if not robot.floating:
+        if spec.contacts:
+            errors.append(
+                Diagnostic(
+                    document.location(("contacts",)),
+                    "contacts",
+                    "contacts apply to a floating base only (base: floating)",
+                    "error",
+                )
+            )
+        return []
+    names = spec.contacts if spec.contacts is not None else ["left_foot", "right_foot"]
+    supports = []
+    for position, name in enumerate(names):
+        try:
+            frame_id = robot.frame_id(name)
+        except KeyError:
+            errors.append(
+                Diagnostic(
+                    document.location(("contacts", position)),
+                    f"contacts.{position}",
+                    unknown_name_message("frame", name, robot.frame_names),
+                    "error",
+                )
+            )
+            continue
+        supports.append(
+            PoseTask(
+                f"support/{name}",
+                frame_id,
+                target=Hold(),
+                stiffness=SUPPORT_STIFFNESS,
+                damping=SUPPORT_DAMPING,
+            )
+        )
+    return supports
+
+
+# --- the file as a whole -------------------------------------------------------------------
+
+
+def _obstacles(spec: BehaviorFile) -> list[ObstacleGeometry]:
+    obstacles = []
+    for obstacle in spec.obstacles:
+        extra = {"rgba": tuple(obstacle.rgba)} if getattr(obstacle, "rgba", None) else {}
+        obstacles.append(
+            ObstacleGeometry(
+                name=obstacle.name,
+                shape=obstacle.shape,
+                position=tuple(obstacle.position),
+                size=tuple(obstacle.size),
+                orientation=tuple(obstacle.orientation),
+                **extra,
+            )
+        )
+    return obstacles
+
+
+def _initial_state(
+    spec: BehaviorFile, robot: Robot, document: YamlDocument, errors: list[Diagnostic]
+) -> tuple[np.ndarray, np.ndarray]:
+    initial = spec.initial
+    keyframe = initial.keyframe
+    if keyframe is None and "stand" in robot.keyframe_names:
+        keyframe = "stand"
+    if keyframe is not None:
+        if keyframe not in robot.keyframe_names:
+            errors.append(
+                Diagnostic(
+                    document.location(("initial", "keyframe")),
+                    "initial.keyframe",
+                    unknown_name_message("keyframe", keyframe, robot.keyframe_names),
+                    "error",
+                )
+            )
+            q, v = robot.neutral()
+        else:
+            q, v = robot.keyframe(keyframe)
+    else:
+        q, v = robot.neutral()
+    for name, value in initial.joints.items():
+        try:
+            joint = robot.joint(name)
+        except KeyError:
+            errors.append(
+                Diagnostic(
+                    document.location(("initial", "joints", name)),
+                    f"initial.joints.{name}",
+                    unknown_name_message("joint", name, robot.joint_names),
+                    "error",
+                )
+            )
+            continue
+        if not joint.lower <= value <= joint.upper:
+            errors.append(
+                Diagnostic(
+                    document.location(("initial", "joints", name)),
+                    f"initial.joints.{name}",
+                    f"{value:.3f} is outside the joint's limits "
+                    f"[{joint.lower:.3f}, {joint.upper:.3f}]",
+                    "error",
+                )
+            )
+        q[joint.q_index] = value
+    base_fields = (("base_position", initial.base_position), ("base_orientation", initial.base_orientation))
+    for field_name, value in base_fields:
+        if value is not None and not robot.floating:
+            errors.append(
+                Diagnostic(
+                    document.location(("initial", field_name)),
+                    f"initial.{field_name}",
+                    "applies to a floating base only (base: floating)",
+                    "error",
+                )
+            )
+    if robot.floating:
+        if initial.base_position is not None:
+            q[0:3] = initial.base_position
+        if initial.base_orientation is not None:
+            w, x, y, z = initial.base_orientation
+            q[3:7] = np.array([x, y, z, w]) / math.sqrt(w * w + x * x + y * y + z * z)
+    return q, v
+
+
+def _check_gains(spec: BehaviorFile, document: YamlDocument) -> list[Diagnostic]:
+    warnings = []
+    limit = MAX_FREQUENCY_FRACTION_OF_RATE * spec.rate
+    for index, behavior in enumerate(spec.behaviors):
+        if behavior.type == "effort":
+            continue
+        stiffness, damping = behavior.gains.stiffness_damping()
+        frequency = math.sqrt(stiffness) / (2.0 * math.pi)
+        if frequency > limit or damping / spec.rate > 2.0 * math.pi * MAX_FREQUENCY_FRACTION_OF_RATE * 2:
+            warnings.append(
+                Diagnostic(
+                    document.location(("behaviors", index, "gains")),
+                    f"behaviors.{index}.gains",
+                    f"gains too stiff for the {spec.rate:g} Hz control rate: natural frequency "
+                    f"{frequency:.1f} Hz, damping {damping:.0f} 1/s (keep the frequency below "
+                    f"{limit:.0f} Hz)",
+                    "warning",
+                )
+            )
+    return warnings
+
+
+def compile_behavior(path: Path | str) -> CompiledBehavior:
+    """Load, validate and compile a behavior file.
+
+    Raises:
+        SpecError: every problem of the file, each with its file:line:col.
+    """
+    path = Path(path)
+    spec, document = load_behavior_spec(path)
+    errors: list[Diagnostic] = []
+    try:
+        robot = load_robot(spec.robot, spec.base, _obstacles(spec), relative_to=path.parent)
+    except RobotError as error:
+        raise SpecError(
+            str(path), [Diagnostic(document.location(("robot",)), "robot", str(error), "error")]
+        ) from None
+    q, v = _initial_state(spec, robot, document, errors)
+    pushes = []
+    for index, push in enumerate(spec.pushes):
+        if push.body not in robot.body_names:
+            errors.append(
+                Diagnostic(
+                    document.location(("pushes", index, "body")),
+                    f"pushes.{index}.body",
+                    unknown_name_message("body", push.body, robot.body_names),
+                    "error",
+                )
+            )
+        pushes.append(Push(push.body, np.asarray(push.force, float), push.start, push.duration))
+    try:
+        levels, supports = _build_stack(spec, robot, document, path)
+    except SpecError as error:
+        errors.extend(error.diagnostics)
+        levels, supports = [], []
+    if errors:
+        raise SpecError(str(path), _sorted(errors))
+    rate = float(spec.rate)
+    timestep = float(robot.mj_model.opt.timestep)
+    substeps = round(1.0 / (rate * timestep))
+    if substeps < 1 or abs(substeps * timestep * rate - 1.0) > 1e-6:
+        raise SpecError(
+            str(path),
+            [
+                Diagnostic(
+                    document.location(("rate",)),
+                    "rate",
+                    f"the control period 1/{rate:g} s must be a whole number of the simulator's "
+                    f"{timestep * 1e3:g} ms steps",
+                    "error",
+                )
+            ],
+        )
+    compiled = CompiledBehavior(
+        path=path,
+        text=path.read_text(encoding="utf-8"),
+        spec=spec,
+        robot=robot,
+        initial_q=q,
+        initial_v=v,
+        control_dt=1.0 / rate,
+        pushes=pushes,
+        document=document,
+        warnings=_check_gains(spec, document),
+    )
+    try:
+        controller = PrioritizedController(robot, levels, spec.controller, supports=supports)
+    except ValueError as error:
+        raise SpecError(str(path), [Diagnostic(None, "base", str(error), "error")]) from None
+    compiled.summary, shadow_warnings = _summarize(controller, compiled)
+    compiled.warnings.extend(shadow_warnings)
+    return compiled
+
+
+def _sorted(diagnostics: list[Diagnostic]) -> list[Diagnostic]:
+    def key(diagnostic: Diagnostic):
+        location = diagnostic.location
+        return (0, location.line, location.column) if location else (1, 0, 0)
+
+    return sorted(diagnostics, key=key)
+
+
+def _summarize(
+    controller: PrioritizedController, compiled: CompiledBehavior
+) -> tuple[list[LevelSummary], list[Diagnostic]]:
+    """Ranks of every level at the initial state; warn about fully shadowed levels."""
+    state = RobotState(compiled.robot)
+    start_time = 0.0
+    state.update(compiled.initial_q, compiled.initial_v, start_time)
+    # Evaluate every behavior as if it had started, so levels entering later are analysed too.
+    for level in controller.levels:
+        for task in level.tasks:
+            task.schedule = _always(task.schedule)
+    output = controller.compute(state)
+    diagnostics = output.levels[len(output.levels) - len(controller.levels) :]
+    summary, warnings = [], []
+    first_index = {behavior.name: i for i, behavior in enumerate(compiled.spec.behaviors)}
+    for level, diagnostic in zip(controller.levels, diagnostics, strict=True):
+        if diagnostic.dim == 0:
+            shadowed = "inactive"
+        elif diagnostic.rank == 0:
+            shadowed = "fully"
+        elif diagnostic.dropped:
+            shadowed = "partly"
+        else:
+            shadowed = "no"
+        summary.append(
+            LevelSummary(level.priority, level.names, diagnostic.dim, diagnostic.rank, shadowed)
+        )
+        if shadowed == "fully":
+            index = first_index[level.names[0]]
+            warnings.append(
+                Diagnostic(
+                    compiled.document.location(("behaviors", index, "priority")),
+                    f"behaviors.{index}.priority",
+                    f"priority {level.priority} ({', '.join(level.names)}) is fully shadowed by "
+                    f"higher levels at the initial state: rank 0 of {diagnostic.dim} "
+                    f"(smallest normalized singular value {diagnostic.min_singular_value:.1e})",
+                    "warning",
+                )
+            )
+    return summary, warnings
+
+
+def _always(schedule: Schedule) -> Schedule:
+    return Schedule(0.0, None, 0.0)
+
+
+__all__ = [
+    "TASK_BUILDERS",
+    "CompiledBehavior",
+    "LevelSummary",
+    "Push",
+    "WbcError",
+    "compile_behavior",
+]
