@@ -26,6 +26,9 @@ from wbcspec.state import RobotState
 from wbcspec.trajectories import Schedule, Trajectory, smoothstep_array
 
 AXES = "xyz"
+# Barrier potentials enter the hierarchy over this outer fraction of their zone. Inside the ramp a
+# barrier only partly owns its direction and lower levels share it, so the ramp is kept thin.
+ACTIVATION_ZONE = 0.03
 
 
 @dataclass
@@ -395,7 +398,7 @@ class JointLimitTask(Task):
     With d the distance to the nearer limit, each joint's coordinate is the penetration
     p = margin − d into the margin (positive inside), signed so that e points away from the limit;
     U = ½ K_p Σ p² over the joints inside their margin. A row's activation rises smoothly from 0
-    at the edge of the margin to 1 a fifth of the margin inside, so the barrier enters the
+    at the edge of the margin to 1 at `ACTIVATION_ZONE` of the margin inside, so the barrier enters the
     hierarchy without a torque jump.
 
     Args:
@@ -443,7 +446,7 @@ class JointLimitTask(Task):
 
     def compute_row_activation(self, state: RobotState) -> np.ndarray:
         into_lower, into_upper = self._penetrations(state)
-        return smoothstep_array(np.maximum(into_lower, into_upper) / (0.2 * self.margin))
+        return smoothstep_array(np.maximum(into_lower, into_upper) / (ACTIVATION_ZONE * self.margin))
 
 
 class ObstacleTask(Task):
@@ -455,7 +458,8 @@ class ObstacleTask(Task):
     body), ḋ = nᵀ J_p v, and the drift is nᵀ (J̇_p v) + ‖(I − n nᵀ) ṗ‖² / (d + ρ), the
     curvature term of a point moving about a sphere of radius ρ (the obstacle's bounding
     radius, exact for sphere obstacles). The potential U = ½ K_p (threshold − d)² acts only
-    inside the threshold; a row's activation rises smoothly over the outer fifth of it.
+    inside the threshold; a row's activation rises smoothly from 0 at (1 + `ACTIVATION_ZONE`)
+    threshold to 1 at the threshold.
 
     Args:
         robot: the robot (for its MuJoCo geometry).
@@ -507,7 +511,7 @@ class ObstacleTask(Task):
         qpos, _ = self.robot.to_mujoco(state.q, state.v)
         self.mj_data.qpos[:] = qpos
         mujoco.mj_kinematics(self.robot.mj_model, self.mj_data)
-        search = self.threshold + 0.5
+        search = self.threshold * (1.0 + ACTIVATION_ZONE) + 0.5
         for row, (geoms, obstacle_geom, _, _) in enumerate(self.pairs):
             best = np.inf
             for geom in geoms:
@@ -576,7 +580,9 @@ class ObstacleTask(Task):
 
     def compute_row_activation(self, state: RobotState) -> np.ndarray:
         self._measure(state)
-        depth = (self.threshold - self._distances) / (0.2 * self.threshold)
+        # Fully active at the threshold itself: inside, only this potential owns its direction.
+        zone = ACTIVATION_ZONE * self.threshold
+        depth = (self.threshold + zone - self._distances) / zone
         return smoothstep_array(depth)
 
 

@@ -2,7 +2,7 @@
 # The paper's Fig. 3: both hands hold their places, the centre of mass is controlled for
 # balance, and a threshold distance is kept to a nearby obstacle while the torso turns towards it.
 name: multitask
-description: Hands fixed, centre of mass held, 12 cm kept from a ball the left arm turns towards.
+description: Hands fixed, centre of mass held, 10 cm kept from a ball the left arm turns towards.
 robot: humanoid
 base: fixed
 duration: 4.0
@@ -12,16 +12,16 @@ initial:
 obstacles:
   - name: ball
     shape: sphere
-    position: [0.05, 0.38, 1.05]
+    position: [0.0, 0.45, 1.05]
     size: [0.06]
 behaviors:
-  - name: keep_away     # acts only inside 12 cm of the ball
+  - name: keep_away     # acts only inside 10 cm of the ball
     type: obstacle
     bodies: [left_upper_arm_link, left_forearm_link, torso_link]
     obstacles: [ball]
-    threshold: 0.12
+    threshold: 0.10
     priority: 0
-    gains: {frequency: 3.0, damping_ratio: 1.0}
+    gains: {frequency: 12.0, damping_ratio: 1.0}
   - name: left_hand
     type: position
     frame: left_hand
