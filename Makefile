@@ -24,6 +24,13 @@ lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 
+figures: $(STAMP)
+	mkdir -p docs/figures
+	for name in elbow_oscillation conflicting_posture multitask; do \
+	  $(BIN)/wbc compare controllers behaviors/paper/$$name.yaml --no-record --quiet \
+	    --json docs/figures/$$name.json --plot docs/figures/$$name.png || exit 1; \
+	done
+
 bench: $(STAMP)
 	$(BIN)/wbc bench
 	$(BIN)/wbc bench --base floating

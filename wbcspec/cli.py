@@ -258,8 +258,14 @@ def _simulate(compiled, controller: str, duration, recording, prefix: str, quiet
     observer = None
     recorder = None
     if recording is not None:
-        recorder = recording.run(prefix, compiled)
-        observer = recorder.log_step
+        from wbcspec.recording import controller_metadata
+
+        tasks, levels = controller_metadata(compiled.build_controller(controller))
+        recorder = recording.run(prefix, compiled.robot, tasks, levels)
+
+        def observer(now: float, simulator, output) -> None:
+            recorder.log_step(now, simulator.data, output)
+
     result = run_behavior(
         compiled, controller, duration, observer=observer, progress=_progress(quiet, controller)
     )

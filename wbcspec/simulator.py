@@ -96,9 +96,9 @@ class Simulator:
 
     def warnings(self) -> dict[str, int]:
         """MuJoCo warnings raised so far, by name."""
-        names = [warning.name for warning in mujoco.mjtWarning][: len(self.data.warning)]
-        return {
-            name: int(self.data.warning[i].number)
-            for i, name in enumerate(names)
-            if self.data.warning[i].number
-        }
+        found = {}
+        for index in range(len(self.data.warning)):
+            count = int(self.data.warning[index].number)
+            if count:
+                found[mujoco.mjtWarning(index).name] = count
+        return found

@@ -119,7 +119,8 @@ def test_deep_nesting_is_refused_without_recursion_error(tmp_path: Path) -> None
 def test_empty_file_is_refused() -> None:
     path = BAD / "empty.yaml"
     assert path.read_bytes() == b""
-    assert str(refusal(path)) == f"{path}:1:1: the file is empty; expected a mapping such as 'name: ...'"
+    message = f"{path}:1:1: the file is empty; expected a mapping such as 'name: ...'"
+    assert str(refusal(path)) == message
 
 
 @pytest.mark.parametrize("text", ["# only a comment\n", "---\n", "~\n", "\n\n"])
@@ -358,7 +359,9 @@ def test_data_is_plain_python(tmp_path: Path) -> None:
     document = load_yaml_source(write(tmp_path, LOCATED))
     assert document.data == {
         "name": "demo",
-        "behaviors": [{"name": "reach", "gains": {"stiffness": 10}, "target": {"value": [1, 2, 3]}}],
+        "behaviors": [
+            {"name": "reach", "gains": {"stiffness": 10}, "target": {"value": [1, 2, 3]}}
+        ],
     }
     assert document.file == str(document.path)
 

@@ -42,6 +42,11 @@ behaviors:
     frame: right_hand
     axes: z
     target: {offset: [0.05]}
+  - name: left_foot_stay
+    type: position
+    priority: 0
+    frame: left_foot
+    target: {value: [0.0, 0.1, 0.0]}
   - name: left_hand_level
     type: orientation
     priority: 2

@@ -1,0 +1,130 @@
+"""Shared fixtures of the model, task and controller tests.
+
+Robots are loaded once per session (loading compiles the MJCF and builds the Pinocchio model).
+Random states come from seeded numpy generators so every failure can be replayed exactly.
+"""
+
+from __future__ import annotations
+
+import functools
+import sys
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+if str(ROOT) not in sys.path:  # let `pytest` run without installing the package
+    sys.path.insert(0, str(ROOT))
+
+from wbcspec.robot import ObstacleGeometry, Robot, load_robot  # noqa: E402
+
+MODELS_DIR = Path(__file__).resolve().parent / "models"
+TREE_MODEL = MODELS_DIR / "tree.xml"
+
+
+@functools.cache
+def cached_robot(
+    name: str, base: str = "fixed", obstacles: tuple[ObstacleGeometry, ...] = ()
+) -> Robot:
+    """A robot loaded once per (name, base, obstacles)."""
+    return load_robot(name, base, obstacles=list(obstacles))
+
+
+class Helpers:
+    """State sampling and small linear-algebra checks shared by the test files."""
+
+    TREE_MODEL = TREE_MODEL
+
+    @staticmethod
+    def robot(name: str, base: str = "fixed", obstacles=()) -> Robot:
+        return cached_robot(str(name), base, tuple(obstacles))
+
+    @staticmethod
+    def joint_indices(robot: Robot, names: list[str] | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """q and v indices of the named one-DOF joints (all joints when None)."""
+        joints = robot.joints if names is None else [robot.joint(name) for name in names]
+        return (
+            np.array([joint.q_index for joint in joints], dtype=int),
+            np.array([joint.v_index for joint in joints], dtype=int),
+        )
+
+    @staticmethod
+    def random_state(
+        robot: Robot,
+        rng: np.random.Generator,
+        speed: float = 1.0,
+        margin: float = 0.0,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Pinocchio (q, v): joints uniform in their range, random base pose, random velocity.
+
+        Args:
+            speed: standard deviation of every velocity coordinate [rad/s, m/s].
+            margin: keep joints this far inside their limits.
+        """
+        q = pin.neutral(robot.model)
+        for joint in robot.joints:
+            q[joint.q_index] = rng.uniform(joint.lower + margin, joint.upper - margin)
+        if robot.floating:
+            q[0:3] = rng.uniform(-1.0, 1.0, 3) + np.array([0.0, 0.0, 1.0])
+            quaternion = rng.normal(size=4)
+            q[3:7] = quaternion / np.linalg.norm(quaternion)
+        v = speed * rng.normal(size=robot.nv)
+        return q, v
+
+    @staticmethod
+    def near_keyframe(
+        robot: Robot,
+        rng: np.random.Generator,
+        spread: float = 0.1,
+        speed: float = 0.3,
+        key: str = "stand",
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """A state near a keyframe: joints perturbed by ±spread (kept inside the limits)."""
+        q, _ = robot.keyframe(key)
+        q = q.copy()
+        for joint in robot.joints:
+            value = q[joint.q_index] + rng.uniform(-spread, spread)
+            inner = 0.02 * (joint.upper - joint.lower)
+            q[joint.q_index] = np.clip(value, joint.lower + inner, joint.upper - inner)
+        v = speed * rng.normal(size=robot.nv)
+        if robot.floating:
+            v[:6] = 0.0
+        return q, v
+
+    @staticmethod
+    def relative_error(actual, expected, floor: float = 0.0) -> float:
+        """‖actual − expected‖ / max(‖expected‖, floor) (Frobenius norms)."""
+        actual = np.asarray(actual, dtype=float)
+        expected = np.asarray(expected, dtype=float)
+        scale = max(float(np.linalg.norm(expected)), floor)
+        difference = float(np.linalg.norm(actual - expected))
+        if scale == 0.0:
+            return difference
+        return difference / scale
+
+    @staticmethod
+    def assert_relative(actual, expected, rtol: float, floor: float = 0.0, what: str = "") -> None:
+        error = Helpers.relative_error(actual, expected, floor)
+        assert error <= rtol, f"{what}: relative error {error:.3e} > {rtol:.1e}"
+
+
+@pytest.fixture(scope="session")
+def helpers() -> type[Helpers]:
+    return Helpers
+
+
+@pytest.fixture(scope="session")
+def humanoid_fixed() -> Robot:
+    return cached_robot("humanoid", "fixed")
+
+
+@pytest.fixture(scope="session")
+def humanoid_floating() -> Robot:
+    return cached_robot("humanoid", "floating")
+
+
+@pytest.fixture(scope="session")
+def tree_floating() -> Robot:
+    return cached_robot(str(TREE_MODEL), "floating")

@@ -1,0 +1,369 @@
+"""The Pinocchio model built from the compiled MuJoCo model is the same robot.
+
+States are sampled in MuJoCo's coordinates (qpos uniform in every joint range, random base pose
+and velocities) and mapped with `Robot.from_mujoco`, so the state map is part of every check.
+With T = `Robot.velocity_map(q)` (qvel = T v):
+
+* mass matrix: A = Tᵀ M_mj T;
+* bias: h = Tᵀ (qfrc_bias + M_mj c), c = q̈_mj − T v̇ = [R (ω × v_lin); 0] the acceleration the
+  change of axes adds on a floating base;
+* Jacobians: J = J_mj T;
+* forward dynamics: qacc = T v̇ + c.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from wbcspec.errors import WbcError
+from wbcspec.robot import RobotError, bundled_robots, load_robot
+from wbcspec.simulator import Simulator
+from wbcspec.state import RobotState
+
+PARITY_TOLERANCE = 1e-9
+STATES = 24
+
+CONFIGURATIONS = [("humanoid", "fixed"), ("humanoid", "floating"), ("tree", "floating")]
+
+
+@pytest.fixture(params=CONFIGURATIONS, ids=["-".join(c) for c in CONFIGURATIONS], scope="module")
+def robot(request, helpers):
+    name, base = request.param
+    return helpers.robot(helpers.TREE_MODEL if name == "tree" else name, base)
+
+
+def mujoco_states(robot, seed: int, count: int = STATES):
+    """Yield (d, q, v, T) for random MuJoCo states, with mj_forward done and q, v mapped."""
+    m = robot.mj_model
+    d = mujoco.MjData(m)
+    rng = np.random.default_rng(seed)
+    for _ in range(count):
+        mujoco.mj_resetData(m, d)
+        qpos = m.qpos0.copy()
+        for joint in range(m.njnt):
+            address = m.jnt_qposadr[joint]
+            if m.jnt_type[joint] == mujoco.mjtJoint.mjJNT_FREE:
+                qpos[address : address + 3] = rng.uniform(-1.0, 1.0, 3)
+                quaternion = rng.normal(size=4)
+                qpos[address + 3 : address + 7] = quaternion / np.linalg.norm(quaternion)
+            else:
+                lower, upper = m.jnt_range[joint]
+                qpos[address] = rng.uniform(lower, upper)
+        d.qpos[:] = qpos
+        d.qvel[:] = 1.5 * rng.normal(size=m.nv)
+        mujoco.mj_forward(m, d)
+        q, v = robot.from_mujoco(d.qpos, d.qvel)
+        yield d, q, v, robot.velocity_map(q)
+
+
+def full_mass_matrix(m, d) -> np.ndarray:
+    matrix = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(m, d, matrix)
+    return matrix
+
+
+def frame_change_acceleration(robot, v: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """c = q̈_mj − T v̇: the free joint's world linear velocity R v_lin changes as R rotates."""
+    c = np.zeros(robot.nv)
+    if robot.floating:
+        c[0:3] = T[0:3, 0:3] @ np.cross(v[3:6], v[0:3])
+    return c
+
+
+def updated_state(robot, q, v) -> RobotState:
+    state = RobotState(robot)
+    state.update(q, v)
+    return state
+
+
+# --- model parity --------------------------------------------------------------------------
+
+
+def test_mass_matrix_matches_mujoco(robot, helpers):
+    state = RobotState(robot)
+    for d, q, v, T in mujoco_states(robot, seed=1):
+        state.update(q, v)
+        expected = T.T @ full_mass_matrix(robot.mj_model, d) @ T
+        helpers.assert_relative(state.mass_matrix, expected, PARITY_TOLERANCE, what="A")
+        identity = state.inverse_mass_matrix @ state.mass_matrix
+        helpers.assert_relative(identity, np.eye(robot.nv), 1e-9, what="A⁻¹ A")
+        whitened = state.whitening @ state.whitening.T
+        helpers.assert_relative(whitened, state.inverse_mass_matrix, 1e-12, what="W Wᵀ")
+
+
+def test_bias_forces_match_mujoco(robot, helpers):
+    state = RobotState(robot)
+    for d, q, v, T in mujoco_states(robot, seed=2):
+        state.update(q, v)
+        c = frame_change_acceleration(robot, v, T)
+        expected = T.T @ (d.qfrc_bias + full_mass_matrix(robot.mj_model, d) @ c)
+        helpers.assert_relative(state.bias, expected, PARITY_TOLERANCE, what="bias")
+
+
+def test_site_and_body_placements_match_mujoco(robot, helpers):
+    m = robot.mj_model
+    state = RobotState(robot)
+    for d, q, v, _ in mujoco_states(robot, seed=3):
+        state.update(q, v)
+        for site in robot.site_names:
+            placement = state.frame_placement(robot.frame_id(site))
+            site_id = m.site(site).id
+            helpers.assert_relative(
+                placement.translation, d.site_xpos[site_id], PARITY_TOLERANCE, 1.0, site
+            )
+            rotation = d.site_xmat[site_id].reshape(3, 3)
+            helpers.assert_relative(placement.rotation, rotation, PARITY_TOLERANCE, 1.0, site)
+        for body in robot.body_names:
+            placement = state.frame_placement(robot.model.getFrameId(body, pin.FrameType.BODY))
+            body_id = m.body(body).id
+            helpers.assert_relative(
+                placement.translation, d.xpos[body_id], PARITY_TOLERANCE, 1.0, body
+            )
+            rotation = d.xmat[body_id].reshape(3, 3)
+            helpers.assert_relative(placement.rotation, rotation, PARITY_TOLERANCE, 1.0, body)
+
+
+def test_site_jacobians_match_mujoco(robot, helpers):
+    m = robot.mj_model
+    state = RobotState(robot)
+    linear, angular = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+    for d, q, v, T in mujoco_states(robot, seed=4):
+        state.update(q, v)
+        ours, theirs = [], []
+        for site in robot.site_names:
+            mujoco.mj_jacSite(m, d, linear, angular, m.site(site).id)
+            ours.append(state.frame_jacobian(robot.frame_id(site)))
+            theirs.append(np.vstack([linear, angular]) @ T)
+        scale = np.linalg.norm(np.vstack(theirs))
+        for site, jacobian, expected in zip(robot.site_names, ours, theirs, strict=True):
+            helpers.assert_relative(jacobian, expected, PARITY_TOLERANCE, scale, site)
+
+
+def test_centre_of_mass_matches_mujoco(robot, helpers):
+    m = robot.mj_model
+    state = RobotState(robot)
+    linear = np.zeros((3, m.nv))
+    for d, q, v, T in mujoco_states(robot, seed=5):
+        state.update(q, v)
+        helpers.assert_relative(state.com, d.subtree_com[0], PARITY_TOLERANCE, 1.0, "com")
+        mujoco.mj_jacSubtreeCom(m, d, linear, 0)
+        helpers.assert_relative(
+            state.com_jacobian, linear @ T, PARITY_TOLERANCE, 1.0, "com jacobian"
+        )
+        helpers.assert_relative(
+            state.com_velocity, linear @ d.qvel, PARITY_TOLERANCE, 1.0, "com velocity"
+        )
+
+
+def test_forward_dynamics_matches_mujoco(robot, helpers):
+    m = robot.mj_model
+    saved_flags = m.opt.disableflags
+    m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    rng = np.random.default_rng(6)
+    data = robot.model.createData()
+    try:
+        for d, q, v, T in mujoco_states(robot, seed=7):
+            tau = 10.0 * rng.normal(size=robot.nv)
+            if robot.floating:
+                tau[0:6] = 0.0
+            d.qfrc_applied[:] = tau
+            mujoco.mj_forward(m, d)
+            assert d.nefc == 0, "joint limits active: the sample left a joint range"
+            acceleration = pin.aba(robot.model, data, q, v, tau)
+            expected = T @ acceleration + frame_change_acceleration(robot, v, T)
+            helpers.assert_relative(d.qacc, expected, PARITY_TOLERANCE, what="qacc")
+    finally:
+        m.opt.disableflags = saved_flags
+
+
+# --- state map -----------------------------------------------------------------------------
+
+
+def test_state_map_round_trip(robot, helpers):
+    rng = np.random.default_rng(8)
+    for _ in range(STATES):
+        q, v = helpers.random_state(robot, rng)
+        qpos, qvel = robot.to_mujoco(q, v)
+        q_back, v_back = robot.from_mujoco(qpos, qvel)
+        np.testing.assert_allclose(q_back, q, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(v_back, v, rtol=0, atol=1e-13)
+        assert robot.velocity_map(q) @ v == pytest.approx(qvel, abs=1e-13)
+    for d, q, v, _ in mujoco_states(robot, seed=9, count=8):
+        qpos, qvel = robot.to_mujoco(q, v)
+        np.testing.assert_allclose(qpos, d.qpos, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(qvel, d.qvel, rtol=0, atol=1e-13)
+
+
+def test_floating_base_velocity_convention(humanoid_floating):
+    """v[0:3] is the base's linear velocity in the base frame, v[3:6] its angular velocity."""
+    robot = humanoid_floating
+    m = robot.mj_model
+    for d, q, v, _ in mujoco_states(robot, seed=10, count=5):
+        body = robot.mj_body_id(robot.root_body)
+        local = np.zeros(6)
+        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, body, local, 1)
+        np.testing.assert_allclose(v[3:6], local[0:3], atol=1e-12)
+        np.testing.assert_allclose(v[0:3], local[3:6], atol=1e-12)
+        rotation = d.xmat[body].reshape(3, 3)
+        np.testing.assert_allclose(pin.Quaternion(q[3:7]).matrix(), rotation, atol=1e-12)
+
+
+def test_keyframe_in_both_bases(humanoid_fixed, humanoid_floating):
+    q_floating, v_floating = humanoid_floating.keyframe("stand")
+    q_fixed, v_fixed = humanoid_fixed.keyframe("stand")
+    assert q_floating[3:7] == pytest.approx([0.0, 0.0, 0.0, 1.0])
+    assert q_floating[0:3] == pytest.approx([0.0, 0.0, 0.9459534])
+    np.testing.assert_array_equal(q_floating[7:], q_fixed)
+    assert not v_floating.any() and not v_fixed.any()
+    assert humanoid_fixed.joint_names == humanoid_floating.joint_names
+    assert len(humanoid_fixed.joints) == 29
+
+
+def test_ref_offset_and_limits_of_the_tree(tree_floating):
+    """MuJoCo's `ref` is Pinocchio's zero; the limits move with it."""
+    robot = tree_floating
+    joint = robot.joint("arm_b")
+    assert robot.q_offset[joint.q_index] == pytest.approx(0.3)
+    assert (joint.lower, joint.upper) == pytest.approx((-1.5 - 0.3, 1.2 - 0.3))
+    q, _ = robot.neutral()
+    assert q[joint.q_index] == pytest.approx(0.0)
+    assert robot.joint("slide").kind == "slide"
+    assert robot.joint("slide").armature == pytest.approx(0.3)
+    assert not robot.actuated[robot.joint("slide").v_index]
+    assert robot.torque_limits[joint.v_index] == pytest.approx(60.0)  # gear 2 x ctrl 30
+
+
+# --- bundled robots ------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", sorted(bundled_robots()))
+def test_bundled_robot_compiles_in_both_bases(name):
+    fixed = load_robot(name, "fixed")
+    floating = load_robot(name, "floating")
+    assert floating.nv == fixed.nv + 6
+    assert floating.nq == fixed.nq + 7
+    assert floating.joint_names == fixed.joint_names
+    for robot in (fixed, floating):
+        state = updated_state(robot, *robot.neutral())
+        assert np.allclose(state.mass_matrix, state.mass_matrix.T, atol=1e-12)
+        assert np.linalg.eigvalsh(state.mass_matrix).min() > 0.0
+        mass = sum(inertia.mass for inertia in robot.model.inertias)
+        assert mass == pytest.approx(robot.mj_model.body_subtreemass[0], rel=1e-12)
+
+
+def test_fixed_base_holds_the_keyframe_with_gravity_compensation(humanoid_fixed):
+    robot = humanoid_fixed
+    simulator = Simulator(robot)
+    simulator.reset_keyframe("stand")
+    state = RobotState(robot)
+    start = simulator.data.site_xpos.copy()
+    drift = 0.0
+    for _ in range(1000):
+        q, v = simulator.state()
+        state.update(q, v, simulator.time)
+        simulator.step(state.bias)
+        drift = max(drift, float(np.linalg.norm(simulator.data.site_xpos - start, axis=1).max()))
+    assert simulator.time == pytest.approx(1.0)
+    assert drift < 1e-3, f"a site drifted {drift * 1e3:.3f} mm"
+    warnings = [int(simulator.data.warning[i].number) for i in range(len(simulator.data.warning))]
+    assert not any(warnings), f"MuJoCo warnings {warnings}"
+
+
+def test_simulator_reports_no_warnings_at_rest(humanoid_fixed):
+    simulator = Simulator(humanoid_fixed)
+    simulator.reset_keyframe("stand")
+    simulator.step(np.zeros(humanoid_fixed.nv))
+    assert simulator.warnings() == {}
+
+
+# --- loading errors ------------------------------------------------------------------------
+
+_HINGES = """
+  <worldbody>
+    <body name="link">
+      <joint name="a" type="hinge" axis="0 0 1" range="-1 1"/>
+      <geom type="capsule" fromto="0 0 0 0 0 0.3" size="0.03"/>
+      <body name="tip" pos="0 0 0.3">
+        <joint name="b" type="hinge" axis="0 1 0" range="-1 1"/>
+        <geom type="sphere" size="0.04"/>
+      </body>
+    </body>
+  </worldbody>
+"""
+
+BAD_MODELS = {
+    "ball": (
+        """<mujoco><worldbody><body name="link">
+        <joint name="shoulder_ball" type="ball"/>
+        <geom type="sphere" size="0.05"/></body></worldbody></mujoco>""",
+        "shoulder_ball",
+    ),
+    "tendon": (
+        f"""<mujoco>{_HINGES}<tendon><fixed name="coupling">
+        <joint joint="a" coef="1"/><joint joint="b" coef="-1"/></fixed></tendon></mujoco>""",
+        "coupling",
+    ),
+    "spring": (
+        """<mujoco><worldbody><body name="link">
+        <joint name="springy" type="hinge" axis="0 0 1" stiffness="10"/>
+        <geom type="sphere" size="0.05"/></body></worldbody></mujoco>""",
+        "springy",
+    ),
+}
+
+
+def assert_one_line_robot_error(error: pytest.ExceptionInfo, needle: str) -> None:
+    assert isinstance(error.value, RobotError)
+    assert isinstance(error.value, WbcError)
+    message = str(error.value)
+    assert message and "\n" not in message, repr(message)
+    assert needle in message, message
+
+
+def test_missing_file_raises(tmp_path):
+    with pytest.raises(RobotError) as error:
+        load_robot(tmp_path / "no_such_robot.xml")
+    assert_one_line_robot_error(error, "no_such_robot.xml")
+
+
+def test_non_xml_file_raises(tmp_path):
+    path = tmp_path / "garbage.xml"
+    path.write_text("this is <not xml at all\n\x01\x02 {]")
+    with pytest.raises(RobotError) as error:
+        load_robot(path)
+    assert_one_line_robot_error(error, "garbage.xml")
+
+
+@pytest.mark.parametrize("kind", sorted(BAD_MODELS))
+def test_unsupported_element_raises(tmp_path, kind):
+    text, element = BAD_MODELS[kind]
+    path = tmp_path / f"{kind}.xml"
+    path.write_text(text)
+    with pytest.raises(RobotError) as error:
+        load_robot(path, "fixed")
+    assert_one_line_robot_error(error, element)
+
+
+def test_unknown_bundled_name_suggests_the_nearest():
+    with pytest.raises(RobotError) as error:
+        load_robot("humanoidd")
+    assert_one_line_robot_error(error, "'humanoid'")
+
+
+def test_unknown_base_raises():
+    with pytest.raises(RobotError) as error:
+        load_robot("humanoid", "wheeled")
+    assert_one_line_robot_error(error, "wheeled")
+
+
+def test_floating_base_needs_a_free_joint(tmp_path):
+    path = tmp_path / "arm.xml"
+    path.write_text(f"<mujoco>{_HINGES}</mujoco>")
+    robot = load_robot(path, "fixed")
+    assert robot.joint_names == ["a", "b"]
+    with pytest.raises(RobotError) as error:
+        load_robot(path, "floating")
+    assert_one_line_robot_error(error, "free joint")

@@ -1,0 +1,599 @@
+"""Task Jacobians, drifts and errors against finite differences; reference trajectories.
+
+Jacobians: column i is the central difference of the task's value along velocity direction i,
+``(x(q ⊕ h eᵢ) − x(q ⊖ h eᵢ)) / 2h`` with Pinocchio's ``integrate``; for tasks with an error
+``e = x_ref − x``, ``x`` is read as ``−e`` at a fixed reference; orientations use
+``log3(R(q ⊕ h eᵢ) R(q ⊖ h eᵢ)ᵀ) / 2h`` (world-axes angular velocity).
+
+Drifts: along ``q(t) = integrate(q, v t)`` with v constant (zero joint acceleration)
+``J̇ v = d/dt (J(q(t)) v)``, taken as a central difference of ``J v`` (points, CoM, orientations)
+or as the second difference ``(x(h) − 2 x(0) + x(−h)) / h²`` of the value (obstacle distances).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from wbcspec.robot import ObstacleGeometry
+from wbcspec.state import RobotState
+from wbcspec.tasks import (
+    ComTask,
+    EffortTask,
+    JointLimitTask,
+    ObstacleTask,
+    OrientationTask,
+    PointTask,
+    PoseTask,
+    PostureTask,
+)
+from wbcspec.trajectories import Constant, Hold, MinimumJerk, Schedule, Sine
+
+JACOBIAN_STEP = 1e-6
+DRIFT_STEP = 1e-6
+SECOND_DIFFERENCE_STEP = 1e-4
+JACOBIAN_TOLERANCE = 1e-7
+DRIFT_TOLERANCE = 1e-6
+STATES_PER_TASK = 6
+GAINS = {"stiffness": 100.0, "damping": 20.0}
+
+
+# --- finite differences --------------------------------------------------------------------
+
+
+def numeric_jacobian(state: RobotState, q, v, value, angular: bool = False) -> np.ndarray:
+    """Central differences of value(state) along each velocity direction."""
+    model = state.model
+    columns = []
+    for index in range(state.nv):
+        step = np.zeros(state.nv)
+        step[index] = JACOBIAN_STEP
+        state.update(pin.integrate(model, q, step), v)
+        plus = np.array(value(state), dtype=float)
+        state.update(pin.integrate(model, q, -step), v)
+        minus = np.array(value(state), dtype=float)
+        if angular:
+            columns.append(pin.log3(plus @ minus.T) / (2.0 * JACOBIAN_STEP))
+        else:
+            columns.append((plus - minus) / (2.0 * JACOBIAN_STEP))
+    state.update(q, v)
+    return np.column_stack(columns)
+
+
+def numeric_rate(state: RobotState, q, v, value, step: float = DRIFT_STEP) -> np.ndarray:
+    """d/dt value(state(t)) at t = 0 along q(t) = integrate(q, v t)."""
+    model = state.model
+    state.update(pin.integrate(model, q, step * v), v)
+    plus = np.array(value(state), dtype=float)
+    state.update(pin.integrate(model, q, -step * v), v)
+    minus = np.array(value(state), dtype=float)
+    state.update(q, v)
+    return (plus - minus) / (2.0 * step)
+
+
+def numeric_second_derivative(state: RobotState, q, v, value, step=SECOND_DIFFERENCE_STEP):
+    """(x(h) − 2 x(0) + x(−h)) / h² along q(t) = integrate(q, v t)."""
+    model = state.model
+    samples = []
+    for time in (step, 0.0, -step):
+        state.update(pin.integrate(model, q, time * v), v)
+        samples.append(np.array(value(state), dtype=float))
+    state.update(q, v)
+    return (samples[0] - 2.0 * samples[1] + samples[2]) / step**2
+
+
+def task_velocity(task):
+    return lambda state: task.compute_jacobian(state) @ state.v
+
+
+# --- robots and states ---------------------------------------------------------------------
+
+
+@pytest.fixture(params=["fixed", "floating"], scope="module")
+def humanoid(request, helpers):
+    return helpers.robot("humanoid", request.param)
+
+
+def task_states(robot, helpers, seed: int, count: int = STATES_PER_TASK):
+    """Random states over the whole joint ranges (random base pose when floating)."""
+    rng = np.random.default_rng(seed)
+    for _ in range(count):
+        yield helpers.random_state(robot, rng, speed=1.0)
+
+
+def make_tasks(robot, helpers) -> dict:
+    """One task of each kinematic type, with the options the checks must cover."""
+    left, right = robot.frame_id("left_hand"), robot.frame_id("right_hand")
+    forearm = robot.frame_id("left_forearm_link")
+    q_indices, v_indices = helpers.joint_indices(
+        robot, ["waist_pitch", "left_elbow", "right_knee", "neck_yaw"]
+    )
+    return {
+        "point": PointTask("point", left, **GAINS),
+        "point_offset": PointTask("point_offset", right, np.array([0.03, -0.02, 0.05]), **GAINS),
+        "point_offset_xz": PointTask(
+            "point_offset_xz", forearm, np.array([0.02, 0.04, -0.1]), axes="xz", **GAINS
+        ),
+        "orientation": OrientationTask("orientation", robot.frame_id("head"), **GAINS),
+        "pose": PoseTask("pose", right, point=np.array([0.0, 0.05, -0.02]), **GAINS),
+        "com": ComTask("com", **GAINS),
+        "com_xz": ComTask("com_xz", axes="xz", **GAINS),
+        "posture": PostureTask("posture", q_indices, v_indices, robot.nv, **GAINS),
+    }
+
+
+POSITION_TASKS = ["point", "point_offset", "point_offset_xz", "com", "com_xz", "posture"]
+DRIFT_TASKS = ["point", "point_offset", "point_offset_xz", "orientation", "pose", "com", "com_xz"]
+
+
+def fixed_reference(task, state) -> np.ndarray:
+    return np.full(task.dim, 0.3)
+
+
+@pytest.mark.parametrize("kind", POSITION_TASKS)
+def test_jacobian_of_error_tasks(humanoid, helpers, kind):
+    task = make_tasks(humanoid, helpers)[kind]
+    state = RobotState(humanoid)
+    for seed, (q, v) in enumerate(task_states(humanoid, helpers, seed=10)):
+        state.update(q, v)
+        reference = fixed_reference(task, state) + 0.01 * seed
+
+        def value(s, reference=reference):
+            return -task.compute_error(s, reference)
+
+        expected = numeric_jacobian(state, q, v, value)
+        helpers.assert_relative(
+            task.compute_jacobian(state), expected, JACOBIAN_TOLERANCE, 1.0, kind
+        )
+
+
+@pytest.mark.parametrize("kind", ["point", "point_offset", "point_offset_xz"])
+def test_point_jacobian_matches_position_differences(humanoid, helpers, kind):
+    task = make_tasks(humanoid, helpers)[kind]
+    state = RobotState(humanoid)
+    for q, v in task_states(humanoid, helpers, seed=11, count=3):
+        state.update(q, v)
+        expected = numeric_jacobian(state, q, v, lambda s: task.position(s)[task.rows])
+        helpers.assert_relative(
+            task.compute_jacobian(state), expected, JACOBIAN_TOLERANCE, 1.0, kind
+        )
+        assert task.start_value(state) == pytest.approx(task.position(state)[task.rows])
+
+
+def test_point_offset_is_the_offset_point(humanoid_fixed, helpers):
+    robot = humanoid_fixed
+    state = RobotState(robot)
+    q, v = robot.keyframe("stand")
+    state.update(q, v)
+    point = np.array([0.03, -0.02, 0.05])
+    task = PointTask("offset", robot.frame_id("right_hand"), point, axes="xz", **GAINS)
+    placement = state.frame_placement(robot.frame_id("right_hand"))
+    assert task.position(state) == pytest.approx(placement.act(point))
+    assert task.start_value(state) == pytest.approx(placement.act(point)[[0, 2]])
+    assert task.dim == 2
+
+
+def test_orientation_jacobian_matches_rotation_differences(humanoid, helpers):
+    robot = humanoid
+    tasks = make_tasks(robot, helpers)
+    orientation, pose = tasks["orientation"], tasks["pose"]
+    state = RobotState(robot)
+    for q, v in task_states(robot, helpers, seed=12):
+        state.update(q, v)
+        rotation = numeric_jacobian(
+            state, q, v, lambda s: s.frame_placement(orientation.frame_id).rotation, angular=True
+        )
+        helpers.assert_relative(
+            orientation.compute_jacobian(state), rotation, JACOBIAN_TOLERANCE, 1.0, "orientation"
+        )
+        frame = robot.frame_id("right_hand")
+        pose_rotation = numeric_jacobian(
+            state, q, v, lambda s, frame=frame: s.frame_placement(frame).rotation, angular=True
+        )
+        pose_translation = numeric_jacobian(
+            state, q, v, lambda s: pose.translation.position(s)
+        )
+        expected = np.vstack([pose_translation, pose_rotation])
+        helpers.assert_relative(
+            pose.compute_jacobian(state), expected, JACOBIAN_TOLERANCE, 1.0, "pose"
+        )
+
+
+def test_orientation_error_is_the_rotation_to_the_reference(humanoid_fixed, helpers):
+    """e = log3(R_ref Rᵀ): rotating the frame by exp(e) about world axes reaches R_ref."""
+    robot = humanoid_fixed
+    state = RobotState(robot)
+    rng = np.random.default_rng(13)
+    task = OrientationTask("orientation", robot.frame_id("left_hand"), **GAINS, target=Hold())
+    q, v = helpers.random_state(robot, rng)
+    state.update(q, v)
+    task.start_value(state)
+    reference = np.array([0.2, -0.1, 0.3])
+    error = task.compute_error(state, reference)
+    rotation = state.frame_placement(task.frame_id).rotation
+    target = pin.exp3(reference) @ task.start_rotation
+    np.testing.assert_allclose(pin.exp3(error) @ rotation, target, atol=1e-12)
+    np.testing.assert_allclose(error, reference, atol=1e-12)  # start rotation is R itself
+    absolute = OrientationTask("absolute", task.frame_id, absolute=np.eye(3), **GAINS)
+    np.testing.assert_allclose(
+        pin.exp3(absolute.compute_error(state, None)) @ rotation, np.eye(3), atol=1e-12
+    )
+
+
+@pytest.mark.parametrize("kind", DRIFT_TASKS)
+def test_drift_is_the_rate_of_task_velocity(humanoid, helpers, kind):
+    task = make_tasks(humanoid, helpers)[kind]
+    state = RobotState(humanoid)
+    for q, v in task_states(humanoid, helpers, seed=14):
+        state.update(q, v)
+        drift = task.compute_drift(state)
+        expected = numeric_rate(state, q, v, task_velocity(task))
+        helpers.assert_relative(drift, expected, DRIFT_TOLERANCE, 1.0, kind)
+
+
+def test_point_drift_is_the_second_derivative_of_position(humanoid, helpers):
+    """The same check through positions: ẍ at zero joint acceleration."""
+    tasks = make_tasks(humanoid, helpers)
+    state = RobotState(humanoid)
+    for q, v in task_states(humanoid, helpers, seed=15, count=3):
+        state.update(q, v)
+        for kind in ("point", "point_offset_xz"):
+            task = tasks[kind]
+            expected = numeric_second_derivative(
+                state, q, v, lambda s, task=task: task.position(s)[task.rows]
+            )
+            helpers.assert_relative(task.compute_drift(state), expected, 1e-4, 1.0, kind)
+        expected = numeric_second_derivative(state, q, v, lambda s: s.com)
+        helpers.assert_relative(state.com_drift, expected, 1e-4, 1.0, "com")
+
+
+def test_posture_subset(humanoid, helpers):
+    robot = humanoid
+    names = ["waist_pitch", "left_elbow", "right_knee", "neck_yaw"]
+    q_indices, v_indices = helpers.joint_indices(robot, names)
+    task = PostureTask("posture", q_indices, v_indices, robot.nv, **GAINS)
+    state = RobotState(robot)
+    for q, v in task_states(robot, helpers, seed=16, count=2):
+        state.update(q, v)
+        jacobian = task.compute_jacobian(state)
+        assert jacobian.shape == (4, robot.nv)
+        np.testing.assert_array_equal(jacobian @ v, v[v_indices])
+        assert not task.compute_drift(state).any()
+        np.testing.assert_array_equal(task.start_value(state), q[q_indices])
+        second = numeric_second_derivative(state, q, v, lambda s: s.q[q_indices])
+        np.testing.assert_allclose(second, 0.0, atol=1e-6)
+
+
+def test_evaluation_assembles_the_command(humanoid_fixed, helpers):
+    """F* = ẍ_ref + K_p e + K_d (ẋ_ref − J v), ẋ = J v, U = ½ K_p ‖e‖²."""
+    robot = humanoid_fixed
+    rng = np.random.default_rng(17)
+    target = Sine([0.02, 0.03, 0.0], [0.5, 1.0, 2.0], [0.1, 0.0, 0.3], [0.01, 0.0, -0.02])
+    task = PointTask("hand", robot.frame_id("left_hand"), stiffness=400.0, damping=40.0,
+                     target=target)
+    state = RobotState(robot)
+    q0, v0 = helpers.near_keyframe(robot, rng)
+    state.update(q0, v0, 0.0)
+    start = task.position(state).copy()
+    task.evaluate(state)
+    q, v = helpers.near_keyframe(robot, rng)
+    state.update(q, v, 0.7)
+    evaluation = task.evaluate(state)
+    x_ref, xd_ref, xdd_ref = target.sample(0.7)
+    assert target.origin == pytest.approx(start)
+    jacobian = task.compute_jacobian(state)
+    error = x_ref - task.position(state)
+    np.testing.assert_allclose(evaluation.error, error, atol=1e-14)
+    np.testing.assert_allclose(evaluation.velocity, jacobian @ v, atol=1e-13)
+    expected = xdd_ref + 400.0 * error + 40.0 * (xd_ref - jacobian @ v)
+    np.testing.assert_allclose(evaluation.command, expected, atol=1e-10)
+    assert evaluation.potential == pytest.approx(0.5 * 400.0 * error @ error)
+    assert evaluation.activation is None
+    np.testing.assert_allclose(evaluation.reference, x_ref)
+
+
+# --- joint limits --------------------------------------------------------------------------
+
+
+def test_joint_limit_task(humanoid, helpers):
+    robot = humanoid
+    names = ["left_elbow", "right_knee", "waist_yaw"]
+    q_indices, v_indices = helpers.joint_indices(robot, names)
+    lower, upper = robot.joint_limit_arrays()
+    joint_rows = [robot.joint_names.index(name) for name in names]
+    lower, upper = lower[joint_rows], upper[joint_rows]
+    margin = 0.2
+    task = JointLimitTask(
+        "limits", q_indices, v_indices, lower, upper, margin, robot.nv, **GAINS
+    )
+    posture = PostureTask("selection", q_indices, v_indices, robot.nv, **GAINS)
+    state = RobotState(robot)
+    q, v = helpers.near_keyframe(robot, np.random.default_rng(18))
+
+    def at(values):
+        configuration = q.copy()
+        configuration[q_indices] = values
+        state.update(configuration, v)
+        return configuration
+
+    # Inside the margin of the lower limit for joint 0, of the upper for 1, outside for 2.
+    inside = np.array([lower[0] + 0.3 * margin, upper[1] - 0.5 * margin, 0.5 * (lower[2] + upper[2])])
+    configuration = at(inside)
+    np.testing.assert_array_equal(task.compute_jacobian(state), posture.compute_jacobian(state))
+    assert not task.compute_drift(state).any()
+    error = task.compute_error(state, None)
+    assert error[0] > 0.0, "the lower-limit barrier must push the joint up"
+    assert error[1] < 0.0, "the upper-limit barrier must push the joint down"
+    assert error[2] == 0.0
+    assert error[[0, 1]] == pytest.approx([0.7 * margin, -0.5 * margin])
+    # Where the barrier acts, J = −∂e/∂q: F* = K_p e is the negative gradient of U.
+    expected = numeric_jacobian(state, configuration, v, lambda s: -task.compute_error(s, None))
+    np.testing.assert_allclose(expected[:2], task.compute_jacobian(state)[:2], atol=1e-7)
+    activation = task.compute_row_activation(state)
+    assert activation == pytest.approx([1.0, 1.0, 0.0])
+    evaluation = task.evaluate(state)
+    assert evaluation.activation == pytest.approx([1.0, 1.0, 0.0])
+    command = 100.0 * error - 20.0 * (task.compute_jacobian(state) @ v)
+    np.testing.assert_allclose(evaluation.command, command, atol=1e-12)
+
+    # Sweep joint 0 from its lower limit out of the margin (and joint 1 from its upper limit):
+    # activation in [0, 1], 1 deep inside, 0 outside, non-increasing away from the limit, and
+    # continuous: refining the sweep ten times shrinks the largest step about ten times.
+    for row, limit, direction in ((0, lower[0], 1.0), (1, upper[1], -1.0)):
+
+        def sweep(count, row=row, limit=limit, direction=direction):
+            distances = np.linspace(0.0, 1.5 * margin, count)
+            values = []
+            for distance in distances:
+                sample = inside.copy()
+                sample[row] = limit + direction * distance
+                at(sample)
+                values.append(task.compute_row_activation(state)[row])
+            return distances, np.array(values)
+
+        distances, values = sweep(1501)
+        assert values.min() >= 0.0 and values.max() <= 1.0
+        assert np.all(values[distances <= 0.5 * margin] == 1.0)
+        assert np.all(values[distances >= margin] == 0.0)
+        assert np.all(np.diff(values) <= 1e-15), "activation grows toward the limit"
+        coarse = np.abs(np.diff(values)).max()
+        fine = np.abs(np.diff(sweep(15001)[1])).max()
+        assert fine <= 0.2 * coarse and fine < 0.05, f"activation jumps {fine:.3g}"
+
+
+# --- obstacle distances --------------------------------------------------------------------
+
+OBSTACLE_RADIUS = 0.05
+
+
+def obstacle_robot(helpers, base: str, placement: str):
+    """The humanoid with a sphere ~5 cm from the left hand's box at the `stand` keyframe.
+
+    "face": beside the flat side of the hand (the nearest point is on a face of the box);
+    "corner": off a corner of the box (the nearest point is a vertex, a fixed body point).
+    """
+    plain = helpers.robot("humanoid", "fixed")
+    state = RobotState(plain)
+    state.update(*plain.keyframe("stand"))
+    hand = state.frame_placement(plain.model.getFrameId("left_hand_link", pin.FrameType.BODY))
+    box_centre = np.array([0.0, 0.0, -0.08])
+    half = np.array([0.045, 0.016, 0.08])
+    gap = 0.05
+    if placement == "face":
+        local = box_centre + np.array([0.0, half[1] + gap + OBSTACLE_RADIUS, 0.0])
+    else:
+        outward = np.array([1.0, 1.0, -1.0]) / np.sqrt(3.0)
+        local = box_centre + half * np.array([1.0, 1.0, -1.0]) + (gap + OBSTACLE_RADIUS) * outward
+    centre = tuple(float(x) for x in hand.act(local))
+    obstacle = ObstacleGeometry("ball", "sphere", centre, (OBSTACLE_RADIUS,))
+    return helpers.robot("humanoid", base, (obstacle,))
+
+
+def obstacle_states(robot, helpers, seed: int, count: int = 4):
+    rng = np.random.default_rng(seed)
+    for _ in range(count):
+        q, v = helpers.near_keyframe(robot, rng, spread=0.05, speed=1.0)
+        if robot.floating:
+            v[:6] = 0.3 * rng.normal(size=6)
+        yield q, v
+
+
+def obstacle_task(robot):
+    return ObstacleTask(
+        "obstacle", robot, ["left_hand_link"], ["ball"], threshold=0.1, **GAINS
+    )
+
+
+@pytest.mark.parametrize("base", ["fixed", "floating"])
+@pytest.mark.parametrize("placement", ["face", "corner"])
+def test_obstacle_distance_jacobian(helpers, base, placement):
+    robot = obstacle_robot(helpers, base, placement)
+    task = obstacle_task(robot)
+    state = RobotState(robot)
+    state.update(*robot.keyframe("stand"))
+    assert task.distances(state)[0] == pytest.approx(0.05, abs=1e-6)
+    for q, v in obstacle_states(robot, helpers, seed=19):
+        state.update(q, v)
+        distance = task.distances(state)[0]
+        assert 0.0 < distance < task.threshold
+        expected = numeric_jacobian(state, q, v, task.distances)
+        helpers.assert_relative(task.compute_jacobian(state), expected, 1e-6, 1.0, placement)
+        error = task.compute_error(state, None)
+        assert error == pytest.approx([task.threshold - distance])
+
+
+@pytest.mark.parametrize("base", ["fixed", "floating"])
+@pytest.mark.parametrize("placement", ["face", "corner"])
+def test_obstacle_distance_drift(helpers, base, placement):
+    robot = obstacle_robot(helpers, base, placement)
+    task = obstacle_task(robot)
+    state = RobotState(robot)
+    failures = []
+    for q, v in obstacle_states(robot, helpers, seed=20):
+        state.update(q, v)
+        drift = task.compute_drift(state)
+        expected = numeric_second_derivative(state, q, v, task.distances)
+        error = helpers.relative_error(drift, expected, 1.0)
+        if error > 1e-4:
+            failures.append(f"drift {drift[0]:+.4f} vs d̈ {expected[0]:+.4f}")
+    assert not failures, f"{placement}: " + "; ".join(failures)
+
+
+def test_obstacle_activation_and_far_rows(helpers):
+    robot = obstacle_robot(helpers, "fixed", "corner")
+    task = obstacle_task(robot)
+    state = RobotState(robot)
+    state.update(*robot.keyframe("stand"))
+    # 5 cm away with a 10 cm threshold: half way in, fully active (ramp over the outer 2 cm).
+    assert task.compute_row_activation(state) == pytest.approx([1.0])
+    assert task.compute_error(state, None) == pytest.approx([0.05], abs=1e-6)
+    far = ObstacleTask("far", robot, ["right_hand_link"], ["ball"], threshold=0.1, **GAINS)
+    assert far.distances(state)[0] > 0.2
+    assert far.compute_row_activation(state) == pytest.approx([0.0])
+    assert far.compute_error(state, None) == pytest.approx([0.0])
+    assert far.evaluate(state).activation == pytest.approx([0.0])
+
+
+def test_obstacle_distances_follow_in_place_updates(helpers):
+    """A state updated with the same array (modified in place) at the same time is a new state."""
+    robot = obstacle_robot(helpers, "fixed", "corner")
+    task = obstacle_task(robot)
+    state = RobotState(robot)
+    q, v = robot.keyframe("stand")
+    q = q.copy()
+    state.update(q, v)
+    before = task.distances(state)[0]
+    q[robot.joint("left_shoulder_roll").q_index] += 0.1
+    state.update(q, v)
+    fresh = obstacle_task(robot)
+    assert task.distances(state)[0] == pytest.approx(fresh.distances(state)[0], abs=1e-9), (
+        f"stale distance {before:.5f} kept after the state changed"
+    )
+
+
+# --- effort --------------------------------------------------------------------------------
+
+
+def test_effort_task(humanoid_fixed, helpers):
+    robot = humanoid_fixed
+    task = EffortTask("effort", robot.nv, stiffness=0.0, damping=0.0)
+    state = RobotState(robot)
+    q, v = helpers.random_state(robot, np.random.default_rng(21))
+    state.update(q, v)
+    evaluation = task.evaluate(state)
+    np.testing.assert_array_equal(evaluation.jacobian, state.mass_matrix)
+    assert not evaluation.drift.any()
+    np.testing.assert_array_equal(evaluation.error, -state.bias)
+    np.testing.assert_array_equal(evaluation.command, -state.bias)
+    assert evaluation.potential == pytest.approx(0.5 * state.bias @ state.bias)
+
+
+# --- trajectories --------------------------------------------------------------------------
+
+
+def numeric_derivatives(trajectory, tau: float, step: float = 1e-5):
+    plus, _, _ = trajectory.sample(tau + step)
+    here, _, _ = trajectory.sample(tau)
+    minus, _, _ = trajectory.sample(tau - step)
+    velocity = (plus - minus) / (2.0 * step)
+    acceleration = (plus - 2.0 * here + minus) / step**2
+    return velocity, acceleration
+
+
+def test_sine_derivatives():
+    trajectory = Sine([0.04, -0.02, 0.1], [0.5, 1.3, 2.0], [0.0, 0.7, -1.1], [0.0, 0.01, -0.2])
+    trajectory.bind(np.array([0.3, -0.1, 0.8]))
+    x0, _, _ = trajectory.sample(0.0)
+    np.testing.assert_allclose(x0, [0.3, -0.1 + 0.01, 0.8 - 0.2], atol=1e-15)
+    for tau in np.linspace(0.0, 3.0, 31):
+        _, velocity, acceleration = trajectory.sample(tau)
+        numeric_velocity, numeric_acceleration = numeric_derivatives(trajectory, tau)
+        np.testing.assert_allclose(velocity, numeric_velocity, atol=1e-8)
+        np.testing.assert_allclose(acceleration, numeric_acceleration, atol=1e-4)
+
+
+@pytest.mark.parametrize("relative", [False, True])
+def test_minimum_jerk(relative):
+    times = [0.5, 1.2, 2.0]
+    values = [[0.1, -0.2], [0.4, 0.0], [0.3, 0.3]]
+    trajectory = MinimumJerk(times, values, relative=relative)
+    origin = np.array([0.2, 0.1])
+    trajectory.bind(origin)
+    offset = origin if relative else 0.0
+    x, xd, xdd = trajectory.sample(0.0)
+    np.testing.assert_allclose(x, origin)
+    assert not xd.any() and not xdd.any()
+    for time, value in zip(times, values, strict=True):
+        x, xd, xdd = trajectory.sample(time)
+        np.testing.assert_allclose(x, np.array(value) + offset, atol=1e-15)
+        np.testing.assert_allclose(xd, 0.0, atol=1e-15)
+        np.testing.assert_allclose(xdd, 0.0, atol=1e-12)
+    x, xd, _ = trajectory.sample(5.0)
+    np.testing.assert_allclose(x, np.array(values[-1]) + offset)
+    assert not xd.any()
+    for tau in np.linspace(0.01, 2.4, 97):
+        _, velocity, acceleration = trajectory.sample(tau)
+        numeric_velocity, numeric_acceleration = numeric_derivatives(trajectory, tau)
+        np.testing.assert_allclose(velocity, numeric_velocity, atol=1e-7)
+        np.testing.assert_allclose(acceleration, numeric_acceleration, atol=1e-3)
+
+
+def test_minimum_jerk_from_a_waypoint_at_zero():
+    trajectory = MinimumJerk([0.0, 1.0], [[1.0], [2.0]])
+    trajectory.bind(np.array([5.0]))  # ignored: the first waypoint is at τ = 0
+    assert trajectory.sample(0.0)[0] == pytest.approx([1.0])
+    assert trajectory.sample(0.5)[0] == pytest.approx([1.5])
+    with pytest.raises(RuntimeError):
+        MinimumJerk([1.0], [[0.0]]).sample(0.5)
+
+
+def test_hold_and_constant():
+    hold = Hold()
+    with pytest.raises(RuntimeError):
+        hold.sample(0.0)
+    hold.bind(np.array([1.0, 2.0]))
+    x, xd, xdd = hold.sample(3.0)
+    np.testing.assert_array_equal(x, [1.0, 2.0])
+    assert not xd.any() and not xdd.any()
+    constant = Constant([0.5, -0.5], relative=True)
+    constant.bind(np.array([1.0, 2.0]))
+    np.testing.assert_array_equal(constant.sample(1.0)[0], [1.5, 1.5])
+    absolute = Constant([0.5, -0.5])
+    absolute.bind(np.array([1.0, 2.0]))
+    np.testing.assert_array_equal(absolute.sample(1.0)[0], [0.5, -0.5])
+
+
+@pytest.mark.parametrize(
+    ("start", "stop", "blend"),
+    [(0.5, 2.0, 0.3), (0.0, 1.5, 0.4), (1.0, None, 0.25), (0.2, 0.7, 0.3), (0.5, 3.0, 1e-3)],
+)
+def test_schedule_activation_is_continuous(start, stop, blend):
+    schedule = Schedule(start=start, stop=stop, blend=blend)
+    times = np.linspace(-0.5, 4.0, 90001)
+    values = np.array([schedule.activation(float(time)) for time in times])
+    assert values.min() >= 0.0 and values.max() <= 1.0
+    step = times[1] - times[0]
+    slope_bound = 1.875 / blend
+    # A ramp of duration blend rises by at most its steepest slope times the step; the
+    # "from the beginning" rule (start 0) starts at 1 before time 0 would: no ramp to check.
+    jumps = np.abs(np.diff(values))
+    inside = times[1:] > 0.0 if start <= 0.0 else np.ones(len(jumps), dtype=bool)
+    assert jumps[inside].max() <= slope_bound * step * (1.0 + 1e-6) + 1e-12
+    assert values[times < start].max(initial=0.0) == 0.0
+    if stop is not None:
+        assert values[times >= stop].max() == 0.0
+        middle = 0.5 * (start + stop)
+        if stop - start >= 2 * blend:
+            assert schedule.activation(middle) == 1.0
+    else:
+        assert values[-1] == 1.0
+
+
+def test_schedule_defaults():
+    assert Schedule().activation(0.0) == 1.0
+    assert Schedule().activation(100.0) == 1.0
+    sharp = Schedule(start=1.0, stop=2.0)
+    assert sharp.activation(0.999) == 0.0
+    assert sharp.activation(1.0) == 1.0
+    assert sharp.activation(2.0) == 0.0
