@@ -10,7 +10,7 @@ import pinocchio as pin
 from wbcspec.controller import Level, PrioritizedController
 from wbcspec.robot import BaseType, load_robot
 from wbcspec.state import RobotState
-from wbcspec.tasks import ComTask, PointTask, PostureTask, PoseTask
+from wbcspec.tasks import ComTask, PointTask, PoseTask, PostureTask
 from wbcspec.trajectories import Hold
 
 

@@ -7,20 +7,20 @@ import os
 # The controller works on matrices of a few dozen rows, where BLAS threads only add overhead.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import hashlib  # noqa: E402
-import json  # noqa: E402
-import shutil  # noqa: E402
-import subprocess  # noqa: E402
-import sys  # noqa: E402
-from pathlib import Path  # noqa: E402
-from typing import Annotated  # noqa: E402
+import hashlib
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+from typing import Annotated
 
-import typer  # noqa: E402
-from rich.console import Console  # noqa: E402
-from rich.table import Table  # noqa: E402
+import typer
+from rich.console import Console
+from rich.table import Table
 
-from wbcspec import __version__  # noqa: E402
-from wbcspec.errors import SpecError, WbcError  # noqa: E402
+from wbcspec import __version__
+from wbcspec.errors import SpecError, WbcError
 
 app = typer.Typer(
     name="wbc",
@@ -176,7 +176,11 @@ def check(
             table.add_row("supports", ", ".join(supports), str(6 * len(supports)), "-", "-")
         for row in compiled.summary:
             table.add_row(
-                str(row.priority), ", ".join(row.behaviors), str(row.dim), str(row.rank), row.shadowed
+                str(row.priority),
+                ", ".join(row.behaviors),
+                str(row.dim),
+                str(row.rank),
+                row.shadowed,
             )
         out.print(table)
         _print_warnings(compiled)
@@ -207,9 +211,7 @@ def _fresh_path(path: Path) -> Path:
         counter += 1
 
 
-def _output_path(
-    behavior: Path, output: Path | None, overwrite: bool, suffix: str = ""
-) -> Path:
+def _output_path(behavior: Path, output: Path | None, overwrite: bool, suffix: str = "") -> Path:
     if output is None:
         return _fresh_path(Path("runs") / f"{behavior.stem}{suffix}.rrd")
     if output.exists() and not overwrite:
@@ -278,7 +280,9 @@ def _simulate(compiled, controller: str, duration, recording, prefix: str, quiet
 
 def _summary_table(results: dict) -> Table:
     names = list(results)
-    table = Table("behavior", "type", "priority", "unit", *[f"{name}\nrms / max / final" for name in names])
+    table = Table(
+        "behavior", "type", "priority", "unit", *[f"{name}\nrms / max / final" for name in names]
+    )
     first = results[names[0]].metrics["behaviors"]
     for index, behavior in enumerate(first):
         cells = []
@@ -288,9 +292,12 @@ def _summary_table(results: dict) -> Table:
                 cells.append("inactive")
             else:
                 cells.append(
-                    f"{entry['rms_error']:.4g} / {entry['max_error']:.4g} / {entry['final_error']:.4g}"
+                    f"{entry['rms_error']:.4g} / {entry['max_error']:.4g} / "
+                    f"{entry['final_error']:.4g}"
                 )
-        table.add_row(behavior["name"], behavior["type"], str(behavior["priority"]), behavior["unit"], *cells)
+        table.add_row(
+            behavior["name"], behavior["type"], str(behavior["priority"]), behavior["unit"], *cells
+        )
     return table
 
 
@@ -310,7 +317,9 @@ def _open_recording(path: Path | None, live: bool, compiled, controllers: list[s
 def _report_run(metrics: dict, quiet: bool) -> int:
     code = 0
     if metrics["diverged"]:
-        err.print("error: the simulation diverged (non-finite state or joint speeds above the bound)")
+        err.print(
+            "error: the simulation diverged (non-finite state or joint speeds above the bound)"
+        )
         code = 1
     if metrics.get("interrupted"):
         err.print("interrupted: the recording holds what was simulated")
@@ -326,18 +335,30 @@ def run(
     ] = None,
     controller: Annotated[
         str | None,
-        typer.Option(help="dynamically_consistent or non_dynamically_consistent (default: file's)."),
+        typer.Option(
+            help="dynamically_consistent or non_dynamically_consistent (default: file's)."
+        ),
     ] = None,
-    duration: Annotated[float | None, typer.Option(help="Simulated time [s] (default: file's).")] = None,
-    metrics: Annotated[Path | None, typer.Option(help="Write metrics as JSON to this file.")] = None,
-    no_record: Annotated[bool, typer.Option("--no-record", help="Do not write a recording.")] = False,
-    live: Annotated[bool, typer.Option(help="Also stream to a Rerun viewer while simulating.")] = False,
+    duration: Annotated[
+        float | None, typer.Option(help="Simulated time [s] (default: file's).")
+    ] = None,
+    metrics: Annotated[
+        Path | None, typer.Option(help="Write metrics as JSON to this file.")
+    ] = None,
+    no_record: Annotated[
+        bool, typer.Option("--no-record", help="Do not write a recording.")
+    ] = False,
+    live: Annotated[
+        bool, typer.Option(help="Also stream to a Rerun viewer while simulating.")
+    ] = False,
     quiet: Annotated[bool, typer.Option(help="No progress or summary output.")] = False,
     overwrite: Annotated[bool, typer.Option(help="Allow -o to replace an existing file.")] = False,
 ) -> None:
     """Simulate a behavior file in MuJoCo and record it to Rerun."""
     if controller is not None and controller not in CONTROLLER_NAMES:
-        raise _fail(f"error: unknown controller '{controller}' (valid: {', '.join(CONTROLLER_NAMES)})", 2)
+        raise _fail(
+            f"error: unknown controller '{controller}' (valid: {', '.join(CONTROLLER_NAMES)})", 2
+        )
     if duration is not None and not duration > 0:
         raise _fail("error: --duration must be positive", 2)
     try:
@@ -380,16 +401,20 @@ def run(
 @compare_app.command("controllers")
 def compare_controllers(
     file: Annotated[Path, typer.Argument(help="Behavior file to run under each controller.")],
-    controllers: Annotated[
-        str, typer.Option(help="Comma-separated controller names.")
-    ] = ",".join(CONTROLLER_NAMES),
+    controllers: Annotated[str, typer.Option(help="Comma-separated controller names.")] = ",".join(
+        CONTROLLER_NAMES
+    ),
     output: Annotated[
         Path | None, typer.Option("-o", "--output", help="Recording (.rrd); default under runs/.")
     ] = None,
     json_path: Annotated[Path | None, typer.Option("--json", help="Write metrics as JSON.")] = None,
     plot: Annotated[Path | None, typer.Option(help="Write a PNG of the errors over time.")] = None,
-    duration: Annotated[float | None, typer.Option(help="Simulated time [s] (default: file's).")] = None,
-    no_record: Annotated[bool, typer.Option("--no-record", help="Do not write a recording.")] = False,
+    duration: Annotated[
+        float | None, typer.Option(help="Simulated time [s] (default: file's).")
+    ] = None,
+    no_record: Annotated[
+        bool, typer.Option("--no-record", help="Do not write a recording.")
+    ] = False,
     quiet: Annotated[bool, typer.Option(help="No progress output.")] = False,
     overwrite: Annotated[bool, typer.Option(help="Allow -o to replace an existing file.")] = False,
 ) -> None:
@@ -446,7 +471,11 @@ def view(
     if not file.is_file():
         raise _fail(f"error: recording not found: {file}")
     viewer = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
-    if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY") and sys.platform.startswith("linux"):
+    if (
+        not os.environ.get("DISPLAY")
+        and not os.environ.get("WAYLAND_DISPLAY")
+        and sys.platform.startswith("linux")
+    ):
         raise _fail(
             f"no display here: copy {file} to a machine with one and run `rerun {file.name}` "
             f"(pip install rerun-sdk), or serve it with `rerun --web-viewer {file}`"

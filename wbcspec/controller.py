@@ -17,7 +17,8 @@ eigenvectors of J_{k|<k} A⁻¹ J_{k|<k}ᵀ with non-zero eigenvalues) when it d
 **Rank decisions** are made on B̂ = S B with each behavior's rows scaled by S = √w / (RMS of
 its whitened row norms), the inverse square root of the behavior's mean effective mass, so that
 singular values measure geometry (how much of a behavior survives the projection) and not inertia
-scale or units; the same scaling sets the weighted least-squares trade-off inside a level. Directions whose normalized singular value σ lies below ``rank_threshold`` are
+scale or units; the same scaling sets the weighted least-squares trade-off inside a level.
+Directions whose normalized singular value σ lies below ``rank_threshold`` are
 dropped, those above ten times it are kept, with a C² blend in log σ between, so a direction
 that becomes uncontrollable fades out without a torque jump. The same blend, multiplied by the
 rows' activations (schedules, barrier zones), decides how much of each direction a level removes
@@ -376,7 +377,7 @@ class PrioritizedController:
             np.concatenate([evaluation.command for _, evaluation in active]),
             activation,
             np.array([math.sqrt(task.weight) for task, _ in active]),
-            (np.cumsum([0] + dims[:-1]), np.array(dims)),
+            (np.cumsum([0, *dims[:-1]]), np.array(dims)),
         )
 
     def _eq28_force(

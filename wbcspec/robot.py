@@ -365,9 +365,9 @@ def _check_representable(m: mujoco.MjModel, path: Path) -> None:
         label = f"joint '{name_of(mujoco.mjtObj.mjOBJ_JOINT, joint_id)}'"
         if joint_type == mujoco.mjtJoint.mjJNT_BALL:
             problems.append(f"{label} is a ball joint (not supported; use three hinges)")
-        if joint_type == mujoco.mjtJoint.mjJNT_FREE and m.jnt_bodyid[joint_id] != 0:
-            if m.body_parentid[m.jnt_bodyid[joint_id]] != 0:
-                problems.append(f"{label}: a free joint must be on a body of the worldbody")
+        body = m.jnt_bodyid[joint_id]
+        if joint_type == mujoco.mjtJoint.mjJNT_FREE and body != 0 and m.body_parentid[body] != 0:
+            problems.append(f"{label}: a free joint must be on a body of the worldbody")
         if m.jnt_stiffness[joint_id] != 0:
             problems.append(f"{label} has a spring (stiffness); not supported")
     for dof in range(m.nv):
@@ -401,9 +401,7 @@ def _check_representable(m: mujoco.MjModel, path: Path) -> None:
             problems.append(f"{label} drives a joint that is not a hinge or slide")
     if problems:
         more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
-        raise RobotError(
-            f"{path}: unsupported by the dynamics model: {problems[0]}{more}"
-        )
+        raise RobotError(f"{path}: unsupported by the dynamics model: {problems[0]}{more}")
 
 
 def _rotation_from_wxyz(quat_wxyz: np.ndarray) -> np.ndarray:
@@ -434,7 +432,9 @@ def _build_robot(
         joint_id = body_joint[parent]
         placement = body_in_joint[parent] * _se3(m.body_quat[body], m.body_pos[body])
         for mj_joint in range(m.body_jntadr[body], m.body_jntadr[body] + m.body_jntnum[body]):
-            joint_name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, mj_joint) or f"joint{mj_joint}"
+            joint_name = (
+                mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, mj_joint) or f"joint{mj_joint}"
+            )
             joint_type = int(m.jnt_type[mj_joint])
             if joint_type == mujoco.mjtJoint.mjJNT_FREE:
                 # MuJoCo's free joint carries the body's world pose itself (body pos is only qpos0).
@@ -486,7 +486,9 @@ def _build_robot(
         body = int(m.site_bodyid[site])
         placement = body_in_joint[body] * _se3(m.site_quat[site], m.site_pos[site])
         model.addFrame(
-            pin.Frame(site_name, body_joint[body], body_frame[body], placement, pin.FrameType.OP_FRAME)
+            pin.Frame(
+                site_name, body_joint[body], body_frame[body], placement, pin.FrameType.OP_FRAME
+            )
         )
         site_names.append(site_name)
 

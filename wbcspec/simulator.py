@@ -66,9 +66,7 @@ class Simulator:
         for _ in range(self.substeps):
             mujoco.mj_step(self.model, self.data)
 
-    def apply_wrench(
-        self, body: str, force: np.ndarray, torque: np.ndarray | None = None
-    ) -> None:
+    def apply_wrench(self, body: str, force: np.ndarray, torque: np.ndarray | None = None) -> None:
         """Apply an external wrench at the body's centre of mass, world axes [N, N m].
 
         It stays applied until replaced or cleared with `clear_wrenches`.

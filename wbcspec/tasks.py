@@ -316,7 +316,9 @@ class PoseTask(Task):
         self.rotation = OrientationTask(name, frame_id, absolute, **gains)
 
     def start_value(self, state: RobotState) -> np.ndarray:
-        return np.concatenate((self.translation.start_value(state), self.rotation.start_value(state)))
+        return np.concatenate(
+            (self.translation.start_value(state), self.rotation.start_value(state))
+        )
 
     def compute_jacobian(self, state: RobotState) -> np.ndarray:
         return np.vstack(
@@ -446,7 +448,9 @@ class JointLimitTask(Task):
 
     def compute_row_activation(self, state: RobotState) -> np.ndarray:
         into_lower, into_upper = self._penetrations(state)
-        return smoothstep_array(np.maximum(into_lower, into_upper) / (ACTIVATION_ZONE * self.margin))
+        return smoothstep_array(
+            np.maximum(into_lower, into_upper) / (ACTIVATION_ZONE * self.margin)
+        )
 
 
 class ObstacleTask(Task):
@@ -566,7 +570,8 @@ class ObstacleTask(Task):
             omega = twist[3:]
             point_velocity = twist[:3] + np.cross(omega, lever)
             point_drift = (
-                frame_drift[:3] + np.cross(frame_drift[3:], lever)
+                frame_drift[:3]
+                + np.cross(frame_drift[3:], lever)
                 + np.cross(omega, np.cross(omega, lever))
             )
             tangential = point_velocity - normal * (normal @ point_velocity)

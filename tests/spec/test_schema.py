@@ -29,6 +29,7 @@ from wbcspec.spec.schema import (
     behavior_json_schema,
     load_behavior_spec,
 )
+from wbcspec.spec.yaml_source import load_yaml_source
 
 HERE = Path(__file__).parent
 GOOD = HERE / "good"
@@ -434,8 +435,32 @@ def test_every_field_is_described() -> None:
 @pytest.mark.parametrize("path", GOOD_FILES, ids=lambda path: path.name)
 def test_json_schema_accepts_good_files(path: Path) -> None:
     jsonschema = pytest.importorskip("jsonschema")
-    data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    # Read as YAML 1.2, like editors do (plain PyYAML would read `1e3` as a string).
+    data = load_yaml_source(path).data
     jsonschema.validate(data, behavior_json_schema())
+
+
+# Bad files whose problem the JSON Schema can express (not NaN, cross-references or sizes).
+SCHEMA_DETECTABLE = [
+    "bad_axes.yaml",
+    "bad_target.yaml",
+    "missing_field.yaml",
+    "negative_gain.yaml",
+    "negative_weight.yaml",
+    "two_gain_forms.yaml",
+    "unknown_key.yaml",
+    "unknown_type.yaml",
+    "wrong_type.yaml",
+    "yaml11_boolean.yaml",
+]
+
+
+@pytest.mark.parametrize("name", SCHEMA_DETECTABLE)
+def test_json_schema_rejects_bad_files(name: str) -> None:
+    jsonschema = pytest.importorskip("jsonschema")
+    data = load_yaml_source(BAD / name).data
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate(data, behavior_json_schema())
 
 
 # --- name suggestions ---------------------------------------------------------------------

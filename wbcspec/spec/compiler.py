@@ -379,7 +379,9 @@ def build_posture(behavior, context: _Context) -> Task | None:
         if not target.relative:
             for value in values:
                 _check_limits(value, joints, context)
-        trajectory = MinimumJerk([point.time for point in target.waypoints], values, target.relative)
+        trajectory = MinimumJerk(
+            [point.time for point in target.waypoints], values, target.relative
+        )
     else:
         trajectory = Hold()
     if trajectory is None:
@@ -610,7 +612,10 @@ def _initial_state(
                 )
             )
         q[joint.q_index] = value
-    base_fields = (("base_position", initial.base_position), ("base_orientation", initial.base_orientation))
+    base_fields = (
+        ("base_position", initial.base_position),
+        ("base_orientation", initial.base_orientation),
+    )
     for field_name, value in base_fields:
         if value is not None and not robot.floating:
             errors.append(
@@ -638,7 +643,10 @@ def _check_gains(spec: BehaviorFile, document: YamlDocument) -> list[Diagnostic]
             continue
         stiffness, damping = behavior.gains.stiffness_damping()
         frequency = math.sqrt(stiffness) / (2.0 * math.pi)
-        if frequency > limit or damping / spec.rate > 2.0 * math.pi * MAX_FREQUENCY_FRACTION_OF_RATE * 2:
+        if (
+            frequency > limit
+            or damping / spec.rate > 2.0 * math.pi * MAX_FREQUENCY_FRACTION_OF_RATE * 2
+        ):
             warnings.append(
                 Diagnostic(
                     document.location(("behaviors", index, "gains")),

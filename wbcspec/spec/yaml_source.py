@@ -206,8 +206,8 @@ class _SpecLoader(yaml.SafeLoader):
             # where the path of the alias is known.
             return _AliasPlaceholder(event.anchor, event.start_mark, event.end_mark)
         event = self.peek_event()
-        # Aliases are refused, so anchors are never looked up; forgetting a re-used anchor name
-        # spares a "duplicate anchor" error that would stop the parse before the alias errors.
+        # Aliases are refused, so anchors are never looked up. Forgetting them lets an anchor name
+        # be re-used (legal YAML) where PyYAML would stop with a "duplicate anchor" error.
         if getattr(event, "anchor", None) is not None:
             self.anchors.pop(event.anchor, None)
         self._depth += 1

@@ -1,0 +1,295 @@
+"""Recording real runs to .rrd files: the file verifies, and reads back with the expected layout."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rerun.chunk import RrdReader
+
+from wbcspec.controller import Level, PrioritizedController, Stack
+from wbcspec.recording import (
+    TIMELINE,
+    Recording,
+    RunRecorder,
+    TaskMeta,
+    controller_metadata,
+    default_blueprint,
+)
+from wbcspec.robot import Robot, load_robot
+from wbcspec.simulator import Simulator
+from wbcspec.tasks import PointTask, PostureTask
+from wbcspec.trajectories import Hold, Schedule
+
+STEPS = 200
+
+
+@pytest.fixture(scope="module")
+def robot() -> Robot:
+    return load_robot("humanoid", "fixed")
+
+
+def make_controller(
+    robot: Robot, controller: str = "dynamically_consistent", late_start: float | None = None
+) -> PrioritizedController:
+    hand = PointTask(
+        "left_hand", robot.frame_id("left_hand"), stiffness=100.0, damping=20.0, target=Hold()
+    )
+    joints = robot.joints
+    posture = PostureTask(
+        "posture",
+        [joint.q_index for joint in joints],
+        [joint.v_index for joint in joints],
+        robot.nv,
+        stiffness=50.0,
+        damping=14.0,
+        target=Hold(),
+    )
+    first_level = [hand]
+    if late_start is not None:
+        first_level.append(
+            PointTask(
+                "right_hand",
+                robot.frame_id("right_hand"),
+                stiffness=100.0,
+                damping=20.0,
+                target=Hold(),
+                schedule=Schedule(start=late_start),
+            )
+        )
+    return PrioritizedController(
+        robot, [Level(0, first_level), Level(1, [posture])], controller=controller
+    )
+
+
+def simulate(
+    recorder: RunRecorder, robot: Robot, controller: PrioritizedController, steps: int = STEPS
+) -> tuple[Simulator, list[float], list[int]]:
+    """Run the closed loop, recording every tick.
+
+    Returns:
+        The simulator, the cost of each log_step [s] and the first level's rank at each step.
+    """
+    stack = Stack(robot, controller)
+    simulator = Simulator(robot)
+    simulator.reset(*robot.neutral())
+    costs, ranks = [], []
+    for _ in range(steps):
+        q, v = simulator.state()
+        output = stack.tick(q, v, simulator.time)
+        start = time.perf_counter()
+        recorder.log_step(simulator.time, simulator.data, output)
+        costs.append(time.perf_counter() - start)
+        ranks.append(output.levels[0].rank)
+        simulator.step(output.torque)
+    return simulator, costs, ranks
+
+
+def rerun_command() -> list[str]:
+    executable = Path(sys.executable).parent / "rerun"
+    if executable.exists():
+        return [str(executable)]
+    found = shutil.which("rerun")
+    return [found] if found else [sys.executable, "-m", "rerun"]
+
+
+def verify(path: Path) -> None:
+    result = subprocess.run(
+        [*rerun_command(), "rrd", "verify", str(path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+
+
+def read_chunks(path: Path) -> dict[tuple[str, bool], list]:
+    """Record batches per (entity path, static)."""
+    chunks: dict[tuple[str, bool], list] = defaultdict(list)
+    for chunk in RrdReader(path).stream().to_chunks():
+        chunks[(chunk.entity_path, chunk.is_static)].append(chunk.to_record_batch())
+    return chunks
+
+
+def column(batches: list, name: str) -> list:
+    values = []
+    for batch in batches:
+        values.extend(batch.column(name).to_pylist())
+    return values
+
+
+def scalar_series(chunks: dict, path: str) -> tuple[np.ndarray, np.ndarray]:
+    """(sim_time [s], value) of a scalar entity, sorted by time."""
+    batches = chunks[(path, False)]
+    times = np.array([t.total_seconds() for t in column(batches, TIMELINE)])
+    values = np.array([row[0] for row in column(batches, "Scalars:scalars")], dtype=float)
+    order = np.argsort(times, kind="stable")
+    return times[order], values[order]
+
+
+def test_single_run_verifies_and_reads_back(robot: Robot, tmp_path: Path) -> None:
+    path = tmp_path / "x.rrd"
+    controller = make_controller(robot, late_start=0.05)
+    tasks, levels = controller_metadata(controller)
+    recording = Recording(path, properties={"behavior": "name: test\n", "sha256": "0" * 64})
+    try:
+        recorder = recording.run("", robot, tasks, levels, flush_every=64)
+        simulator, costs, ranks = simulate(recorder, robot, controller)
+    finally:
+        recording.close()
+    verify(path)
+    chunks = read_chunks(path)
+    entities = {entity for entity, _ in chunks}
+
+    # Bodies: a transform per step, geometry once (static) under them.
+    body = "/world/left_hand_link"
+    assert (body, False) in chunks
+    assert sum(batch.num_rows for batch in chunks[(body, False)]) == STEPS
+    assert "Transform3D:translation" in chunks[(body, False)][0].schema.names
+    assert ("/world/left_hand_link/left_hand_geom", True) in chunks
+    assert ("/world/world/floor", True) in chunks
+    assert ("/world/pelvis_link", True) in chunks  # welded to the world: one static pose
+    times = np.array([t.total_seconds() for t in column(chunks[(body, False)], TIMELINE)])
+    np.testing.assert_allclose(np.sort(times), np.arange(STEPS) * simulator.timestep, atol=1e-9)
+
+    for entity in (
+        "/behaviors/left_hand/error",
+        "/behaviors/left_hand/potential",
+        "/behaviors/left_hand/reference/0",
+        "/behaviors/posture/error",
+        "/behaviors/right_hand/error",
+        "/levels/0/rank",
+        "/levels/1/dropped",
+        "/levels/1/min_singular_value",
+        "/saturation",
+        f"/torques/{robot.joints[0].name}",
+    ):
+        assert entity in entities, entity
+    assert ("/behaviors/left_hand/target", False) in chunks
+    assert ("/behaviors/left_hand/current", False) in chunks
+    assert any(entity.startswith("/__properties") for entity in entities)
+
+    times, error = scalar_series(chunks, "/behaviors/left_hand/error")
+    assert len(times) == STEPS
+    assert np.all(np.isfinite(error)) and error.max() < 0.05
+    # A behavior whose schedule has not begun is NaN until it starts.
+    times, late = scalar_series(chunks, "/behaviors/right_hand/error")
+    assert np.all(np.isnan(late[times < 0.05 - 1e-9]))
+    assert np.all(np.isfinite(late[times > 0.05 + 1e-9]))
+    _, rank = scalar_series(chunks, "/levels/0/rank")
+    np.testing.assert_array_equal(rank, ranks)
+
+    mean_cost = float(np.mean(costs)) * 1e6
+    median_cost = float(np.median(costs)) * 1e6
+    print(f"\nlog_step: mean {mean_cost:.1f} µs (incl. flushes), median {median_cost:.1f} µs")
+
+
+def test_transforms_match_mujoco(robot: Robot, tmp_path: Path) -> None:
+    """Per-step transforms are MuJoCo's xpos and xquat, the quaternion reordered to x, y, z, w."""
+    path = tmp_path / "pose.rrd"
+    controller = make_controller(robot)
+    tasks, levels = controller_metadata(controller)
+    recording = Recording(path)
+    recorder = recording.run("", robot, tasks, levels)
+    stack = Stack(robot, controller)
+    simulator = Simulator(robot)
+    simulator.reset(*robot.neutral())
+    body_id = robot.mj_body_id("left_hand_link")
+    expected = {}
+    for _ in range(30):
+        q, v = simulator.state()
+        output = stack.tick(q, v, simulator.time)
+        recorder.log_step(simulator.time, simulator.data, output)
+        xpos = simulator.data.xpos[body_id].copy()
+        w, x, y, z = simulator.data.xquat[body_id]
+        expected[round(simulator.time, 9)] = (xpos, np.array([x, y, z, w]))
+        simulator.step(np.ones(robot.nv) * 5.0)  # some motion
+    recording.close()
+    chunks = read_chunks(path)
+    batches = chunks[("/world/left_hand_link", False)]
+    times = [t.total_seconds() for t in column(batches, TIMELINE)]
+    translations = column(batches, "Transform3D:translation")
+    quaternions = column(batches, "Transform3D:quaternion")
+    for time_, translation, quaternion in zip(times, translations, quaternions, strict=True):
+        xpos, xyzw = expected[round(time_, 9)]
+        np.testing.assert_allclose(translation[0], xpos, atol=1e-6)
+        np.testing.assert_allclose(quaternion[0], xyzw, atol=1e-6)
+
+
+def test_two_runs_in_one_file(robot: Robot, tmp_path: Path) -> None:
+    path = tmp_path / "compare.rrd"
+    runs = ["dynamically_consistent", "non_dynamically_consistent"]
+    recording = Recording(path, blueprint_runs=runs, properties={"controllers": ", ".join(runs)})
+    try:
+        for name in runs:
+            controller = make_controller(robot, name)
+            tasks, levels = controller_metadata(controller)
+            simulate(recording.run(name, robot, tasks, levels), robot, controller, steps=100)
+    finally:
+        recording.close()
+    verify(path)
+    entities = {entity for entity, _ in read_chunks(path)}
+    for name in runs:
+        assert f"/{name}/world/left_hand_link" in entities
+        assert f"/{name}/behaviors/left_hand/error" in entities
+        assert f"/{name}/behaviors/posture/error" in entities
+        assert f"/{name}/levels/0/rank" in entities
+    assert not any(entity.startswith("/world") for entity in entities)
+    blueprints = RrdReader(path).blueprints()
+    assert len(blueprints) == 1
+
+
+def test_interrupted_run_leaves_a_valid_file(robot: Robot, tmp_path: Path) -> None:
+    """Ctrl-C in the loop: close() from the finally block still writes a complete file."""
+    path = tmp_path / "interrupted.rrd"
+    controller = make_controller(robot)
+    tasks, levels = controller_metadata(controller)
+    recording = Recording(path)
+    recorder = recording.run("", robot, tasks, levels, flush_every=50)
+    stack = Stack(robot, controller)
+    simulator = Simulator(robot)
+    simulator.reset(*robot.neutral())
+    with pytest.raises(KeyboardInterrupt):
+        try:
+            for step in range(1000):
+                q, v = simulator.state()
+                output = stack.tick(q, v, simulator.time)
+                recorder.log_step(simulator.time, simulator.data, output)
+                simulator.step(output.torque)
+                if step == 76:
+                    raise KeyboardInterrupt
+        finally:
+            recording.close()
+    recording.close()  # idempotent
+    verify(path)
+    times, _ = scalar_series(read_chunks(path), "/behaviors/left_hand/error")
+    assert len(times) == 77
+
+
+def test_markers_and_metadata(robot: Robot, tmp_path: Path) -> None:
+    path = tmp_path / "markers.rrd"
+    meta = [TaskMeta("left_hand", "position", "m", 3, 0)]
+    with Recording(path) as recording:
+        recorder = recording.run("run", robot, meta, [0])
+        for k in range(5):
+            recorder.log_markers(0.01 * k, "support polygon", np.zeros((4, 3)) + k)
+    verify(path)
+    chunks = read_chunks(path)
+    batches = chunks[("/run/world/markers/support\\ polygon", False)]
+    assert sum(batch.num_rows for batch in batches) == 5
+    tasks, levels = controller_metadata(make_controller(robot))
+    assert [task.name for task in tasks] == ["left_hand", "posture"]
+    assert tasks[1].dim == len(robot.joints) and tasks[0].type_name == "position"
+    assert levels == [0, 1]
+
+
+def test_blueprint_and_arguments(tmp_path: Path) -> None:
+    assert default_blueprint(["a", "b"]) is not None
+    with pytest.raises(ValueError):
+        Recording(None)
