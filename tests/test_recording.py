@@ -185,9 +185,33 @@ def test_single_run_verifies_and_reads_back(robot: Robot, tmp_path: Path) -> Non
     _, rank = scalar_series(chunks, "/levels/0/rank")
     np.testing.assert_array_equal(rank, ranks)
 
-    mean_cost = float(np.mean(costs)) * 1e6
-    median_cost = float(np.median(costs)) * 1e6
-    print(f"\nlog_step: mean {mean_cost:.1f} µs (incl. flushes), median {median_cost:.1f} µs")
+
+def test_log_step_cost(robot: Robot, tmp_path: Path) -> None:
+    """Print what recording adds per step (not asserted: timing depends on the machine)."""
+    steps = 1500
+    controller = make_controller(robot)
+    tasks, levels = controller_metadata(controller)
+    recording = Recording(tmp_path / "cost.rrd")
+    recorder = recording.run("", robot, tasks, levels)
+    start = time.perf_counter()
+    _, costs, _ = simulate(recorder, robot, controller, steps=steps)
+    loop = (time.perf_counter() - start) / steps - float(np.mean(costs))
+    start = time.perf_counter()
+    recording.close()
+    close = time.perf_counter() - start
+    costs_us = np.array(costs) * 1e6
+    flushes = costs_us[recorder_flush_steps(steps)]
+    amortized = (costs_us.sum() + close * 1e6) / steps
+    print(
+        f"\nlog_step: median {np.median(costs_us):.1f} µs buffering, "
+        f"flush of 500 steps {np.mean(flushes) / 1e3:.1f} ms, "
+        f"amortized {amortized:.1f} µs/step with close; simulation+control loop "
+        f"{loop * 1e6:.0f} µs/step"
+    )
+
+
+def recorder_flush_steps(steps: int, every: int = 500) -> np.ndarray:
+    return np.arange(every - 1, steps, every)
 
 
 def test_transforms_match_mujoco(robot: Robot, tmp_path: Path) -> None:

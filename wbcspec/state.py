@@ -48,6 +48,8 @@ class RobotState:
         self._com_moving_fraction = moving_mass / (moving_mass + fixed.mass)
         self._com_fixed_part = fixed.mass * fixed.lever / (moving_mass + fixed.mass)
         self.time = 0.0
+        # Counts updates, so that tasks caching per-state work can tell states apart.
+        self.revision = 0
         self.q = pin.neutral(robot.model)
         self.v = np.zeros(robot.nv)
         self.mass_matrix = np.eye(robot.nv)
@@ -69,6 +71,7 @@ class RobotState:
         """
         model, data = self.model, self.data
         self.time = time
+        self.revision += 1
         self.q = q
         self.v = v
         self.mass_matrix = pin.crba(model, data, q)

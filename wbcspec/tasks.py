@@ -460,8 +460,8 @@ class ObstacleTask(Task):
     obstacle's, from MuJoCo's geometry (``mj_geomDistance``). With n the unit vector from the
     obstacle's nearest point to the body's, and p the body's nearest point (moving with the
     body), ḋ = nᵀ J_p v, and the drift is nᵀ (J̇_p v) + ‖(I − n nᵀ) ṗ‖² / (d + ρ), the
-    curvature term of a point moving about a sphere of radius ρ (the obstacle's bounding
-    radius, exact for sphere obstacles). The potential U = ½ K_p (threshold − d)² acts only
+    curvature term of a point moving about a sphere of radius ρ (exact for sphere obstacles;
+    ρ = ∞ for other shapes, exact on their flat faces). The potential U = ½ K_p (threshold − d)² acts only
     inside the threshold; a row's activation rises smoothly from 0 at (1 + `ACTIVATION_ZONE`)
     threshold to 1 at the threshold.
 
@@ -496,7 +496,8 @@ class ObstacleTask(Task):
             geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] == body_id]
             obstacle_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, obstacle)
             frame_id = robot.model.getFrameId(body, pin.FrameType.BODY)
-            radius = float(m.geom_rbound[obstacle_geom])
+            # Curvature of the obstacle's surface: a sphere's radius; flat faces have none.
+            radius = np.inf
             if m.geom_type[obstacle_geom] == mujoco.mjtGeom.mjGEOM_SPHERE:
                 radius = float(m.geom_size[obstacle_geom, 0])
             self.pairs.append((geoms, obstacle_geom, frame_id, radius))
@@ -508,7 +509,7 @@ class ObstacleTask(Task):
 
     def _measure(self, state: RobotState) -> None:
         """Nearest distances and points at the state (cached per state)."""
-        stamp = (id(state.q), state.time)
+        stamp = (id(state), state.revision)
         if stamp == self._stamp:
             return
         self._stamp = stamp

@@ -1,0 +1,410 @@
+"""Properties of the prioritized controller (Khatib, Sentis, Park & Warren 2004) on the humanoid.
+
+Notation: A mass matrix, h bias, Γ_k the generalized force of level k (`LevelDiagnostics.torque`),
+v̇ = A⁻¹ (Γ − h) with Γ the commanded (unsaturated) torque. The fixed-base humanoid is used
+throughout, so every coordinate is actuated and Γ is realized exactly in simulation unless it
+saturates.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from wbcspec.controller import Level, PrioritizedController
+from wbcspec.simulator import Simulator
+from wbcspec.state import RobotState
+from wbcspec.tasks import (
+    ComTask,
+    JointLimitTask,
+    OrientationTask,
+    PointTask,
+    PoseTask,
+    PostureTask,
+)
+from wbcspec.trajectories import Constant, Hold, Sine
+
+DC = "dynamically_consistent"
+EQ28 = "non_dynamically_consistent"
+ARM_JOINTS = [
+    "left_shoulder_pitch",
+    "left_shoulder_roll",
+    "left_shoulder_yaw",
+    "left_elbow",
+    "left_wrist_pitch",
+    "left_wrist_roll",
+]
+
+seeds = st.integers(min_value=0, max_value=2**32 - 1)
+property_settings = settings(derandomize=True, max_examples=25, deadline=None)
+
+
+# --- the four-level stack ------------------------------------------------------------------
+
+
+def four_level_stack(robot, helpers, controller=DC, zero_weight_extra=False):
+    """Left hand, right hand, CoM, posture over all joints: one behavior per level."""
+    q_indices, v_indices = helpers.joint_indices(robot)
+    hand_gains = {"stiffness": 400.0, "damping": 40.0}
+    levels = [
+        Level(0, [PointTask("left_hand", robot.frame_id("left_hand"), target=Hold(),
+                            **hand_gains)]),
+        Level(1, [PointTask("right_hand", robot.frame_id("right_hand"), target=Hold(),
+                            **hand_gains)]),
+        Level(2, [ComTask("com", stiffness=100.0, damping=20.0, target=Hold())]),
+        Level(3, [PostureTask("posture", q_indices, v_indices, robot.nv, stiffness=100.0,
+                              damping=20.0, target=Hold())]),
+    ]
+    if zero_weight_extra:
+        levels[2].tasks.append(
+            PointTask("extra", robot.frame_id("head"), np.array([0.05, 0.0, 0.02]),
+                      stiffness=400.0, damping=40.0, weight=0.0, target=Hold())
+        )
+    return PrioritizedController(robot, levels, controller=controller)
+
+
+def bound_and_evaluated(robot, helpers, seed, controller=DC, zero_weight_extra=False):
+    """The stack with targets bound at one state near `stand`, computed at another.
+
+    Returns the controller's output, the state it was computed at and the controller.
+    """
+    rng = np.random.default_rng(seed)
+    controller_object = four_level_stack(robot, helpers, controller, zero_weight_extra)
+    start = RobotState(robot)
+    start.update(*helpers.near_keyframe(robot, rng, spread=0.1, speed=0.0))
+    controller_object.compute(start)  # binds every Hold() target at the start state
+    state = RobotState(robot)
+    state.update(*helpers.near_keyframe(robot, rng, spread=0.1, speed=0.5), time=0.01)
+    return controller_object.compute(state), state, controller_object
+
+
+def level_jacobians(output, controller) -> list[np.ndarray]:
+    return [
+        np.vstack([output.evaluations[task.name].jacobian for task in level.tasks])
+        for level in controller.levels
+    ]
+
+
+def assert_no_acceleration_of_higher_levels(output, state, controller):
+    """‖J_i A⁻¹ Γ_j‖ ≤ 1e-9 ‖J_i‖ ‖A⁻¹‖ ‖Γ_j‖ for every level j below level i."""
+    inverse = state.inverse_mass_matrix
+    inverse_norm = np.linalg.norm(inverse, 2)
+    jacobians = level_jacobians(output, controller)
+    remainder = output.commanded - sum(level.torque for level in output.levels)
+    torques = [level.torque for level in output.levels]
+    for i, jacobian in enumerate(jacobians):
+        # The null-space remainder (damping and gravity of free directions) counts as lowest.
+        for j, torque in [*list(enumerate(torques))[i + 1 :], (len(torques), remainder)]:
+            induced = np.linalg.norm(jacobian @ inverse @ torque)
+            scale = np.linalg.norm(jacobian, 2) * inverse_norm * np.linalg.norm(torque)
+            assert induced <= 1e-9 * scale + 1e-300, (
+                f"level {j} accelerates level {i}: {induced:.3e} (scale {scale:.3e})"
+            )
+
+
+@property_settings
+@given(seed=seeds)
+def test_lower_levels_do_not_accelerate_higher_levels(humanoid_fixed, helpers, seed):
+    output, state, controller = bound_and_evaluated(humanoid_fixed, helpers, seed, DC)
+    assert_no_acceleration_of_higher_levels(output, state, controller)
+
+
+@property_settings
+@given(seed=seeds)
+def test_eq28_lower_levels_do_not_accelerate_higher_levels(humanoid_fixed, helpers, seed):
+    output, state, controller = bound_and_evaluated(humanoid_fixed, helpers, seed, EQ28)
+    assert_no_acceleration_of_higher_levels(output, state, controller)
+
+
+def task_acceleration(output, state, name):
+    """J v̇ + J̇ v with v̇ = A⁻¹ (Γ_commanded − h), and a round-off scale for it."""
+    evaluation = output.evaluations[name]
+    jacobian = evaluation.jacobian
+    inverse = state.inverse_mass_matrix
+    acceleration = jacobian @ inverse @ (output.commanded - state.bias) + evaluation.drift
+    scale = (
+        np.linalg.norm(jacobian, 2)
+        * np.linalg.norm(inverse, 2)
+        * (np.linalg.norm(output.commanded) + np.linalg.norm(state.bias))
+        + np.linalg.norm(evaluation.drift)
+        + np.linalg.norm(evaluation.command)
+    )
+    return acceleration, scale
+
+
+@property_settings
+@given(seed=seeds)
+def test_full_rank_levels_get_their_commanded_acceleration(humanoid_fixed, helpers, seed):
+    output, state, _ = bound_and_evaluated(humanoid_fixed, helpers, seed, DC)
+    for name, level in zip(["left_hand", "right_hand", "com"], output.levels, strict=False):
+        assert level.rank == level.dim == 3 and level.dropped == 0, name
+        evaluation = output.evaluations[name]
+        assert np.linalg.norm(evaluation.error) > 0.0, "targets must be bound elsewhere"
+        acceleration, scale = task_acceleration(output, state, name)
+        miss = np.linalg.norm(acceleration - evaluation.command)
+        assert miss <= 1e-8 * scale, f"{name}: ‖J v̇ + J̇ v − F*‖ = {miss:.3e}, scale {scale:.3e}"
+
+
+@property_settings
+@given(seed=seeds)
+def test_conflicting_posture_level(humanoid_fixed, helpers, seed):
+    """The posture over all 29 joints keeps the 20 directions the hands and CoM leave free.
+
+    Its acceleration is the least-squares best that the torques not disturbing the levels above
+    can give: the remaining residual is orthogonal to every such achievable acceleration, and the
+    level moves the posture's acceleration toward F* (the residual shrinks).
+    """
+    robot = humanoid_fixed
+    output, state, _ = bound_and_evaluated(robot, helpers, seed, DC)
+    posture = output.levels[3]
+    above = 9
+    assert posture.dim == robot.nv == 29
+    assert posture.dropped == posture.dim - (robot.nv - above)
+    assert posture.rank == robot.nv - above
+    evaluation = output.evaluations["posture"]
+    inverse = state.inverse_mass_matrix
+    jacobian_above = np.vstack([output.evaluations[n].jacobian for n in
+                                ("left_hand", "right_hand", "com")])
+    # Torques that do not accelerate the levels above: null space of J_above A⁻¹.
+    _, singular, vt = np.linalg.svd(jacobian_above @ inverse)
+    assert singular.min() > 1e-6 * singular.max()
+    allowed = vt[above:].T
+    achievable = evaluation.jacobian @ inverse @ allowed
+    torque_above = sum(level.torque for level in output.levels[:3])
+    before = evaluation.command - (
+        evaluation.jacobian @ inverse @ (torque_above - state.bias) + evaluation.drift
+    )
+    after = evaluation.command - task_acceleration(output, state, "posture")[0]
+    scale = np.linalg.norm(achievable, 2) * np.linalg.norm(before)
+    assert np.linalg.norm(achievable.T @ after) <= 1e-9 * scale
+    change = before - after
+    assert change @ before > 0.0
+    assert np.linalg.norm(after) < np.linalg.norm(before)
+
+
+@property_settings
+@given(seed=seeds)
+def test_zero_weight_equals_absence(humanoid_fixed, helpers, seed):
+    without, _, _ = bound_and_evaluated(humanoid_fixed, helpers, seed, DC)
+    with_extra, _, _ = bound_and_evaluated(humanoid_fixed, helpers, seed, DC, True)
+    assert "extra" in with_extra.evaluations
+    difference = np.linalg.norm(with_extra.commanded - without.commanded)
+    assert difference <= 1e-10 * max(np.linalg.norm(without.commanded), 1.0)
+    for a, b in zip(with_extra.levels, without.levels, strict=True):
+        np.testing.assert_allclose(a.torque, b.torque, rtol=0, atol=1e-10 * (1 + np.abs(b.torque).max()))
+
+
+def test_eq28_does_not_give_lower_levels_their_acceleration(humanoid_fixed, helpers):
+    """Eq. (28) ignores the acceleration the levels above induce: the property above is specific
+    to the dynamically consistent controller (and the check can tell them apart)."""
+    misses = []
+    for seed in range(5):
+        output, state, _ = bound_and_evaluated(humanoid_fixed, helpers, seed, EQ28)
+        acceleration, scale = task_acceleration(output, state, "com")
+        misses.append(np.linalg.norm(acceleration - output.evaluations["com"].command) / scale)
+    assert min(misses) > 1e-4, misses
+
+
+# --- simulated stability of random stacks --------------------------------------------------
+
+RANDOM_STACKS = 20
+RANDOM_STACK_SECONDS = 1.0
+
+
+def random_stack(robot, helpers, rng):
+    """2-5 levels of random behaviors: random frames (sites and bodies, the welded pelvis
+    included), duplicate behaviors, posture subsets, conflicting relative targets."""
+    frames = robot.frame_names
+    joints = robot.joint_names
+    built = []
+
+    def target(dim):
+        choice = rng.integers(3)
+        if choice == 0:
+            return Hold()
+        if choice == 1:
+            return Constant(rng.uniform(-0.1, 0.1, dim), relative=True)
+        return Sine(rng.uniform(-0.05, 0.05, dim), rng.uniform(0.2, 1.5, dim),
+                    np.zeros(dim), np.zeros(dim))
+
+    def gains():
+        stiffness = float(rng.uniform(50.0, 400.0))
+        return {"stiffness": stiffness, "damping": 2.0 * np.sqrt(stiffness)}
+
+    def behavior(index):
+        name = f"b{index}"
+        kind = rng.integers(7)
+        if built and kind == 6:  # a duplicate of an earlier behavior: a singular stack
+            original = built[int(rng.integers(len(built)))]
+            return original[0](f"{name}_dup_of_{original[1]}")
+        if kind <= 1:
+            frame = robot.frame_id(frames[int(rng.integers(len(frames)))])
+            axes = ["xyz", "xy", "z", "xz", "y"][int(rng.integers(5))]
+            point = rng.uniform(-0.05, 0.05, 3) if rng.random() < 0.5 else None
+            parameters = (gains(), target(len(axes)))
+
+            def make(n, frame=frame, axes=axes, point=point, parameters=parameters):
+                return PointTask(n, frame, point, axes, target=parameters[1], **parameters[0])
+        elif kind == 2:
+            frame = robot.frame_id(frames[int(rng.integers(len(frames)))])
+            parameters = gains()
+
+            def make(n, frame=frame, parameters=parameters):
+                return OrientationTask(n, frame, target=Hold(), **parameters)
+        elif kind == 3:
+            frame = robot.frame_id(frames[int(rng.integers(len(frames)))])
+            parameters = gains()
+
+            def make(n, frame=frame, parameters=parameters):
+                return PoseTask(n, frame, target=Hold(), **parameters)
+        elif kind == 4:
+            axes = ["xyz", "xy", "z"][int(rng.integers(3))]
+            parameters = (gains(), target(len(axes)))
+
+            def make(n, axes=axes, parameters=parameters):
+                return ComTask(n, axes, target=parameters[1], **parameters[0])
+        else:
+            count = int(rng.integers(1, len(joints) + 1))
+            names = list(rng.choice(joints, size=count, replace=False))
+            q_indices, v_indices = helpers.joint_indices(robot, names)
+            parameters = (gains(), target(count))
+
+            def make(n, q_indices=q_indices, v_indices=v_indices, parameters=parameters):
+                return PostureTask(n, q_indices, v_indices, robot.nv, target=parameters[1],
+                                   **parameters[0])
+        built.append((make, name))
+        return make(name)
+
+    levels = []
+    index = 0
+    if rng.random() < 0.5:
+        q_indices, v_indices = helpers.joint_indices(robot)
+        lower, upper = robot.joint_limit_arrays()
+        levels.append(Level(0, [JointLimitTask("limits", q_indices, v_indices, lower, upper,
+                                               0.1, robot.nv, stiffness=200.0, damping=30.0)]))
+    for _ in range(int(rng.integers(2, 6))):
+        tasks = []
+        for _ in range(int(rng.integers(1, 4))):
+            tasks.append(behavior(index))
+            index += 1
+        for task in tasks:
+            task.weight = float(rng.choice([0.0, 0.1, 1.0, 10.0]))
+        levels.append(Level(len(levels), tasks))
+    controller = DC if rng.random() < 0.7 else EQ28
+    return PrioritizedController(robot, levels, controller=controller)
+
+
+@pytest.mark.parametrize("seed", range(RANDOM_STACKS))
+def test_random_stacks_stay_finite_and_slow(humanoid_fixed, helpers, seed):
+    robot = humanoid_fixed
+    rng = np.random.default_rng(1000 + seed)
+    controller = random_stack(robot, helpers, rng)
+    simulator = Simulator(robot)
+    q, v = helpers.near_keyframe(robot, rng, spread=0.05, speed=0.2)
+    simulator.reset(q, v)
+    state = RobotState(robot)
+    fastest = 0.0
+    for _ in range(int(RANDOM_STACK_SECONDS / simulator.timestep)):
+        q, v = simulator.state()
+        state.update(q, v, simulator.time)
+        output = controller.compute(state)
+        assert np.all(np.isfinite(output.commanded)), f"NaN torque at t={simulator.time:.3f}"
+        simulator.step(output.torque)
+        fastest = max(fastest, float(np.abs(simulator.data.qvel).max()))
+        assert np.all(np.isfinite(simulator.data.qpos)), f"NaN state at t={simulator.time:.3f}"
+    assert fastest < 50.0, f"joint speed reached {fastest:.1f} rad/s"
+    warnings = [int(simulator.data.warning[i].number) for i in range(len(simulator.data.warning))]
+    assert not any(warnings), f"MuJoCo warnings {warnings}"
+
+
+# --- the paper's experiments ---------------------------------------------------------------
+
+
+def run_elbow_oscillation(robot, helpers, controller, seconds=4.0):
+    """Level 0 hand held, level 1 elbow oscillating along y, level 2 posture held."""
+    q_indices, v_indices = helpers.joint_indices(robot)
+    hand = PointTask("hand", robot.frame_id("left_hand"), stiffness=400.0, damping=40.0,
+                     target=Hold())
+    elbow = PointTask("elbow", robot.frame_id("left_elbow"), axes="y", stiffness=400.0,
+                      damping=40.0, target=Sine([0.04], [0.5], [0.0], [0.0]))
+    posture = PostureTask("posture", q_indices, v_indices, robot.nv, stiffness=100.0,
+                          damping=20.0, target=Hold())
+    stack = PrioritizedController(
+        robot, [Level(0, [hand]), Level(1, [elbow]), Level(2, [posture])], controller=controller
+    )
+    simulator = Simulator(robot)
+    simulator.reset_keyframe("stand")
+    state = RobotState(robot)
+    errors, hand_motion, saturated = [], 0.0, 0
+    hand_start = None
+    for _ in range(int(seconds / simulator.timestep)):
+        q, v = simulator.state()
+        state.update(q, v, simulator.time)
+        output = stack.compute(state)
+        errors.append(float(output.evaluations["elbow"].error[0]))
+        position = hand.position(state).copy()
+        hand_start = position if hand_start is None else hand_start
+        hand_motion = max(hand_motion, float(np.linalg.norm(position - hand_start)))
+        saturated += bool(output.saturated.any())
+        simulator.step(output.torque)
+    rms = float(np.sqrt(np.mean(np.square(errors))))
+    return rms, hand_motion, saturated
+
+
+def test_paper_elbow_oscillation_with_the_hand_fixed(humanoid_fixed, helpers):
+    consistent = run_elbow_oscillation(humanoid_fixed, helpers, DC)
+    eq28 = run_elbow_oscillation(humanoid_fixed, helpers, EQ28)
+    report = (
+        f"elbow RMS error: dynamically consistent {consistent[0] * 1e3:.3f} mm, "
+        f"eq. 28 {eq28[0] * 1e3:.3f} mm; hand motion {consistent[1] * 1e3:.3f} / "
+        f"{eq28[1] * 1e3:.3f} mm; saturated ticks {consistent[2]} / {eq28[2]}"
+    )
+    assert consistent[0] <= 0.25 * eq28[0], report
+    assert consistent[1] < 2e-3 and eq28[1] < 2e-3, report
+
+
+def run_conflicting_posture(robot, helpers, controller, seconds=3.0):
+    """Level 0 hand held, level 1 posture with a target that conflicts with the hand."""
+    q_indices, v_indices = helpers.joint_indices(robot)
+    q_stand, _ = robot.keyframe("stand")
+    goal = q_stand.copy()
+    for name in ARM_JOINTS:
+        joint = robot.joint(name)
+        # +0.4 rad on every left-arm joint, except the elbow (0.05 rad from its upper limit).
+        goal[joint.q_index] += -0.4 if name == "left_elbow" else 0.4
+        assert joint.lower < goal[joint.q_index] < joint.upper
+    hand = PointTask("hand", robot.frame_id("left_hand"), stiffness=400.0, damping=40.0,
+                     target=Hold())
+    posture = PostureTask("posture", q_indices, v_indices, robot.nv, stiffness=100.0,
+                          damping=20.0, target=Constant(goal[q_indices]))
+    stack = PrioritizedController(robot, [Level(0, [hand]), Level(1, [posture])],
+                                  controller=controller)
+    simulator = Simulator(robot)
+    simulator.reset_keyframe("stand")
+    state = RobotState(robot)
+    errors, hand_motion, hand_start = [], 0.0, None
+    for _ in range(int(seconds / simulator.timestep)):
+        q, v = simulator.state()
+        state.update(q, v, simulator.time)
+        output = stack.compute(state)
+        errors.append(float(np.linalg.norm(output.evaluations["posture"].error)))
+        position = hand.position(state).copy()
+        hand_start = position if hand_start is None else hand_start
+        hand_motion = max(hand_motion, float(np.linalg.norm(position - hand_start)))
+        simulator.step(output.torque)
+    return errors[0], errors[-1], hand_motion
+
+
+def test_paper_conflicting_posture_below_the_hand(humanoid_fixed, helpers):
+    start, consistent_end, consistent_hand = run_conflicting_posture(humanoid_fixed, helpers, DC)
+    _, eq28_end, eq28_hand = run_conflicting_posture(humanoid_fixed, helpers, EQ28)
+    report = (
+        f"posture error: start {start:.4f} rad, end {consistent_end:.4f} (dynamically "
+        f"consistent), {eq28_end:.4f} (eq. 28); hand motion {consistent_hand * 1e3:.3f} / "
+        f"{eq28_hand * 1e3:.3f} mm"
+    )
+    assert consistent_end < start, report
+    assert consistent_end < eq28_end, report
+    assert consistent_hand < 2e-3, report
