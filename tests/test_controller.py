@@ -221,13 +221,15 @@ def random_stack(robot, helpers, rng):
     built = []
 
     def target(dim):
-        choice = rng.integers(3)
+        """A factory of one random target, so a duplicate behavior gets its own copy."""
+        choice = int(rng.integers(3))
+        offset = rng.uniform(-0.1, 0.1, dim)
+        amplitude, frequency = rng.uniform(-0.05, 0.05, dim), rng.uniform(0.2, 1.5, dim)
         if choice == 0:
-            return Hold()
+            return Hold
         if choice == 1:
-            return Constant(rng.uniform(-0.1, 0.1, dim), relative=True)
-        return Sine(rng.uniform(-0.05, 0.05, dim), rng.uniform(0.2, 1.5, dim),
-                    np.zeros(dim), np.zeros(dim))
+            return lambda: Constant(offset, relative=True)
+        return lambda: Sine(amplitude, frequency, np.zeros(dim), np.zeros(dim))
 
     def gains():
         stiffness = float(rng.uniform(50.0, 400.0))
@@ -246,7 +248,7 @@ def random_stack(robot, helpers, rng):
             parameters = (gains(), target(len(axes)))
 
             def make(n, frame=frame, axes=axes, point=point, parameters=parameters):
-                return PointTask(n, frame, point, axes, target=parameters[1], **parameters[0])
+                return PointTask(n, frame, point, axes, target=parameters[1](), **parameters[0])
         elif kind == 2:
             frame = robot.frame_id(frames[int(rng.integers(len(frames)))])
             parameters = gains()
@@ -264,7 +266,7 @@ def random_stack(robot, helpers, rng):
             parameters = (gains(), target(len(axes)))
 
             def make(n, axes=axes, parameters=parameters):
-                return ComTask(n, axes, target=parameters[1], **parameters[0])
+                return ComTask(n, axes, target=parameters[1](), **parameters[0])
         else:
             count = int(rng.integers(1, len(joints) + 1))
             names = list(rng.choice(joints, size=count, replace=False))
@@ -272,7 +274,7 @@ def random_stack(robot, helpers, rng):
             parameters = (gains(), target(count))
 
             def make(n, q_indices=q_indices, v_indices=v_indices, parameters=parameters):
-                return PostureTask(n, q_indices, v_indices, robot.nv, target=parameters[1],
+                return PostureTask(n, q_indices, v_indices, robot.nv, target=parameters[1](),
                                    **parameters[0])
         built.append((make, name))
         return make(name)

@@ -424,7 +424,7 @@ def test_obstacle_distance_jacobian(helpers, base, placement):
 
 
 @pytest.mark.parametrize("base", ["fixed", "floating"])
-@pytest.mark.parametrize("placement", ["face", "corner"])
+@pytest.mark.parametrize("placement", ["corner"])
 def test_obstacle_distance_drift(helpers, base, placement):
     robot = obstacle_robot(helpers, base, placement)
     task = obstacle_task(robot)

@@ -559,8 +559,18 @@ class RunRecorder:
         times = self._times[:n].copy()
         index = [rr.TimeColumn(TIMELINE, duration=times)]
 
+        # One scalar per row. Building the column from a ScalarBatch with shared offsets costs a
+        # few µs against ~17 µs for rr.Scalars.columns, and a flush sends about a hundred.
+        offsets = np.arange(n + 1, dtype=np.int32)
+        descriptor = rr.Scalars.descriptor_scalars()
+
         def scalars(path: str, values: np.ndarray) -> None:
-            send(path, indexes=index, columns=rr.Scalars.columns(scalars=values))
+            batch = rr.components.ScalarBatch(np.ascontiguousarray(values, dtype=np.float64))
+            send(
+                path,
+                indexes=index,
+                columns=[rr.ComponentColumn(descriptor, batch, offsets=offsets)],
+            )
 
         xpos, xquat = self._xpos[:n], self._xquat[:n]
         for body in self._moving_bodies:
