@@ -140,7 +140,7 @@ def test_single_run_verifies_and_reads_back(robot: Robot, tmp_path: Path) -> Non
     recording = Recording(path, properties={"behavior": "name: test\n", "sha256": "0" * 64})
     try:
         recorder = recording.run("", robot, tasks, levels, flush_every=64)
-        simulator, costs, ranks = simulate(recorder, robot, controller)
+        simulator, _costs, ranks = simulate(recorder, robot, controller)
     finally:
         recording.close()
     verify(path)
