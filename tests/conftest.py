@@ -6,13 +6,21 @@ Random states come from seeded numpy generators so every failure can be replayed
 
 from __future__ import annotations
 
-import functools
-import sys
-from pathlib import Path
+import os
 
-import numpy as np
-import pinocchio as pin
-import pytest
+# The controller diagonalizes many small (≤ 40 x 40) matrices per tick. A multi-threaded BLAS
+# makes each such call up to ~100 times slower on a loaded 2-core machine, so the tests run
+# single-threaded BLAS (set before numpy is first imported; results are unchanged).
+for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_variable, "1")
+
+import functools  # noqa: E402
+import sys  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+import pinocchio as pin  # noqa: E402
+import pytest  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:  # let `pytest` run without installing the package

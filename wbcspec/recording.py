@@ -8,7 +8,8 @@ A `Recording` owns one `rerun.RecordingStream`; each run of a behavior (one cont
   (``world/<body>/<geom>``, with the geom's local pose as a static transform). The world body's
   geoms (floor, obstacles) are under ``world/world``; bodies welded to the world get a static pose.
 * ``behaviors/<name>/error`` (norm of the error vector), ``potential``, ``reference/<i>``
-  (reference components, for behaviors with a target), and for position, pose and CoM behaviors
+  (reference components, for behaviors with a target and at most `MAX_REFERENCE_COMPONENTS`
+  coordinates), and for position, pose and CoM behaviors
   ``target`` and ``current`` 3D points every `MARKER_EVERY` steps. A behavior not evaluated at a
   step (its schedule has not begun) is NaN there.
 * ``torques/<joint>`` (commanded torque after saturation) and ``saturation`` (joints saturated).
@@ -53,6 +54,8 @@ PLANE_HALF_SIZE = 5.0
 PLANE_THICKNESS = 0.002
 VISIBLE_GEOM_GROUPS = 3
 """Geoms in groups 0-2 are drawn (MuJoCo's viewer default); higher groups are collision-only."""
+MAX_REFERENCE_COMPONENTS = 6
+"""Reference components are logged for behaviors of at most this dimension (not postures)."""
 POINT_TYPES = frozenset({"position", "com", "pose"})
 """Behavior types whose first three coordinates are a point in the world."""
 DEFAULT_VIEWER_PORT = 9876
@@ -292,6 +295,7 @@ class _TaskSlot:
     meta: TaskMeta
     start: int
     stop: int
+    keep_reference: bool = True
     has_reference: bool = False
     reference_styled: bool = False
 
@@ -344,10 +348,12 @@ class RunRecorder:
         self.tasks: list[_TaskSlot] = []
         offset = 0
         for meta in evaluations_meta:
-            self.tasks.append(_TaskSlot(meta, offset, offset + meta.dim))
+            keep = meta.dim <= MAX_REFERENCE_COMPONENTS
+            self.tasks.append(_TaskSlot(meta, offset, offset + meta.dim, keep_reference=keep))
             offset += meta.dim
         self._task_rows = [
-            (slot.meta.name, slot.start, slot.stop, k) for k, slot in enumerate(self.tasks)
+            (slot.meta.name, slot.start, slot.stop, k, slot.keep_reference)
+            for k, slot in enumerate(self.tasks)
         ]
         self.levels = list(levels_meta)
         self._level_index = {priority: j for j, priority in enumerate(self.levels)}
@@ -463,13 +469,13 @@ class RunRecorder:
         self._saturated[i] = output.saturated
         evaluations = output.evaluations
         error, reference, potential = self._error[i], self._reference[i], self._potential[i]
-        for name, start, stop, k in self._task_rows:
+        for name, start, stop, k, keep_reference in self._task_rows:
             evaluation = evaluations.get(name)
             if evaluation is None:
                 continue
             error[start:stop] = evaluation.error
             potential[k] = evaluation.potential
-            if evaluation.reference is not None:
+            if keep_reference and evaluation.reference is not None:
                 reference[start:stop] = evaluation.reference
         values = self._level_values[i]
         index = self._level_index
@@ -563,6 +569,8 @@ class RunRecorder:
         # few µs against ~17 µs for rr.Scalars.columns, and a flush sends about a hundred.
         offsets = np.arange(n + 1, dtype=np.int32)
         descriptor = rr.Scalars.descriptor_scalars()
+        translation_descriptor = rr.Transform3D.descriptor_translation()
+        quaternion_descriptor = rr.Transform3D.descriptor_quaternion()
 
         def scalars(path: str, values: np.ndarray) -> None:
             batch = rr.components.ScalarBatch(np.ascontiguousarray(values, dtype=np.float64))
@@ -574,12 +582,16 @@ class RunRecorder:
 
         xpos, xquat = self._xpos[:n], self._xquat[:n]
         for body in self._moving_bodies:
+            # Same arrays as rr.Transform3D.columns(translation=, quaternion=), 3x cheaper.
+            translation = rr.components.Translation3DBatch(np.ascontiguousarray(xpos[:, body]))
+            quaternion = rr.components.RotationQuatBatch(xquat[:, body][:, [1, 2, 3, 0]])
             send(
                 self._body_paths[body],
                 indexes=index,
-                columns=rr.Transform3D.columns(
-                    translation=xpos[:, body], quaternion=xquat[:, body][:, [1, 2, 3, 0]]
-                ),
+                columns=[
+                    rr.ComponentColumn(translation_descriptor, translation, offsets=offsets),
+                    rr.ComponentColumn(quaternion_descriptor, quaternion, offsets=offsets),
+                ],
             )
 
         error, reference = self._error[:n], self._reference[:n]
@@ -591,7 +603,7 @@ class RunRecorder:
             scalars(f"{base}/error", np.sqrt((task_error * task_error).sum(axis=1)))
             scalars(f"{base}/potential", self._potential[:n, k])
             task_reference = reference[:, slot.start : slot.stop]
-            if not slot.has_reference:
+            if not slot.has_reference and slot.keep_reference:
                 slot.has_reference = bool(np.isfinite(task_reference).any())
             if slot.has_reference:
                 for axis in range(meta.dim):
