@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import shutil
+import socket
 import subprocess
 import sys
 import time
@@ -11,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import rerun as rr
 from rerun.chunk import RrdReader
 
 from wbcspec.controller import Level, PrioritizedController, Stack
@@ -317,3 +319,48 @@ def test_blueprint_and_arguments(tmp_path: Path) -> None:
     assert default_blueprint(["a", "b"]) is not None
     with pytest.raises(ValueError):
         Recording(None)
+
+
+def free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+def test_live_viewer_and_file(robot: Robot, tmp_path: Path, monkeypatch) -> None:
+    """live=True streams to a viewer's gRPC proxy as well as to the file.
+
+    An in-process gRPC server stands in for the viewer; spawning is replaced by a no-op.
+    """
+    port = free_port()
+    server = rr.RecordingStream("viewer_stand_in", send_properties=False)
+    server.serve_grpc(grpc_port=port)
+    spawned = []
+    monkeypatch.setattr(rr, "spawn", lambda **kwargs: spawned.append(kwargs))
+    path = tmp_path / "live.rrd"
+    controller = make_controller(robot)
+    tasks, levels = controller_metadata(controller)
+    try:
+        recording = Recording(path, live=True, viewer_port=port)
+        simulate(recording.run("", robot, tasks, levels), robot, controller, steps=20)
+        recording.close()
+    finally:
+        server.disconnect()
+    assert spawned and spawned[0]["port"] == port
+    verify(path)
+    assert ("/behaviors/left_hand/error", False) in read_chunks(path)
+
+
+def test_live_fallback_to_file(robot: Robot, tmp_path: Path, monkeypatch) -> None:
+    def no_viewer(**kwargs):
+        raise RuntimeError("no display")
+
+    monkeypatch.setattr(rr, "spawn", no_viewer)
+    path = tmp_path / "fallback.rrd"
+    with pytest.warns(UserWarning, match="no live Rerun viewer"):
+        recording = Recording(path, live=True)
+    recording.run("", robot, [], [])
+    recording.close()
+    verify(path)
+    with pytest.raises(RuntimeError):
+        Recording(None, live=True)
