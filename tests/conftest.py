@@ -50,7 +50,9 @@ class Helpers:
         return cached_robot(str(name), base, tuple(obstacles))
 
     @staticmethod
-    def joint_indices(robot: Robot, names: list[str] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def joint_indices(
+        robot: Robot, names: list[str] | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """q and v indices of the named one-DOF joints (all joints when None)."""
         joints = robot.joints if names is None else [robot.joint(name) for name in names]
         return (

@@ -38,10 +38,16 @@ ARM_JOINTS = [
 ]
 
 seeds = st.integers(min_value=0, max_value=2**32 - 1)
-property_settings = settings(derandomize=True, max_examples=25, deadline=None)
+property_settings = settings(derandomize=True, database=None, max_examples=25, deadline=None)
 
 
 # --- the four-level stack ------------------------------------------------------------------
+
+
+def humanoid(helpers):
+    """The fixed-base humanoid (taken from the cache, not a fixture, so that a falsifying
+    example hypothesis prints stays short)."""
+    return helpers.robot("humanoid", "fixed")
 
 
 def four_level_stack(robot, helpers, controller=DC, zero_weight_extra=False):
@@ -49,18 +55,39 @@ def four_level_stack(robot, helpers, controller=DC, zero_weight_extra=False):
     q_indices, v_indices = helpers.joint_indices(robot)
     hand_gains = {"stiffness": 400.0, "damping": 40.0}
     levels = [
-        Level(0, [PointTask("left_hand", robot.frame_id("left_hand"), target=Hold(),
-                            **hand_gains)]),
-        Level(1, [PointTask("right_hand", robot.frame_id("right_hand"), target=Hold(),
-                            **hand_gains)]),
+        Level(
+            0, [PointTask("left_hand", robot.frame_id("left_hand"), target=Hold(), **hand_gains)]
+        ),
+        Level(
+            1, [PointTask("right_hand", robot.frame_id("right_hand"), target=Hold(), **hand_gains)]
+        ),
         Level(2, [ComTask("com", stiffness=100.0, damping=20.0, target=Hold())]),
-        Level(3, [PostureTask("posture", q_indices, v_indices, robot.nv, stiffness=100.0,
-                              damping=20.0, target=Hold())]),
+        Level(
+            3,
+            [
+                PostureTask(
+                    "posture",
+                    q_indices,
+                    v_indices,
+                    robot.nv,
+                    stiffness=100.0,
+                    damping=20.0,
+                    target=Hold(),
+                )
+            ],
+        ),
     ]
     if zero_weight_extra:
         levels[2].tasks.append(
-            PointTask("extra", robot.frame_id("head"), np.array([0.05, 0.0, 0.02]),
-                      stiffness=400.0, damping=40.0, weight=0.0, target=Hold())
+            PointTask(
+                "extra",
+                robot.frame_id("head"),
+                np.array([0.05, 0.0, 0.02]),
+                stiffness=400.0,
+                damping=40.0,
+                weight=0.0,
+                target=Hold(),
+            )
         )
     return PrioritizedController(robot, levels, controller=controller)
 
@@ -106,15 +133,15 @@ def assert_no_acceleration_of_higher_levels(output, state, controller):
 
 @property_settings
 @given(seed=seeds)
-def test_lower_levels_do_not_accelerate_higher_levels(humanoid_fixed, helpers, seed):
-    output, state, controller = bound_and_evaluated(humanoid_fixed, helpers, seed, DC)
+def test_lower_levels_do_not_accelerate_higher_levels(helpers, seed):
+    output, state, controller = bound_and_evaluated(humanoid(helpers), helpers, seed, DC)
     assert_no_acceleration_of_higher_levels(output, state, controller)
 
 
 @property_settings
 @given(seed=seeds)
-def test_eq28_lower_levels_do_not_accelerate_higher_levels(humanoid_fixed, helpers, seed):
-    output, state, controller = bound_and_evaluated(humanoid_fixed, helpers, seed, EQ28)
+def test_eq28_lower_levels_do_not_accelerate_higher_levels(helpers, seed):
+    output, state, controller = bound_and_evaluated(humanoid(helpers), helpers, seed, EQ28)
     assert_no_acceleration_of_higher_levels(output, state, controller)
 
 
@@ -136,8 +163,8 @@ def task_acceleration(output, state, name):
 
 @property_settings
 @given(seed=seeds)
-def test_full_rank_levels_get_their_commanded_acceleration(humanoid_fixed, helpers, seed):
-    output, state, _ = bound_and_evaluated(humanoid_fixed, helpers, seed, DC)
+def test_full_rank_levels_get_their_commanded_acceleration(helpers, seed):
+    output, state, _ = bound_and_evaluated(humanoid(helpers), helpers, seed, DC)
     for name, level in zip(["left_hand", "right_hand", "com"], output.levels, strict=False):
         assert level.rank == level.dim == 3 and level.dropped == 0, name
         evaluation = output.evaluations[name]
@@ -149,14 +176,14 @@ def test_full_rank_levels_get_their_commanded_acceleration(humanoid_fixed, helpe
 
 @property_settings
 @given(seed=seeds)
-def test_conflicting_posture_level(humanoid_fixed, helpers, seed):
+def test_conflicting_posture_level(helpers, seed):
     """The posture over all 29 joints keeps the 20 directions the hands and CoM leave free.
 
     Its acceleration is the least-squares best that the torques not disturbing the levels above
     can give: the remaining residual is orthogonal to every such achievable acceleration, and the
     level moves the posture's acceleration toward F* (the residual shrinks).
     """
-    robot = humanoid_fixed
+    robot = humanoid(helpers)
     output, state, _ = bound_and_evaluated(robot, helpers, seed, DC)
     posture = output.levels[3]
     above = 9
@@ -165,8 +192,9 @@ def test_conflicting_posture_level(humanoid_fixed, helpers, seed):
     assert posture.rank == robot.nv - above
     evaluation = output.evaluations["posture"]
     inverse = state.inverse_mass_matrix
-    jacobian_above = np.vstack([output.evaluations[n].jacobian for n in
-                                ("left_hand", "right_hand", "com")])
+    jacobian_above = np.vstack(
+        [output.evaluations[n].jacobian for n in ("left_hand", "right_hand", "com")]
+    )
     # Torques that do not accelerate the levels above: null space of J_above A⁻¹.
     _, singular, vt = np.linalg.svd(jacobian_above @ inverse)
     assert singular.min() > 1e-6 * singular.max()
@@ -186,14 +214,41 @@ def test_conflicting_posture_level(humanoid_fixed, helpers, seed):
 
 @property_settings
 @given(seed=seeds)
-def test_zero_weight_equals_absence(humanoid_fixed, helpers, seed):
-    without, _, _ = bound_and_evaluated(humanoid_fixed, helpers, seed, DC)
-    with_extra, _, _ = bound_and_evaluated(humanoid_fixed, helpers, seed, DC, True)
+def test_zero_weight_equals_absence(helpers, seed):
+    without, _, _ = bound_and_evaluated(humanoid(helpers), helpers, seed, DC)
+    with_extra, _, _ = bound_and_evaluated(humanoid(helpers), helpers, seed, DC, True)
     assert "extra" in with_extra.evaluations
     difference = np.linalg.norm(with_extra.commanded - without.commanded)
     assert difference <= 1e-10 * max(np.linalg.norm(without.commanded), 1.0)
     for a, b in zip(with_extra.levels, without.levels, strict=True):
-        np.testing.assert_allclose(a.torque, b.torque, rtol=0, atol=1e-10 * (1 + np.abs(b.torque).max()))
+        np.testing.assert_allclose(
+            a.torque, b.torque, rtol=0, atol=1e-10 * (1 + np.abs(b.torque).max())
+        )
+
+
+@property_settings
+@given(seed=seeds, factor=st.sampled_from([1e-5, 1e-4, 1e-2, 1e2, 1e5]))
+def test_a_common_weight_factor_changes_nothing(helpers, seed, factor):
+    """Weights trade behaviors off inside a level: only their ratios matter, and the weight of a
+    level's only behavior none at all."""
+    robot = humanoid(helpers)
+    reference, _, _ = bound_and_evaluated(robot, helpers, seed, DC, True)
+    rng = np.random.default_rng(seed)
+    controller = four_level_stack(robot, helpers, DC, zero_weight_extra=True)
+    for level in controller.levels:
+        for task in level.tasks:
+            task.weight *= factor
+    start = RobotState(robot)
+    start.update(*helpers.near_keyframe(robot, rng, spread=0.1, speed=0.0))
+    controller.compute(start)
+    state = RobotState(robot)
+    state.update(*helpers.near_keyframe(robot, rng, spread=0.1, speed=0.5), time=0.01)
+    scaled = controller.compute(state)
+    difference = np.linalg.norm(scaled.commanded - reference.commanded)
+    ranks = [(a.rank, b.rank) for a, b in zip(scaled.levels, reference.levels, strict=True)]
+    assert difference <= 1e-9 * np.linalg.norm(reference.commanded), (
+        f"weights x{factor:g}: torque changes by {difference:.3g} N m; (rank scaled, rank) {ranks}"
+    )
 
 
 def test_eq28_does_not_give_lower_levels_their_acceleration(humanoid_fixed, helpers):
@@ -223,8 +278,10 @@ def random_stack(robot, helpers, rng):
     def target(dim):
         """A factory of one random target, so a duplicate behavior gets its own copy."""
         choice = int(rng.integers(3))
-        offset = rng.uniform(-0.1, 0.1, dim)
-        amplitude, frequency = rng.uniform(-0.05, 0.05, dim), rng.uniform(0.2, 1.5, dim)
+        # A few cm or hundredths of a rad: conflicts between behaviors, not demands that only
+        # torques many times the actuator limits could meet (saturation is not under test).
+        offset = rng.uniform(-0.03, 0.03, dim)
+        amplitude, frequency = rng.uniform(-0.03, 0.03, dim), rng.uniform(0.2, 1.5, dim)
         if choice == 0:
             return Hold
         if choice == 1:
@@ -274,8 +331,10 @@ def random_stack(robot, helpers, rng):
             parameters = (gains(), target(count))
 
             def make(n, q_indices=q_indices, v_indices=v_indices, parameters=parameters):
-                return PostureTask(n, q_indices, v_indices, robot.nv, target=parameters[1](),
-                                   **parameters[0])
+                return PostureTask(
+                    n, q_indices, v_indices, robot.nv, target=parameters[1](), **parameters[0]
+                )
+
         built.append((make, name))
         return make(name)
 
@@ -284,8 +343,24 @@ def random_stack(robot, helpers, rng):
     if rng.random() < 0.5:
         q_indices, v_indices = helpers.joint_indices(robot)
         lower, upper = robot.joint_limit_arrays()
-        levels.append(Level(0, [JointLimitTask("limits", q_indices, v_indices, lower, upper,
-                                               0.1, robot.nv, stiffness=200.0, damping=30.0)]))
+        levels.append(
+            Level(
+                0,
+                [
+                    JointLimitTask(
+                        "limits",
+                        q_indices,
+                        v_indices,
+                        lower,
+                        upper,
+                        0.1,
+                        robot.nv,
+                        stiffness=200.0,
+                        damping=30.0,
+                    )
+                ],
+            )
+        )
     for _ in range(int(rng.integers(2, 6))):
         tasks = []
         for _ in range(int(rng.integers(1, 4))):
@@ -328,12 +403,20 @@ def test_random_stacks_stay_finite_and_slow(humanoid_fixed, helpers, seed):
 def run_elbow_oscillation(robot, helpers, controller, seconds=4.0):
     """Level 0 hand held, level 1 elbow oscillating along y, level 2 posture held."""
     q_indices, v_indices = helpers.joint_indices(robot)
-    hand = PointTask("hand", robot.frame_id("left_hand"), stiffness=400.0, damping=40.0,
-                     target=Hold())
-    elbow = PointTask("elbow", robot.frame_id("left_elbow"), axes="y", stiffness=400.0,
-                      damping=40.0, target=Sine([0.04], [0.5], [0.0], [0.0]))
-    posture = PostureTask("posture", q_indices, v_indices, robot.nv, stiffness=100.0,
-                          damping=20.0, target=Hold())
+    hand = PointTask(
+        "hand", robot.frame_id("left_hand"), stiffness=400.0, damping=40.0, target=Hold()
+    )
+    elbow = PointTask(
+        "elbow",
+        robot.frame_id("left_elbow"),
+        axes="y",
+        stiffness=400.0,
+        damping=40.0,
+        target=Sine([0.04], [0.5], [0.0], [0.0]),
+    )
+    posture = PostureTask(
+        "posture", q_indices, v_indices, robot.nv, stiffness=100.0, damping=20.0, target=Hold()
+    )
     stack = PrioritizedController(
         robot, [Level(0, [hand]), Level(1, [elbow]), Level(2, [posture])], controller=controller
     )
@@ -378,12 +461,21 @@ def run_conflicting_posture(robot, helpers, controller, seconds=3.0):
         # +0.4 rad on every left-arm joint, except the elbow (0.05 rad from its upper limit).
         goal[joint.q_index] += -0.4 if name == "left_elbow" else 0.4
         assert joint.lower < goal[joint.q_index] < joint.upper
-    hand = PointTask("hand", robot.frame_id("left_hand"), stiffness=400.0, damping=40.0,
-                     target=Hold())
-    posture = PostureTask("posture", q_indices, v_indices, robot.nv, stiffness=100.0,
-                          damping=20.0, target=Constant(goal[q_indices]))
-    stack = PrioritizedController(robot, [Level(0, [hand]), Level(1, [posture])],
-                                  controller=controller)
+    hand = PointTask(
+        "hand", robot.frame_id("left_hand"), stiffness=400.0, damping=40.0, target=Hold()
+    )
+    posture = PostureTask(
+        "posture",
+        q_indices,
+        v_indices,
+        robot.nv,
+        stiffness=100.0,
+        damping=20.0,
+        target=Constant(goal[q_indices]),
+    )
+    stack = PrioritizedController(
+        robot, [Level(0, [hand]), Level(1, [posture])], controller=controller
+    )
     simulator = Simulator(robot)
     simulator.reset_keyframe("stand")
     state = RobotState(robot)

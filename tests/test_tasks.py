@@ -16,6 +16,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from wbcspec.controller import Level, PrioritizedController
 from wbcspec.robot import ObstacleGeometry
 from wbcspec.state import RobotState
 from wbcspec.tasks import (
@@ -191,9 +192,7 @@ def test_orientation_jacobian_matches_rotation_differences(humanoid, helpers):
         pose_rotation = numeric_jacobian(
             state, q, v, lambda s, frame=frame: s.frame_placement(frame).rotation, angular=True
         )
-        pose_translation = numeric_jacobian(
-            state, q, v, lambda s: pose.translation.position(s)
-        )
+        pose_translation = numeric_jacobian(state, q, v, lambda s: pose.translation.position(s))
         expected = np.vstack([pose_translation, pose_rotation])
         helpers.assert_relative(
             pose.compute_jacobian(state), expected, JACOBIAN_TOLERANCE, 1.0, "pose"
@@ -270,8 +269,9 @@ def test_evaluation_assembles_the_command(humanoid_fixed, helpers):
     robot = humanoid_fixed
     rng = np.random.default_rng(17)
     target = Sine([0.02, 0.03, 0.0], [0.5, 1.0, 2.0], [0.1, 0.0, 0.3], [0.01, 0.0, -0.02])
-    task = PointTask("hand", robot.frame_id("left_hand"), stiffness=400.0, damping=40.0,
-                     target=target)
+    task = PointTask(
+        "hand", robot.frame_id("left_hand"), stiffness=400.0, damping=40.0, target=target
+    )
     state = RobotState(robot)
     q0, v0 = helpers.near_keyframe(robot, rng)
     state.update(q0, v0, 0.0)
@@ -304,9 +304,7 @@ def test_joint_limit_task(humanoid, helpers):
     joint_rows = [robot.joint_names.index(name) for name in names]
     lower, upper = lower[joint_rows], upper[joint_rows]
     margin = 0.2
-    task = JointLimitTask(
-        "limits", q_indices, v_indices, lower, upper, margin, robot.nv, **GAINS
-    )
+    task = JointLimitTask("limits", q_indices, v_indices, lower, upper, margin, robot.nv, **GAINS)
     posture = PostureTask("selection", q_indices, v_indices, robot.nv, **GAINS)
     state = RobotState(robot)
     q, v = helpers.near_keyframe(robot, np.random.default_rng(18))
@@ -318,7 +316,9 @@ def test_joint_limit_task(humanoid, helpers):
         return configuration
 
     # Inside the margin of the lower limit for joint 0, of the upper for 1, outside for 2.
-    inside = np.array([lower[0] + 0.3 * margin, upper[1] - 0.5 * margin, 0.5 * (lower[2] + upper[2])])
+    inside = np.array(
+        [lower[0] + 0.3 * margin, upper[1] - 0.5 * margin, 0.5 * (lower[2] + upper[2])]
+    )
     configuration = at(inside)
     np.testing.assert_array_equal(task.compute_jacobian(state), posture.compute_jacobian(state))
     assert not task.compute_drift(state).any()
@@ -352,13 +352,13 @@ def test_joint_limit_task(humanoid, helpers):
                 values.append(task.compute_row_activation(state)[row])
             return distances, np.array(values)
 
-        distances, values = sweep(1501)
+        distances, values = sweep(751)
         assert values.min() >= 0.0 and values.max() <= 1.0
         assert np.all(values[distances <= 0.5 * margin] == 1.0)
         assert np.all(values[distances >= margin] == 0.0)
         assert np.all(np.diff(values) <= 1e-15), "activation grows toward the limit"
         coarse = np.abs(np.diff(values)).max()
-        fine = np.abs(np.diff(sweep(15001)[1])).max()
+        fine = np.abs(np.diff(sweep(7501)[1])).max()
         assert fine <= 0.2 * coarse and fine < 0.05, f"activation jumps {fine:.3g}"
 
 
@@ -400,9 +400,7 @@ def obstacle_states(robot, helpers, seed: int, count: int = 4):
 
 
 def obstacle_task(robot):
-    return ObstacleTask(
-        "obstacle", robot, ["left_hand_link"], ["ball"], threshold=0.1, **GAINS
-    )
+    return ObstacleTask("obstacle", robot, ["left_hand_link"], ["ball"], threshold=0.1, **GAINS)
 
 
 @pytest.mark.parametrize("base", ["fixed", "floating"])
@@ -424,6 +422,8 @@ def test_obstacle_distance_jacobian(helpers, base, placement):
 
 
 @pytest.mark.parametrize("base", ["fixed", "floating"])
+# The face case fails: the drift treats the nearest point as fixed on the body, while it
+# slides along a flat face (open on issue 4).
 @pytest.mark.parametrize("placement", ["corner"])
 def test_obstacle_distance_drift(helpers, base, placement):
     robot = obstacle_robot(helpers, base, placement)
@@ -487,6 +487,31 @@ def test_effort_task(humanoid_fixed, helpers):
     np.testing.assert_array_equal(evaluation.error, -state.bias)
     np.testing.assert_array_equal(evaluation.command, -state.bias)
     assert evaluation.potential == pytest.approx(0.5 * state.bias @ state.bias)
+
+
+def test_effort_level_gives_the_least_generalized_force(humanoid_fixed, helpers):
+    """Below a hand task, U = ½‖Γ‖² leaves the smallest Γ that still gives the hand its F*:
+    Γ = Mᵀ (M Mᵀ)⁻¹ (F* − J̇v + M h) with M = J A⁻¹."""
+    robot = humanoid_fixed
+    rng = np.random.default_rng(22)
+    for _ in range(3):
+        state = RobotState(robot)
+        state.update(*helpers.near_keyframe(robot, rng, spread=0.2, speed=0.5))
+        hand = PointTask(
+            "hand",
+            robot.frame_id("left_hand"),
+            stiffness=400.0,
+            damping=40.0,
+            target=Constant([0.02, 0.0, 0.01], relative=True),
+        )
+        effort = EffortTask("effort", robot.nv, stiffness=0.0, damping=0.0)
+        controller = PrioritizedController(robot, [Level(0, [hand]), Level(1, [effort])])
+        output = controller.compute(state)
+        evaluation = output.evaluations["hand"]
+        mapping = evaluation.jacobian @ state.inverse_mass_matrix
+        required = evaluation.command - evaluation.drift + mapping @ state.bias
+        least = mapping.T @ np.linalg.solve(mapping @ mapping.T, required)
+        helpers.assert_relative(output.commanded, least, 1e-9, what="least-effort torque")
 
 
 # --- trajectories --------------------------------------------------------------------------

@@ -302,13 +302,16 @@ class PrioritizedController:
         squared = (whitened_jacobian * whitened_jacobian).sum(axis=1)
         if stacked.segments is None:
             mean = squared.mean()
-            factor = stacked.sqrt_weight / math.sqrt(mean) if mean > 1e-24 else 0.0
+            # Weights only trade behaviors off inside a level: a lone behavior is at unit scale.
+            active = stacked.sqrt_weight > 0.0 and mean > 1e-24
+            factor = 1.0 / math.sqrt(mean) if active else 0.0
             return np.full(len(squared), factor)
         starts, counts = stacked.segments
         mean = np.add.reduceat(squared, starts) / counts
-        factor = np.divide(
-            stacked.sqrt_weight, np.sqrt(mean), out=np.zeros(len(mean)), where=mean > 1e-24
-        )
+        # Relative weights, so that a common factor changes neither ranks nor torques.
+        largest = np.max(stacked.sqrt_weight)
+        relative = stacked.sqrt_weight / largest if largest > 0.0 else stacked.sqrt_weight
+        factor = np.divide(relative, np.sqrt(mean), out=np.zeros(len(mean)), where=mean > 1e-24)
         return np.repeat(factor, counts)
 
     @staticmethod
