@@ -133,6 +133,19 @@ def _compile(path: Path):
     return compile_behavior(path)
 
 
+def _compile_or_exit(path: Path, quiet: bool):
+    """Compile a behavior file for a run; a bad file ends the command with exit code 1."""
+    try:
+        compiled = _compile(path)
+    except SpecError as error:
+        raise _fail(str(error)) from None
+    except WbcError as error:
+        raise _fail(f"{path}: {error}") from None
+    if not quiet:
+        _print_warnings(compiled)
+    return compiled
+
+
 def _print_warnings(compiled) -> None:
     for warning in compiled.warnings:
         err.print(f"{_where(compiled.path, warning)}warning: {warning.message}", markup=False)
@@ -361,14 +374,7 @@ def run(
         )
     if duration is not None and not duration > 0:
         raise _fail("error: --duration must be positive", 2)
-    try:
-        compiled = _compile(file)
-    except SpecError as error:
-        raise _fail(str(error)) from None
-    except WbcError as error:
-        raise _fail(f"{file}: {error}") from None
-    if not quiet:
-        _print_warnings(compiled)
+    compiled = _compile_or_exit(file, quiet)
     name = controller or compiled.spec.controller
     path = None if no_record else _output_path(file, output, overwrite)
     recording = None
@@ -427,14 +433,7 @@ def compare_controllers(
             f"(valid: {', '.join(CONTROLLER_NAMES)})",
             2,
         )
-    try:
-        compiled = _compile(file)
-    except SpecError as error:
-        raise _fail(str(error)) from None
-    except WbcError as error:
-        raise _fail(f"{file}: {error}") from None
-    if not quiet:
-        _print_warnings(compiled)
+    compiled = _compile_or_exit(file, quiet)
     path = None if no_record else _output_path(file, output, overwrite, "-compare")
     recording = _open_recording(path, False, compiled, names) if path is not None else None
     results = {}

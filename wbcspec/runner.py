@@ -9,10 +9,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from wbcspec.controller import ControllerName, ControlOutput
+from wbcspec.controller import ControllerName, ControlOutput, Stack
 from wbcspec.simulator import Simulator
 from wbcspec.spec.compiler import CompiledBehavior
-from wbcspec.state import RobotState
 
 # Joint speeds above this are taken as divergence [rad/s]: no humanoid joint moves that fast.
 MAX_JOINT_SPEED = 100.0
@@ -72,16 +71,15 @@ def run_behavior(
     """
     robot = compiled.robot
     controller_name = controller or compiled.spec.controller
-    stack = compiled.build_controller(controller_name)
+    stack = Stack(robot, compiled.build_controller(controller_name))
     substeps = round(compiled.control_dt / robot.mj_model.opt.timestep)
     simulator = Simulator(robot, substeps=substeps)
     simulator.reset(compiled.initial_q, compiled.initial_v)
-    state = RobotState(robot, with_com=True)
     duration = compiled.duration if duration is None else duration
     ticks = max(1, round(duration / compiled.control_dt))
     series = [
         BehaviorSeries(task.name, task.type_name, level.priority, task.unit)
-        for level in stack.levels
+        for level in stack.controller.levels
         for task in level.tasks
     ]
     times: list[float] = []
@@ -108,8 +106,7 @@ def run_behavior(
                 diverged = True
                 break
             began = wall_clock.perf_counter()
-            state.update(q, v, now)
-            output = stack.compute(state)
+            output = stack.tick(q, v, now)
             tick_times[tick] = wall_clock.perf_counter() - began
             if output.saturated.any():
                 saturated_ticks += 1

@@ -22,7 +22,7 @@ from wbcspec.controller import (
     Level,
     PrioritizedController,
 )
-from wbcspec.errors import Diagnostic, SpecError, WbcError, unknown_name_message
+from wbcspec.errors import Diagnostic, SpecError, unknown_name_message
 from wbcspec.robot import ObstacleGeometry, Robot, RobotError, load_robot
 from wbcspec.spec.schema import BehaviorFile, load_behavior_spec
 from wbcspec.spec.yaml_source import YamlDocument
@@ -118,6 +118,11 @@ class CompiledBehavior:
         )
 
 
+def _error(document: YamlDocument, loc: tuple, message: str) -> Diagnostic:
+    """An error at the node ``loc`` of the file; its field path is derived from ``loc``."""
+    return Diagnostic(document.location(loc), ".".join(map(str, loc)), message, "error")
+
+
 # --- building tasks ------------------------------------------------------------------------
 
 
@@ -131,9 +136,7 @@ class _Context:
 
     def error(self, field_name: str, message: str) -> None:
         loc = ("behaviors", self.index, field_name) if field_name else ("behaviors", self.index)
-        self.errors.append(
-            Diagnostic(self.document.location(loc), ".".join(map(str, loc)), message, "error")
-        )
+        self.errors.append(_error(self.document, loc, message))
 
 
 def _gains(behavior) -> dict[str, float]:
@@ -289,11 +292,8 @@ def _joints(behavior, context: _Context) -> list | None:
         except KeyError:
             loc = ("behaviors", context.index, "joints", position)
             context.errors.append(
-                Diagnostic(
-                    context.document.location(loc),
-                    ".".join(map(str, loc)),
-                    unknown_name_message("joint", name, robot.joint_names),
-                    "error",
+                _error(
+                    context.document, loc, unknown_name_message("joint", name, robot.joint_names)
                 )
             )
     return joints if len(joints) == len(behavior.joints) else None
@@ -432,12 +432,7 @@ def build_obstacle(behavior, context: _Context) -> Task | None:
             ok = False
             loc = ("behaviors", context.index, "bodies", position)
             context.errors.append(
-                Diagnostic(
-                    context.document.location(loc),
-                    ".".join(map(str, loc)),
-                    unknown_name_message("body", body, robot.body_names),
-                    "error",
-                )
+                _error(context.document, loc, unknown_name_message("body", body, robot.body_names))
             )
     obstacle_names = [obstacle.name for obstacle in robot.obstacles]
     for position, obstacle in enumerate(behavior.obstacles):
@@ -445,11 +440,10 @@ def build_obstacle(behavior, context: _Context) -> Task | None:
             ok = False
             loc = ("behaviors", context.index, "obstacles", position)
             context.errors.append(
-                Diagnostic(
-                    context.document.location(loc),
-                    ".".join(map(str, loc)),
+                _error(
+                    context.document,
+                    loc,
                     unknown_name_message("obstacle", obstacle, obstacle_names),
-                    "error",
                 )
             )
     if not ok:
@@ -511,11 +505,10 @@ def _build_supports(
     if not robot.floating:
         if spec.contacts:
             errors.append(
-                Diagnostic(
-                    document.location(("contacts",)),
-                    "contacts",
+                _error(
+                    document,
+                    ("contacts",),
                     "contacts apply to a floating base only (base: floating)",
-                    "error",
                 )
             )
         return []
@@ -526,11 +519,10 @@ def _build_supports(
             frame_id = robot.frame_id(name)
         except KeyError:
             errors.append(
-                Diagnostic(
-                    document.location(("contacts", position)),
-                    f"contacts.{position}",
+                _error(
+                    document,
+                    ("contacts", position),
                     unknown_name_message("frame", name, robot.frame_names),
-                    "error",
                 )
             )
             continue
@@ -576,11 +568,10 @@ def _initial_state(
     if keyframe is not None:
         if keyframe not in robot.keyframe_names:
             errors.append(
-                Diagnostic(
-                    document.location(("initial", "keyframe")),
-                    "initial.keyframe",
+                _error(
+                    document,
+                    ("initial", "keyframe"),
                     unknown_name_message("keyframe", keyframe, robot.keyframe_names),
-                    "error",
                 )
             )
             q, v = robot.neutral()
@@ -593,22 +584,20 @@ def _initial_state(
             joint = robot.joint(name)
         except KeyError:
             errors.append(
-                Diagnostic(
-                    document.location(("initial", "joints", name)),
-                    f"initial.joints.{name}",
+                _error(
+                    document,
+                    ("initial", "joints", name),
                     unknown_name_message("joint", name, robot.joint_names),
-                    "error",
                 )
             )
             continue
         if not joint.lower <= value <= joint.upper:
             errors.append(
-                Diagnostic(
-                    document.location(("initial", "joints", name)),
-                    f"initial.joints.{name}",
+                _error(
+                    document,
+                    ("initial", "joints", name),
                     f"{value:.3f} is outside the joint's limits "
                     f"[{joint.lower:.3f}, {joint.upper:.3f}]",
-                    "error",
                 )
             )
         q[joint.q_index] = value
@@ -619,11 +608,10 @@ def _initial_state(
     for field_name, value in base_fields:
         if value is not None and not robot.floating:
             errors.append(
-                Diagnostic(
-                    document.location(("initial", field_name)),
-                    f"initial.{field_name}",
+                _error(
+                    document,
+                    ("initial", field_name),
                     "applies to a floating base only (base: floating)",
-                    "error",
                 )
             )
     if robot.floating:
@@ -672,19 +660,16 @@ def compile_behavior(path: Path | str) -> CompiledBehavior:
     try:
         robot = load_robot(spec.robot, spec.base, _obstacles(spec), relative_to=path.parent)
     except RobotError as error:
-        raise SpecError(
-            str(path), [Diagnostic(document.location(("robot",)), "robot", str(error), "error")]
-        ) from None
+        raise SpecError(str(path), [_error(document, ("robot",), str(error))]) from None
     q, v = _initial_state(spec, robot, document, errors)
     pushes = []
     for index, push in enumerate(spec.pushes):
         if push.body not in robot.body_names:
             errors.append(
-                Diagnostic(
-                    document.location(("pushes", index, "body")),
-                    f"pushes.{index}.body",
+                _error(
+                    document,
+                    ("pushes", index, "body"),
                     unknown_name_message("body", push.body, robot.body_names),
-                    "error",
                 )
             )
         pushes.append(Push(push.body, np.asarray(push.force, float), push.start, push.duration))
@@ -702,12 +687,11 @@ def compile_behavior(path: Path | str) -> CompiledBehavior:
         raise SpecError(
             str(path),
             [
-                Diagnostic(
-                    document.location(("rate",)),
-                    "rate",
+                _error(
+                    document,
+                    ("rate",),
                     f"the control period 1/{rate:g} s must be a whole number of the simulator's "
                     f"{timestep * 1e3:g} ms steps",
-                    "error",
                 )
             ],
         )
@@ -745,12 +729,11 @@ def _summarize(
 ) -> tuple[list[LevelSummary], list[Diagnostic]]:
     """Ranks of every level at the initial state; warn about fully shadowed levels."""
     state = RobotState(compiled.robot)
-    start_time = 0.0
-    state.update(compiled.initial_q, compiled.initial_v, start_time)
+    state.update(compiled.initial_q, compiled.initial_v, 0.0)
     # Evaluate every behavior as if it had started, so levels entering later are analysed too.
     for level in controller.levels:
         for task in level.tasks:
-            task.schedule = _always(task.schedule)
+            task.schedule = Schedule()
     output = controller.compute(state)
     diagnostics = output.levels[len(output.levels) - len(controller.levels) :]
     summary, warnings = [], []
@@ -782,15 +765,10 @@ def _summarize(
     return summary, warnings
 
 
-def _always(schedule: Schedule) -> Schedule:
-    return Schedule(0.0, None, 0.0)
-
-
 __all__ = [
     "TASK_BUILDERS",
     "CompiledBehavior",
     "LevelSummary",
     "Push",
-    "WbcError",
     "compile_behavior",
 ]
