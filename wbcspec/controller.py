@@ -87,8 +87,9 @@ class LevelDiagnostics:
     Attributes:
         priority: the level's priority.
         dim: active rows (behaviors whose schedule has started).
-        rank: directions controlled (normalized singular value at least the blend's midpoint).
-        dropped: dim − rank: directions the levels above leave no freedom for.
+        rank: directions controlled (rank blend times activation at least one half).
+        dropped: directions the levels above leave no freedom for (rank blend below one half),
+            whatever the rows' activation; rank + dropped < dim while a barrier is inactive.
         min_singular_value: smallest normalized singular value of the level's task-consistent
             Jacobian (0 for an empty level).
         torque: the generalized force this level contributes (n).
@@ -197,6 +198,8 @@ class PrioritizedController:
         threshold = self.settings.rank_threshold
         # Rank decisions on eigenvalues λ = σ² of the normalized Gram matrix.
         self._eigenvalue_band = (threshold**2, (10.0 * threshold) ** 2)
+        # λ at which the blend reaches one half: σ = √10 · threshold.
+        self._eigenvalue_midpoint = 10.0 * threshold**2
 
     @property
     def tasks(self) -> list[Task]:
@@ -337,8 +340,11 @@ class PrioritizedController:
     ) -> LevelDiagnostics:
         dim = len(stacked.command)
         rank = int(np.count_nonzero(controlled >= 0.5))
+        # Uncontrollable directions are decided by the rank blend alone: a barrier outside its
+        # zone is inactive, not shadowed.
+        controllable = int(np.count_nonzero(eigenvalues >= self._eigenvalue_midpoint))
         smallest = math.sqrt(max(float(eigenvalues[0]), 0.0)) if len(eigenvalues) else 0.0
-        return LevelDiagnostics(level.priority, dim, rank, dim - rank, smallest, torque)
+        return LevelDiagnostics(level.priority, dim, rank, dim - controllable, smallest, torque)
 
     def _stack(
         self, level: Level, state: RobotState, evaluations: dict[str, TaskEvaluation]

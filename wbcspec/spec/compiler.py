@@ -739,9 +739,9 @@ def _summarize(
     summary, warnings = [], []
     first_index = {behavior.name: i for i, behavior in enumerate(compiled.spec.behaviors)}
     for level, diagnostic in zip(controller.levels, diagnostics, strict=True):
-        if diagnostic.dim == 0:
+        if diagnostic.dim == 0 or (diagnostic.rank == 0 and diagnostic.dropped < diagnostic.dim):
             shadowed = "inactive"
-        elif diagnostic.rank == 0:
+        elif diagnostic.dropped == diagnostic.dim:
             shadowed = "fully"
         elif diagnostic.dropped:
             shadowed = "partly"
