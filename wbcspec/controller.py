@@ -37,6 +37,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Literal
 
+import eigenpy
 import numpy as np
 
 from wbcspec.robot import Robot
@@ -139,6 +140,17 @@ class ControlOutput:
     supports: SupportForces | None = None
 
 
+def symmetric_eigen(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenvalues (ascending) and orthonormal eigenvectors of a symmetric matrix.
+
+    Eigen's self-adjoint solver, through eigenpy (which Pinocchio ships): for the matrices of a
+    control tick (3 to 40 rows) it costs a fraction of `numpy.linalg.eigh`, whose fixed
+    overhead per call alone exceeds a 3 x 3 solve.
+    """
+    solver = eigenpy.SelfAdjointEigenSolver(matrix)
+    return solver.eigenvalues(), solver.eigenvectors()
+
+
 def rank_blend_eigenvalues(eigenvalues: np.ndarray, high: float) -> np.ndarray:
     """Controlled fraction of each direction from λ = σ²: 1 at λ ≥ high, 0 at λ ≤ high / 100.
 
@@ -218,7 +230,6 @@ class PrioritizedController:
         """
         n = state.nv
         whitening = state.whitening
-        mass_whitening = state.mass_matrix @ whitening
         bias_whitened = whitening.T @ state.bias
         # free: square root of the projector onto what the levels above leave (whitened); None
         # stands for the identity before the first level.
@@ -227,23 +238,23 @@ class PrioritizedController:
         consistent = self.controller == "dynamically_consistent"
         low, high = self._eigenvalue_band
         evaluations: dict[str, TaskEvaluation] = {}
-        diagnostics: list[LevelDiagnostics] = []
-        total = np.zeros(n)
+        # Per level (level, stacked rows, eigenvalues, controlled fractions) and its force, for
+        # the diagnostics and the torques, which one product gives at the end.
+        outcomes: list[tuple[Level, _StackedLevel | None, np.ndarray, np.ndarray]] = []
+        level_forces = np.zeros((n, len(self._all_levels)))
         for index, level in enumerate(self._all_levels):
             stacked = self._stack(level, state, evaluations)
             if stacked is None:
-                diagnostics.append(LevelDiagnostics(level.priority, 0, 0, 0, 0.0, np.zeros(n)))
+                outcomes.append((level, None, np.zeros(0), np.zeros(0)))
                 continue
             whitened_jacobian = stacked.jacobian @ whitening
             scale = self._row_scale(whitened_jacobian, stacked)
             scaled_jacobian = scale[:, None] * whitened_jacobian
             projected = scaled_jacobian if free is None else scaled_jacobian @ free
-            eigenvalues, eigenvectors = np.linalg.eigh(projected @ projected.T)
+            eigenvalues, eigenvectors = symmetric_eigen(projected @ projected.T)
             keep = eigenvalues > low
             if not keep.any():
-                diagnostics.append(
-                    self._diagnostics(level, stacked, eigenvalues, np.zeros(0), np.zeros(n))
-                )
+                outcomes.append((level, stacked, eigenvalues, np.zeros(0)))
                 continue
             eigenvalues_kept = eigenvalues[keep]
             vectors = eigenvectors[:, keep]
@@ -268,11 +279,15 @@ class PrioritizedController:
             else:
                 free = free - ((free @ basis) * shrink) @ basis.T
             whitened_force += level_force
-            level_torque = mass_whitening @ level_force
-            total += level_torque
-            diagnostics.append(
-                self._diagnostics(level, stacked, eigenvalues, controlled, level_torque)
-            )
+            level_forces[:, index] = level_force
+            outcomes.append((level, stacked, eigenvalues, controlled))
+        mass_whitening = state.mass_matrix @ whitening
+        level_torques = mass_whitening @ level_forces
+        diagnostics = [
+            self._diagnostics(level, stacked, eigenvalues, controlled, level_torques[:, index])
+            for index, (level, stacked, eigenvalues, controlled) in enumerate(outcomes)
+        ]
+        total = level_torques.sum(axis=1)
         # Whatever no behavior controls: gravity compensated and damped in joint space.
         desired = mass_whitening.T @ (-self.settings.null_space_damping * state.v)
         remainder = desired + bias_whitened - whitened_force
@@ -302,13 +317,14 @@ class PrioritizedController:
         every behavior enters its level at unit scale whatever its units and inertia, while its
         own rows keep their relative metric (a posture's mean-square joint error).
         """
-        squared = (whitened_jacobian * whitened_jacobian).sum(axis=1)
+        rows = len(whitened_jacobian)
         if stacked.segments is None:
-            mean = squared.mean()
+            mean = float(np.vdot(whitened_jacobian, whitened_jacobian)) / rows
             # Weights only trade behaviors off inside a level: a lone behavior is at unit scale.
             active = stacked.sqrt_weight > 0.0 and mean > 1e-24
             factor = 1.0 / math.sqrt(mean) if active else 0.0
-            return np.full(len(squared), factor)
+            return np.full(rows, factor)
+        squared = (whitened_jacobian * whitened_jacobian).sum(axis=1)
         starts, counts = stacked.segments
         mean = np.add.reduceat(squared, starts) / counts
         # Relative weights, so that a common factor changes neither ranks nor torques.
@@ -333,11 +349,13 @@ class PrioritizedController:
     def _diagnostics(
         self,
         level: Level,
-        stacked: _StackedLevel,
+        stacked: _StackedLevel | None,
         eigenvalues: np.ndarray,
         controlled: np.ndarray,
         torque: np.ndarray,
     ) -> LevelDiagnostics:
+        if stacked is None:
+            return LevelDiagnostics(level.priority, 0, 0, 0, 0.0, torque)
         dim = len(stacked.command)
         rank = int(np.count_nonzero(controlled >= 0.5))
         # Uncontrollable directions are decided by the rank blend alone: a barrier outside its
@@ -404,7 +422,7 @@ class PrioritizedController:
         unprojected scaled Jacobian Ĵ, and J_{k|<k}ᵀ = A W Z B̂ᵀ S⁻¹.
         """
         low, high = self._eigenvalue_band
-        eigenvalues, eigenvectors = np.linalg.eigh(scaled_jacobian @ scaled_jacobian.T)
+        eigenvalues, eigenvectors = symmetric_eigen(scaled_jacobian @ scaled_jacobian.T)
         keep = eigenvalues > low
         eigenvalues, vectors = eigenvalues[keep], eigenvectors[:, keep]
         controlled = self._controlled_fraction(eigenvalues, high, vectors, stacked)
@@ -418,7 +436,11 @@ class PrioritizedController:
         """Split Γ into actuator torques and the least-norm support wrenches: Γ = Sᵀτ + J_sᵀ f."""
         support_jacobian = np.vstack([evaluations[task.name].jacobian for task in self.supports])
         base = ~self._actuated
-        wrench = np.linalg.lstsq(support_jacobian[:, base].T, generalized[base], rcond=None)[0]
+        # Least-norm f with J_bᵀ f = Γ_b (J_b: the supports' base columns, full column rank when
+        # the supports hold the base): f = J_b (J_bᵀ J_b)⁻¹ Γ_b.
+        base_columns = support_jacobian[:, base]
+        base_gram = eigenpy.LLT(base_columns.T @ base_columns)
+        wrench = base_columns @ base_gram.solve(generalized[base])
         torque = generalized - support_jacobian.T @ wrench
         torque[base] = 0.0
         wrenches = wrench.reshape(len(self.supports), -1)

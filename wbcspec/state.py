@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import eigenpy
 import numpy as np
 import pinocchio as pin
 
@@ -26,7 +27,8 @@ class RobotState:
     `update` makes these Pinocchio calls, in this order:
     ``crba``, ``nonLinearEffects``, ``forwardKinematics(q, v, 0)``, ``computeJointJacobians``,
     ``updateFramePlacements``, [``centerOfMass(ACCELERATION)``, ``jacobianCenterOfMass``],
-    ``cholesky.decompose``, ``cholesky.computeMinv``; then one numpy Cholesky of A⁻¹ for W.
+    ``cholesky.decompose``, ``cholesky.computeMinv``; then one dense Cholesky of A⁻¹ for W
+    (Eigen's, through eigenpy).
 
     Args:
         robot: the robot whose Pinocchio model to evaluate.
@@ -90,7 +92,7 @@ class RobotState:
             self.com_jacobian = fraction * pin.jacobianCenterOfMass(model, data, False)
         pin.cholesky.decompose(model, data)
         self.inverse_mass_matrix = pin.cholesky.computeMinv(model, data)
-        self.whitening = np.linalg.cholesky(self.inverse_mass_matrix)
+        self.whitening = eigenpy.LLT(self.inverse_mass_matrix).matrixL()
 
     # --- frame quantities (valid after update) -----------------------------------------------
 
