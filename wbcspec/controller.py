@@ -252,18 +252,23 @@ class PrioritizedController:
             scaled_jacobian = scale[:, None] * whitened_jacobian
             projected = scaled_jacobian if free is None else scaled_jacobian @ free
             eigenvalues, eigenvectors = symmetric_eigen(projected @ projected.T)
-            keep = eigenvalues > low
-            if not keep.any():
+            # Ascending eigenvalues: the dropped directions come first.
+            first_kept = int(np.searchsorted(eigenvalues, low, side="right"))
+            if first_kept == len(eigenvalues):
                 outcomes.append((level, stacked, eigenvalues, np.zeros(0)))
                 continue
-            eigenvalues_kept = eigenvalues[keep]
-            vectors = eigenvectors[:, keep]
+            eigenvalues_kept = eigenvalues[first_kept:]
+            vectors = eigenvectors[:, first_kept:]
             controlled = self._controlled_fraction(eigenvalues_kept, high, vectors, stacked)
+            fully_controlled = controlled is None
+            if fully_controlled:
+                controlled = np.ones(len(eigenvalues_kept))
             if consistent or index == 0:
                 # The acceleration the levels above and the bias already produce in this level.
                 induced = whitened_jacobian @ (whitened_force - bias_whitened) + stacked.drift
                 residual = scale * (stacked.command - induced)
-                coefficients = (vectors.T @ residual) * (controlled / eigenvalues_kept)
+                coefficients = vectors.T @ residual
+                coefficients *= (1.0 if fully_controlled else controlled) / eigenvalues_kept
                 level_force = projected.T @ (vectors @ coefficients)
             else:
                 level_force = self._eq28_force(
@@ -273,11 +278,12 @@ class PrioritizedController:
                 level_force = free @ level_force
             # The directions this level controls leave the free space, as far as it controls them.
             basis = projected.T @ (vectors / np.sqrt(eigenvalues_kept))
-            shrink = 1.0 - np.sqrt(np.maximum(1.0 - controlled, 0.0))
-            if free is None:
-                free = np.eye(n) - (basis * shrink) @ basis.T
+            if fully_controlled:
+                shrunk = basis
             else:
-                free = free - ((free @ basis) * shrink) @ basis.T
+                shrunk = basis * (1.0 - np.sqrt(np.maximum(1.0 - controlled, 0.0)))
+            taken = shrunk if free is None else free @ shrunk
+            free = (np.eye(n) if free is None else free) - taken @ basis.T
             whitened_force += level_force
             level_forces[:, index] = level_force
             outcomes.append((level, stacked, eigenvalues, controlled))
@@ -336,15 +342,16 @@ class PrioritizedController:
     @staticmethod
     def _controlled_fraction(
         eigenvalues: np.ndarray, high: float, vectors: np.ndarray, stacked: _StackedLevel
-    ) -> np.ndarray:
-        """Per kept direction: its rank blend times the activation of the rows it involves."""
-        if eigenvalues.min() >= high:
-            controlled = np.ones(len(eigenvalues))
-        else:
-            controlled = rank_blend_eigenvalues(eigenvalues, high)
-        if stacked.activation is not None:
-            controlled = controlled * ((vectors * vectors).T @ stacked.activation)
-        return controlled
+    ) -> np.ndarray | None:
+        """Per kept direction: its rank blend times the activation of the rows it involves.
+
+        None when every direction is fully controlled (all above the rank band, no activation).
+        """
+        full_rank = eigenvalues[0] >= high
+        if stacked.activation is None:
+            return None if full_rank else rank_blend_eigenvalues(eigenvalues, high)
+        involvement = (vectors * vectors).T @ stacked.activation
+        return involvement if full_rank else rank_blend_eigenvalues(eigenvalues, high) * involvement
 
     def _diagnostics(
         self,
@@ -423,11 +430,15 @@ class PrioritizedController:
         """
         low, high = self._eigenvalue_band
         eigenvalues, eigenvectors = symmetric_eigen(scaled_jacobian @ scaled_jacobian.T)
-        keep = eigenvalues > low
-        eigenvalues, vectors = eigenvalues[keep], eigenvectors[:, keep]
+        first_kept = int(np.searchsorted(eigenvalues, low, side="right"))
+        if first_kept == len(eigenvalues):
+            return np.zeros(projected.shape[1])
+        eigenvalues, vectors = eigenvalues[first_kept:], eigenvectors[:, first_kept:]
         controlled = self._controlled_fraction(eigenvalues, high, vectors, stacked)
         own = scale * (stacked.command + whitened_jacobian @ bias_whitened - stacked.drift)
-        coefficients = (vectors.T @ own) * (controlled / eigenvalues)
+        coefficients = (vectors.T @ own) * (
+            (1.0 if controlled is None else controlled) / eigenvalues
+        )
         return projected.T @ (vectors @ coefficients)
 
     def _realize_with_supports(
