@@ -321,11 +321,16 @@ class PoseTask(Task):
         )
 
     def compute_jacobian(self, state: RobotState) -> np.ndarray:
+        if self.translation.point is None:
+            # The frame's own [linear; angular] Jacobian, in one call (supports use this).
+            return state.frame_jacobian(self.translation.frame_id)
         return np.vstack(
             (self.translation.compute_jacobian(state), self.rotation.compute_jacobian(state))
         )
 
     def compute_drift(self, state: RobotState) -> np.ndarray:
+        if self.translation.point is None:
+            return state.frame_drift(self.translation.frame_id)
         return np.concatenate(
             (self.translation.compute_drift(state), self.rotation.compute_drift(state))
         )
