@@ -87,7 +87,7 @@ class LevelDiagnostics:
 
     Attributes:
         priority: the level's priority.
-        dim: active rows (behaviors whose schedule has started).
+        dim: acting rows (behaviors whose schedule has started, barrier rows inside their zone).
         rank: directions controlled (rank blend times activation at least one half).
         dropped: directions the levels above leave no freedom for (rank blend below one half),
             whatever the rows' activation; rank + dropped < dim while a barrier is inactive.
@@ -374,44 +374,49 @@ class PrioritizedController:
     def _stack(
         self, level: Level, state: RobotState, evaluations: dict[str, TaskEvaluation]
     ) -> _StackedLevel | None:
-        """Evaluate the level's active behaviors and stack their rows."""
-        active = []
+        """Evaluate the level's active behaviors and stack their acting rows.
+
+        Rows whose activation is zero (a barrier's rows outside their zone) are left out before
+        the level is decomposed: kept in, they would mix into the eigenvectors of the acting rows
+        and dilute the control of those.
+        """
+        rows: list[tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]] = []
         time = state.time
         for task in level.tasks:
             if task.activation(time) <= 0.0:
                 continue
             evaluation = task.evaluate(state)
             evaluations[task.name] = evaluation
-            active.append((task, evaluation))
-        if not active:
-            return None
-        if len(active) == 1:
-            task, evaluation = active[0]
+            jacobian, drift, command = evaluation.jacobian, evaluation.drift, evaluation.command
             activation = evaluation.activation
-            return _StackedLevel(
-                evaluation.jacobian,
-                evaluation.drift,
-                evaluation.command,
-                None if activation is None else np.broadcast_to(activation, task.dim),
-                math.sqrt(task.weight),
-            )
-        activations = [evaluation.activation for _, evaluation in active]
-        dims = [task.dim for task, _ in active]
+            if activation is not None and np.ndim(activation) > 0:
+                acting = activation > 0.0
+                if not acting.any():
+                    continue
+                if not acting.all():
+                    jacobian, drift, command = jacobian[acting], drift[acting], command[acting]
+                    activation = activation[acting]
+            elif activation is not None:
+                activation = np.full(len(command), activation)
+            rows.append((math.sqrt(task.weight), jacobian, drift, command, activation))
+        if not rows:
+            return None
+        if len(rows) == 1:
+            sqrt_weight, jacobian, drift, command, activation = rows[0]
+            return _StackedLevel(jacobian, drift, command, activation, sqrt_weight)
         activation = None
-        if any(value is not None for value in activations):
+        if any(row[4] is not None for row in rows):
             activation = np.concatenate(
-                [
-                    np.broadcast_to(1.0 if value is None else value, task.dim)
-                    for (task, _), value in zip(active, activations, strict=True)
-                ]
+                [np.ones(len(row[3])) if row[4] is None else row[4] for row in rows]
             )
+        counts = np.array([len(row[3]) for row in rows])
         return _StackedLevel(
-            np.vstack([evaluation.jacobian for _, evaluation in active]),
-            np.concatenate([evaluation.drift for _, evaluation in active]),
-            np.concatenate([evaluation.command for _, evaluation in active]),
+            np.vstack([row[1] for row in rows]),
+            np.concatenate([row[2] for row in rows]),
+            np.concatenate([row[3] for row in rows]),
             activation,
-            np.array([math.sqrt(task.weight) for task, _ in active]),
-            (np.cumsum([0, *dims[:-1]]), np.array(dims)),
+            np.array([row[0] for row in rows]),
+            (np.concatenate(([0], np.cumsum(counts[:-1]))), counts),
         )
 
     def _eq28_force(
