@@ -12,6 +12,8 @@ or as the second difference ``(x(h) − 2 x(0) + x(−h)) / h²`` of the value (
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -364,100 +366,277 @@ def test_joint_limit_task(humanoid, helpers):
 
 # --- obstacle distances --------------------------------------------------------------------
 
+OBSTACLE_GAP = 0.05
 OBSTACLE_RADIUS = 0.05
+OBSTACLE_BOX = np.array([0.03, 0.04, 0.05])
+OBSTACLE_CAPSULE = (0.03, 0.06)
+HAND_BOX = (np.array([0.0, 0.0, -0.08]), np.array([0.045, 0.016, 0.08]))
+FOREARM = (0.037, -0.02, -0.23)  # radius, axis end points (z) in the forearm's frame
+HEAD = (np.array([0.015, 0.0, 0.125]), np.array([0.10, 0.08, 0.115]))
 
 
-def obstacle_robot(helpers, base: str, placement: str):
-    """The humanoid with a sphere ~5 cm from the left hand's box at the `stand` keyframe.
+@dataclass(frozen=True)
+class Placement:
+    """An obstacle at `OBSTACLE_GAP` (or `gap`) from a chosen point of a robot geom.
 
-    "face": beside the flat side of the hand (the nearest point is on a face of the box);
-    "corner": off a corner of the box (the nearest point is a vertex, a fixed body point).
+    Attributes:
+        body: robot body.
+        point: the point on the geom's surface, body frame [m].
+        outward: the surface's outward normal there, body frame.
+        along: a tangent direction of the robot feature (edge or axis), body frame; crossed
+            obstacle edges and axes are laid perpendicular to it.
+        obstacle: "sphere", "box face", "box edge", "box vertex", "capsule side", "capsule cap".
+        features: what `ObstacleTask.contact_features` must report.
+        gap: signed distance at the keyframe [m] (negative: overlapping).
     """
+
+    body: str
+    point: tuple
+    outward: tuple
+    along: tuple
+    obstacle: str
+    features: tuple[str, str]
+    gap: float = OBSTACLE_GAP
+
+
+def _hand(offset, outward, along=(0.0, 0.0, 1.0)):
+    centre, half = HAND_BOX
+    return tuple(centre + half * np.array(offset)), outward, along
+
+
+def _forearm_side():
+    radius, top, bottom = FOREARM
+    return (radius, 0.0, 0.5 * (top + bottom)), (1.0, 0.0, 0.0), (0.0, 0.0, 1.0)
+
+
+def _forearm_cap():
+    radius, _, bottom = FOREARM
+    outward = np.array([np.sin(np.pi / 3), 0.0, -np.cos(np.pi / 3)])
+    return tuple(np.array([0.0, 0.0, bottom]) + radius * outward), tuple(outward), (0, 1.0, 0)
+
+
+def _head():
+    centre, axes = HEAD
+    direction = np.array([1.0, 0.4, 0.6])
+    on_surface = axes * direction / np.linalg.norm(direction)
+    outward = on_surface / axes**2
+    return tuple(centre + on_surface), tuple(outward / np.linalg.norm(outward)), (0, 1.0, 0)
+
+
+FACE = _hand((0.0, 1.0, 0.0), (0.0, 1.0, 0.0))
+EDGE = _hand((1.0, 1.0, 0.0), (1.0, 1.0, 0.0))
+VERTEX = _hand((1.0, 1.0, -1.0), (1.0, 1.0, -1.0))
+HAND, FOREARM_LINK, HEAD_LINK = "left_hand_link", "left_forearm_link", "head_link"
+PLACEMENTS = {
+    "box face · sphere": Placement(HAND, *FACE, "sphere", ("face", "sphere")),
+    "box face · sphere, overlapping": Placement(
+        HAND, *FACE, "sphere", ("face", "sphere"), gap=-0.01
+    ),
+    "box edge · sphere": Placement(HAND, *EDGE, "sphere", ("edge", "sphere")),
+    "box vertex · sphere": Placement(HAND, *VERTEX, "sphere", ("vertex", "sphere")),
+    "box face · box vertex": Placement(HAND, *FACE, "box vertex", ("face", "vertex")),
+    "box vertex · box face": Placement(HAND, *VERTEX, "box face", ("vertex", "face")),
+    "box edge · box edge": Placement(HAND, *EDGE, "box edge", ("edge", "edge")),
+    "box edge · capsule side": Placement(HAND, *EDGE, "capsule side", ("edge", "cylinder")),
+    "box face · capsule cap": Placement(HAND, *FACE, "capsule cap", ("face", "sphere")),
+    "capsule side · sphere": Placement(
+        FOREARM_LINK, *_forearm_side(), "sphere", ("cylinder", "sphere")
+    ),
+    "capsule side · capsule side": Placement(
+        FOREARM_LINK, *_forearm_side(), "capsule side", ("cylinder", "cylinder")
+    ),
+    "capsule side · box edge": Placement(
+        FOREARM_LINK, *_forearm_side(), "box edge", ("cylinder", "edge")
+    ),
+    "capsule cap · box face": Placement(
+        FOREARM_LINK, *_forearm_cap(), "box face", ("sphere", "face")
+    ),
+    "ellipsoid · sphere": Placement(HEAD_LINK, *_head(), "sphere", ("ellipsoid", "sphere")),
+    "ellipsoid · box face": Placement(HEAD_LINK, *_head(), "box face", ("ellipsoid", "face")),
+    "ellipsoid · capsule side": Placement(
+        HEAD_LINK, *_head(), "capsule side", ("ellipsoid", "cylinder")
+    ),
+}
+
+
+def _rotation_taking(local: list, world: list) -> np.ndarray:
+    """The rotation mapping two orthonormal local directions onto two world ones."""
+
+    def frame(first, second):
+        first, second = np.asarray(first, float), np.asarray(second, float)
+        return np.column_stack([first, second, np.cross(first, second)])
+
+    return frame(*world) @ frame(*local).T
+
+
+def _placed_obstacle(name: str, placement: Placement, hand_pose: pin.SE3) -> ObstacleGeometry:
+    """The obstacle whose named feature faces the robot point across the placement's gap."""
+    rotation = hand_pose.rotation
+    outward = rotation @ np.asarray(placement.outward, float)
+    outward /= np.linalg.norm(outward)
+    along = rotation @ np.asarray(placement.along, float)
+    crossing = np.cross(outward, along)
+    crossing /= np.linalg.norm(crossing)
+    along = np.cross(crossing, outward)
+    nearest = hand_pose.act(np.asarray(placement.point, float)) + placement.gap * outward
+    orientation = np.eye(3)
+    shape = placement.obstacle.split()[0]
+    if placement.obstacle == "sphere":
+        centre, size = nearest + OBSTACLE_RADIUS * outward, (OBSTACLE_RADIUS,)
+    elif shape == "box":
+        size = tuple(OBSTACLE_BOX)
+        diagonal = {
+            "box face": np.array([0.0, 0.0, 1.0]),
+            "box edge": np.array([0.0, 1.0, 1.0]),
+            "box vertex": np.array([1.0, 1.0, 1.0]),
+        }[placement.obstacle]
+        # The feature's corner of the box, local diag ⊙ half sizes, faces the robot along −n;
+        # the edge runs along local x, laid across the robot's feature.
+        unit = diagonal / np.linalg.norm(diagonal)
+        if placement.obstacle == "box vertex":
+            side = np.cross(unit, [1.0, 0.0, 0.0])
+            orientation = _rotation_taking([unit, side / np.linalg.norm(side)], [-outward, along])
+        else:
+            orientation = _rotation_taking([unit, [1.0, 0.0, 0.0]], [-outward, crossing])
+        centre = nearest - orientation @ (diagonal * OBSTACLE_BOX)
+    else:
+        radius, half_length = OBSTACLE_CAPSULE
+        size = OBSTACLE_CAPSULE
+        if placement.obstacle == "capsule side":
+            orientation = _rotation_taking([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0]], [crossing, -outward])
+            centre = nearest + radius * outward
+        else:
+            orientation = _rotation_taking([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0]], [outward, along])
+            centre = nearest + (radius + half_length) * outward
+    quaternion = pin.Quaternion(orientation).coeffs()  # x, y, z, w
+    return ObstacleGeometry(
+        name,
+        shape,
+        tuple(float(x) for x in centre),
+        tuple(float(x) for x in size),
+        (float(quaternion[3]), *(float(x) for x in quaternion[:3])),
+    )
+
+
+def obstacle_name(placement: str) -> str:
+    return "obstacle_" + "".join(c if c.isalnum() else "_" for c in placement)
+
+
+def obstacle_robot(helpers, base: str):
+    """The humanoid with every placement's obstacle, placed at the `stand` keyframe."""
     plain = helpers.robot("humanoid", "fixed")
     state = RobotState(plain)
     state.update(*plain.keyframe("stand"))
-    hand = state.frame_placement(plain.model.getFrameId("left_hand_link", pin.FrameType.BODY))
-    box_centre = np.array([0.0, 0.0, -0.08])
-    half = np.array([0.045, 0.016, 0.08])
-    gap = 0.05
-    if placement == "face":
-        local = box_centre + np.array([0.0, half[1] + gap + OBSTACLE_RADIUS, 0.0])
-    else:
-        outward = np.array([1.0, 1.0, -1.0]) / np.sqrt(3.0)
-        local = box_centre + half * np.array([1.0, 1.0, -1.0]) + (gap + OBSTACLE_RADIUS) * outward
-    centre = tuple(float(x) for x in hand.act(local))
-    obstacle = ObstacleGeometry("ball", "sphere", centre, (OBSTACLE_RADIUS,))
-    return helpers.robot("humanoid", base, (obstacle,))
+    obstacles = []
+    for label, placement in PLACEMENTS.items():
+        pose = state.frame_placement(plain.model.getFrameId(placement.body, pin.FrameType.BODY))
+        obstacles.append(_placed_obstacle(obstacle_name(label), placement, pose))
+    return helpers.robot("humanoid", base, tuple(obstacles))
 
 
 def obstacle_states(robot, helpers, seed: int, count: int = 4):
     rng = np.random.default_rng(seed)
     for _ in range(count):
-        q, v = helpers.near_keyframe(robot, rng, spread=0.05, speed=1.0)
+        q, v = helpers.near_keyframe(robot, rng, spread=0.03, speed=1.0)
         if robot.floating:
             v[:6] = 0.3 * rng.normal(size=6)
         yield q, v
 
 
-def obstacle_task(robot):
-    return ObstacleTask("obstacle", robot, ["left_hand_link"], ["ball"], threshold=0.1, **GAINS)
+def obstacle_task(robot, placement: str = "box vertex · sphere", body: str | None = None):
+    body = body or PLACEMENTS[placement].body
+    return ObstacleTask(
+        "obstacle", robot, [body], [obstacle_name(placement)], threshold=0.1, **GAINS
+    )
 
 
 @pytest.mark.parametrize("base", ["fixed", "floating"])
-@pytest.mark.parametrize("placement", ["face", "corner"])
+@pytest.mark.parametrize("placement", list(PLACEMENTS))
 def test_obstacle_distance_jacobian(helpers, base, placement):
-    robot = obstacle_robot(helpers, base, placement)
-    task = obstacle_task(robot)
+    robot = obstacle_robot(helpers, base)
+    task = obstacle_task(robot, placement)
     state = RobotState(robot)
     state.update(*robot.keyframe("stand"))
-    assert task.distances(state)[0] == pytest.approx(0.05, abs=1e-6)
+    gap = PLACEMENTS[placement].gap
+    assert task.distances(state)[0] == pytest.approx(gap, abs=1e-6)
+    assert task.contact_features(state) == [PLACEMENTS[placement].features]
     for q, v in obstacle_states(robot, helpers, seed=19):
         state.update(q, v)
         distance = task.distances(state)[0]
-        assert 0.0 < distance < task.threshold
+        assert -task.threshold < distance < task.threshold
         expected = numeric_jacobian(state, q, v, task.distances)
-        helpers.assert_relative(task.compute_jacobian(state), expected, 1e-6, 1.0, placement)
+        helpers.assert_relative(task.compute_jacobian(state), expected, 1e-5, 1.0, placement)
         error = task.compute_error(state, None)
         assert error == pytest.approx([task.threshold - distance])
 
 
 @pytest.mark.parametrize("base", ["fixed", "floating"])
-# The face case fails: the drift treats the nearest point as fixed on the body, while it
-# slides along a flat face (open on issue 4).
-@pytest.mark.parametrize("placement", ["corner"])
+@pytest.mark.parametrize("placement", list(PLACEMENTS))
 def test_obstacle_distance_drift(helpers, base, placement):
-    robot = obstacle_robot(helpers, base, placement)
-    task = obstacle_task(robot)
+    """d̈ at v̇ = 0 at states where the witness points stay on the placement's features.
+
+    Two references along q(t) = q ⊕ v t: the central difference of ḋ = J v and the second
+    difference of d. MuJoCo's convex solver, used for ellipsoids, places witness points only to
+    about 1e-7 m (its distances to about 1e-12 m), which leaves a smooth error of ~1e-3 in the
+    rate of J v, and noise of ~1e-4 in the second difference at the usual step: ellipsoid
+    pairs are checked against the second difference of d alone, at a longer step.
+    """
+    robot = obstacle_robot(helpers, base)
+    task = obstacle_task(robot, placement)
     state = RobotState(robot)
+    exact_witness = "ellipsoid" not in PLACEMENTS[placement].features
     failures = []
     for q, v in obstacle_states(robot, helpers, seed=20):
         state.update(q, v)
+        assert task.contact_features(state) == [PLACEMENTS[placement].features]
         drift = task.compute_drift(state)
-        expected = numeric_second_derivative(state, q, v, task.distances)
-        error = helpers.relative_error(drift, expected, 1.0)
-        if error > 1e-4:
-            failures.append(f"drift {drift[0]:+.4f} vs d̈ {expected[0]:+.4f}")
+        step = SECOND_DIFFERENCE_STEP if exact_witness else 3.0 * SECOND_DIFFERENCE_STEP
+        second = numeric_second_derivative(state, q, v, task.distances, step)
+        references = {"d̈ from d": (second, 1e-5 if exact_witness else 3e-5)}
+        if exact_witness:
+            rate = numeric_rate(state, q, v, task_velocity(task))
+            references["d̈ from J v"] = (rate, 1e-5)
+        for label, (expected, tolerance) in references.items():
+            if helpers.relative_error(drift, expected, 1.0) > tolerance:
+                failures.append(f"drift {drift[0]:+.6f} vs {label} {expected[0]:+.6f}")
     assert not failures, f"{placement}: " + "; ".join(failures)
 
 
 def test_obstacle_activation_and_far_rows(helpers):
-    robot = obstacle_robot(helpers, "fixed", "corner")
+    robot = obstacle_robot(helpers, "fixed")
     task = obstacle_task(robot)
     state = RobotState(robot)
     state.update(*robot.keyframe("stand"))
     # 5 cm away with a 10 cm threshold: half way in, fully active (ramp over the outer 2 cm).
     assert task.compute_row_activation(state) == pytest.approx([1.0])
     assert task.compute_error(state, None) == pytest.approx([0.05], abs=1e-6)
-    far = ObstacleTask("far", robot, ["right_hand_link"], ["ball"], threshold=0.1, **GAINS)
+    far = obstacle_task(robot, body="right_hand_link")
     assert far.distances(state)[0] > 0.2
+    assert far.contact_features(state) == [None] or far.distances(state)[0] > task.threshold
     assert far.compute_row_activation(state) == pytest.approx([0.0])
     assert far.compute_error(state, None) == pytest.approx([0.0])
     assert far.evaluate(state).activation == pytest.approx([0.0])
 
 
+def test_obstacle_overlap_pushes_out(helpers):
+    """Overlapping, d < 0 and its gradient still points out of the obstacle: the error grows
+    with the overlap and the potential's descent direction J increases d."""
+    robot = obstacle_robot(helpers, "fixed")
+    placement = "box face · sphere, overlapping"
+    task = obstacle_task(robot, placement)
+    state = RobotState(robot)
+    state.update(*robot.keyframe("stand"))
+    assert task.distances(state)[0] == pytest.approx(-0.01, abs=1e-6)
+    assert task.compute_error(state, None) == pytest.approx([0.11], abs=1e-6)
+    q, v = robot.keyframe("stand")
+    step = 1e-3 * task.compute_jacobian(state)[0]
+    state.update(pin.integrate(robot.model, q, step), v)
+    assert task.distances(state)[0] > -0.01
+
+
 def test_obstacle_distances_follow_in_place_updates(helpers):
     """A state updated with the same array (modified in place) at the same time is a new state."""
-    robot = obstacle_robot(helpers, "fixed", "corner")
+    robot = obstacle_robot(helpers, "fixed")
     task = obstacle_task(robot)
     state = RobotState(robot)
     q, v = robot.keyframe("stand")

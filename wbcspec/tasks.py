@@ -453,17 +453,179 @@ class JointLimitTask(Task):
         )
 
 
-class ObstacleTask(Task):
-    """Distance between robot bodies and static obstacles, kept above ``threshold`` [m].
+# Witness points within this distance of a box face count as lying on it (MuJoCo's convex
+# solver places them to about 1e-7 m).
+FEATURE_TOLERANCE = 1e-6
 
-    One row per (body, obstacle) pair: the distance d between the body's geoms and the
-    obstacle's, from MuJoCo's geometry (``mj_geomDistance``). With n the unit vector from the
-    obstacle's nearest point to the body's, and p the body's nearest point (moving with the
-    body), ḋ = nᵀ J_p v, and the drift is nᵀ (J̇_p v) + ‖(I − n nᵀ) ṗ‖² / (d + ρ), the
-    curvature term of a point moving about a sphere of radius ρ (exact for sphere obstacles;
-    ρ = ∞ for other shapes, exact on their flat faces). The potential U = ½ K_p (threshold − d)² acts only
-    inside the threshold; a row's activation rises smoothly from 0 at (1 + `ACTIVATION_ZONE`)
-    threshold to 1 at the threshold.
+
+def _tangent_basis(normal: np.ndarray) -> np.ndarray:
+    """Two orthonormal rows spanning the plane perpendicular to the unit `normal` (2 x 3)."""
+    helper = np.eye(3)[int(np.argmin(np.abs(normal)))]
+    first = np.cross(normal, helper)
+    first /= np.linalg.norm(first)
+    return np.vstack([first, np.cross(normal, first)])
+
+
+def _surface_patch(
+    model: mujoco.MjModel, data: mujoco.MjData, geom: int, point: np.ndarray, tangent: np.ndarray
+) -> tuple[str, np.ndarray, np.ndarray]:
+    """Second-order shape of a convex geom's surface at its witness point.
+
+    The surface's outward normal N turns at the rate ṁ = K s when the point slides over it at
+    s [m/s] (K the shape operator [1/m], K = R⁻¹ with R the radii of curvature [m]). The
+    relation is returned as two 2 x 3 matrices (C, S) with C s = S ṁ for tangent s and ṁ, so
+    that sharp features (R = 0: the point cannot slide, C = I, S = 0) and flat ones (R = ∞: the
+    normal cannot turn, C = 0, S = I) need no infinities.
+
+    Args:
+        model, data: MuJoCo model and data after kinematics.
+        geom: the geom.
+        point: the witness point on its surface, world [m].
+        tangent: orthonormal basis (2 x 3) of the tangent plane, world.
+
+    Returns:
+        The feature ("vertex", "edge", "face", "sphere", "cylinder", "ellipsoid" or "point" for
+        geom types without a model, treated as a point fixed on the geom), C and S.
+    """
+    kind = model.geom_type[geom]
+    size = model.geom_size[geom]
+    rotation = data.geom_xmat[geom].reshape(3, 3)
+    local = rotation.T @ (point - data.geom_xpos[geom])
+    sharp = (tangent, np.zeros((2, 3)))
+    if kind == mujoco.mjtGeom.mjGEOM_SPHERE:
+        return "sphere", tangent, size[0] * tangent
+    if kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
+        if abs(local[2]) >= size[1]:
+            return "sphere", tangent, size[0] * tangent
+        return "cylinder", *_principal(tangent, rotation[:, 2], (np.inf, size[0]))
+    if kind == mujoco.mjtGeom.mjGEOM_BOX:
+        on_face = np.abs(local) >= size[:3] - FEATURE_TOLERANCE
+        faces = int(np.count_nonzero(on_face))
+        if faces >= 3:
+            return "vertex", *sharp
+        if faces == 2:
+            edge = rotation[:, int(np.flatnonzero(~on_face)[0])]
+            return "edge", *_principal(tangent, edge, (np.inf, 0.0))
+        return "face", np.zeros((2, 3)), tangent
+    if kind == mujoco.mjtGeom.mjGEOM_ELLIPSOID:
+        axes = size[:3]
+        # The implicit surface Σ xᵢ²/aᵢ² = 1: gradient g = x/a², Hessian diag(1/a²), K = P H P/‖g‖.
+        on_surface = local / np.sqrt(np.sum((local / axes) ** 2))
+        gradient = on_surface / axes**2
+        in_world = tangent @ rotation
+        shape = (in_world / axes**2) @ in_world.T / np.linalg.norm(gradient)
+        return "ellipsoid", shape @ tangent, tangent
+    return "point", *sharp
+
+
+def _principal(
+    tangent: np.ndarray, direction: np.ndarray, radii: tuple[float, float]
+) -> tuple[np.ndarray, np.ndarray]:
+    """(C, S) of a surface with radius radii[0] along `direction` and radii[1] across it."""
+    along = tangent.T @ (tangent @ direction)
+    along /= np.linalg.norm(along)
+    across = np.cross(np.cross(tangent[0], tangent[1]), along)
+    rows_c, rows_s = [], []
+    for unit, radius in zip((along, across), radii, strict=True):
+        if np.isinf(radius):
+            rows_c.append(np.zeros(3))
+            rows_s.append(unit)
+        else:
+            rows_c.append(unit)
+            rows_s.append(radius * unit)
+    return np.array(rows_c), np.array(rows_s)
+
+
+def _curvature_acceleration(
+    distance: float,
+    tangent: np.ndarray,
+    sliding_velocity: np.ndarray,
+    normal_rotation: np.ndarray,
+    robot_patch: tuple[np.ndarray, np.ndarray],
+    obstacle_patch: tuple[np.ndarray, np.ndarray],
+) -> float:
+    """d̈ − nᵀ a_p: the part of the distance's acceleration due to the witness points moving.
+
+    Solves for the normal's rate ṅ and the slides s_r, s_o (tangent-plane coordinates) from
+    ``d ṅ = u + s_r − s_o``, ``C_o s_o = S_o ṅ`` and ``C_r s_r = S_r (w − ṅ)``, and returns
+    ``uᵀ ṅ − wᵀ s_r`` (see `ObstacleTask`). Least squares, least norm when the two surfaces are
+    flat along a common direction (parallel faces, edges or axes): there the witness points
+    are not unique and d has no second derivative.
+
+    Args:
+        distance: d [m].
+        tangent: basis of the tangent plane (2 x 3).
+        sliding_velocity: u, the robot point's velocity [m/s] (world; its tangent part is used).
+        normal_rotation: w = ω × n [1/s] (world).
+        robot_patch, obstacle_patch: (C, S) of the two surfaces from `_surface_patch`.
+    """
+    u = tangent @ sliding_velocity
+    w = tangent @ normal_rotation
+    robot_c, robot_s = (m @ tangent.T for m in robot_patch)
+    obstacle_c, obstacle_s = (m @ tangent.T for m in obstacle_patch)
+    zero = np.zeros((2, 2))
+    identity = np.eye(2)
+    # Unknowns [ṅ, s_r, s_o], two tangent coordinates each.
+    system = np.block(
+        [
+            [distance * identity, -identity, identity],
+            [-obstacle_s, zero, obstacle_c],
+            [robot_s, robot_c, zero],
+        ]
+    )
+    right = np.concatenate([u, np.zeros(2), robot_s @ w])
+    solution = np.linalg.lstsq(system, right, rcond=1e-12)[0]
+    normal_rate, robot_slide = solution[:2], solution[2:4]
+    return float(u @ normal_rate - w @ robot_slide)
+
+
+class ObstacleTask(Task):
+    """Signed distance between robot bodies and static obstacles, kept above ``threshold`` [m].
+
+    One row per (body, obstacle) pair: the signed distance d between the nearest of the body's
+    geoms, A, and the obstacle geom, B (both convex), from MuJoCo's geometry
+    (``mj_geomDistance``; negative when they overlap). The potential U = ½ K_p (threshold − d)²
+    acts only inside the threshold; a row's activation rises smoothly from 0 at
+    (1 + `ACTIVATION_ZONE`) threshold to 1 at the threshold.
+
+    **Kinematics.** Notation (world axes): p_r ∈ ∂A and p_o ∈ ∂B the witness points [m], with
+    p_r − p_o = d n and n the unit normal from the obstacle to the robot (the outward normal of B
+    at p_o, the inward one of A at p_r); P = I − n nᵀ projects on the tangent plane. The body
+    moves with angular velocity ω [rad/s]; v_p and a_p = J̇_p v are the velocity [m/s] and the
+    zero-joint-acceleration acceleration [m/s²] of the body point at p_r; u = P v_p;
+    w = ω × n [1/s] is the rate at which n would turn if it were fixed on the body. The witness
+    points slide over the surfaces: s_r = ṗ_r − v_p, s_o = ṗ_o [m/s], both tangent.
+
+    * ḋ = nᵀ(ṗ_r − ṗ_o) = nᵀ v_p (the slides are tangent), so J = nᵀ J_p.
+    * d̈ = ṅᵀ v_p + nᵀ d/dt v_p(p_r(t)) = nᵀ a_p + uᵀ ṅ + nᵀ(ω × s_r), since the body's velocity
+      field read at a moving point changes by ω × s_r besides a_p. So
+      ``d̈ = nᵀ J̇_p v + uᵀ ṅ − wᵀ s_r``  (the drift, at v̇ = 0).
+    * ṅ and the slides follow from the surfaces' radii of curvature R [m] (inverse shape
+      operators on the tangent plane; R = r I on a sphere of radius r, ∞ along a flat direction,
+      0 across a sharp one): the tangent part of ṗ_r − ṗ_o = ḋ n + d ṅ gives
+      d ṅ = u + s_r − s_o; B's normal turns as its witness slides, ṅ = R_B⁻¹ s_o; A's normal
+      turns with the body and as its witness slides, ṅ = w − R_A⁻¹ s_r. Hence
+      ``(d + R_A + R_B) ṅ = u + R_A w`` and
+      ``d̈ = nᵀ J̇_p v + (u + R_A w)ᵀ (d + R_A + R_B)⁻¹ (u + R_A w) − wᵀ R_A w``  [m/s²].
+
+    The cases (robot feature · obstacle feature):
+
+    * vertex (R_A = 0) · sphere of radius r: d̈ = nᵀ a_p + ‖u‖² / (d + r); · box face (R_B = ∞):
+      d̈ = nᵀ a_p (the witness point is fixed on the body).
+    * face (R_A = ∞: ṅ = w, the normal turns with the body) · sphere: d̈ = nᵀ a_p + 2 uᵀw
+      − (d + r) ‖w‖²; · box vertex (R_B = 0): d̈ = nᵀ a_p + 2 uᵀw − d ‖w‖².
+    * edges (R = ∞ along, 0 across), capsule sides (∞ along the axis, the radius across),
+      capsule caps and spheres (r I) and ellipsoids (R from the Hessian of Σ xᵢ²/aᵢ² at the
+      witness point) in any combination: the same relations, solved per principal direction
+      (`_curvature_acceleration`). The robot's geom types of the bundled humanoid (box, capsule,
+      ellipsoid) and the obstacle shapes (sphere, box, capsule) are all covered; other robot
+      geom types (cylinders, meshes) are treated as a point fixed on the body (exact at their
+      vertices only).
+
+    Where A and B are flat along a common direction (parallel faces, an edge or a capsule axis
+    parallel to a face or to another) the witness points are not unique and d has no second
+    derivative: it has a kink as soon as the pair tilts. There no closed form exists; the
+    least-squares, least-norm slides are used, exact while the pair does not tilt.
 
     Args:
         robot: the robot (for its MuJoCo geometry).
@@ -496,50 +658,69 @@ class ObstacleTask(Task):
             geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] == body_id]
             obstacle_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, obstacle)
             frame_id = robot.model.getFrameId(body, pin.FrameType.BODY)
-            # Curvature of the obstacle's surface: a sphere's radius; flat faces have none.
-            radius = np.inf
-            if m.geom_type[obstacle_geom] == mujoco.mjtGeom.mjGEOM_SPHERE:
-                radius = float(m.geom_size[obstacle_geom, 0])
-            self.pairs.append((geoms, obstacle_geom, frame_id, radius))
+            self.pairs.append((geoms, obstacle_geom, frame_id))
         self._fromto = np.zeros(6)
         self._stamp: tuple | None = None
         self._distances = np.zeros(len(pairs))
         self._normals = np.zeros((len(pairs), 3))
         self._points = np.zeros((len(pairs), 3))
+        # Per row: tangent basis, robot and obstacle surface patches, feature names.
+        self._patches: list[tuple | None] = [None] * len(pairs)
 
     def _measure(self, state: RobotState) -> None:
-        """Nearest distances and points at the state (cached per state)."""
+        """Nearest distances, points and surface patches at the state (cached per state)."""
         stamp = (id(state), state.revision)
         if stamp == self._stamp:
             return
         self._stamp = stamp
+        m, data = self.robot.mj_model, self.mj_data
         qpos, _ = self.robot.to_mujoco(state.q, state.v)
-        self.mj_data.qpos[:] = qpos
-        mujoco.mj_kinematics(self.robot.mj_model, self.mj_data)
+        data.qpos[:] = qpos
+        mujoco.mj_kinematics(m, data)
         search = self.threshold * (1.0 + ACTIVATION_ZONE) + 0.5
-        for row, (geoms, obstacle_geom, _, _) in enumerate(self.pairs):
-            best = np.inf
+        for row, (geoms, obstacle_geom, _) in enumerate(self.pairs):
+            best, nearest = np.inf, -1
             for geom in geoms:
                 distance = mujoco.mj_geomDistance(
-                    self.robot.mj_model, self.mj_data, geom, obstacle_geom, search, self._fromto
+                    m, data, geom, obstacle_geom, search, self._fromto
                 )
                 if distance < best:
-                    best = distance
+                    best, nearest = distance, geom
                     robot_point, obstacle_point = self._fromto[:3].copy(), self._fromto[3:].copy()
-            if not np.isfinite(best) or best >= search:
-                self._distances[row] = search
+            # p_r − p_o = d n with the signed d: dividing by d (not by the length) keeps n
+            # pointing from the obstacle to the robot when they overlap.
+            if not np.isfinite(best) or best >= search or abs(best) < 1e-12:
+                self._distances[row] = min(best, search) if np.isfinite(best) else search
                 self._normals[row] = 0.0
                 self._points[row] = 0.0
+                self._patches[row] = None
                 continue
-            direction = robot_point - obstacle_point
-            length = np.linalg.norm(direction)
+            normal = (robot_point - obstacle_point) / best
+            normal /= np.linalg.norm(normal)
             self._distances[row] = best
-            self._normals[row] = direction / length if length > 1e-12 else 0.0
+            self._normals[row] = normal
             self._points[row] = robot_point
+            tangent = _tangent_basis(normal)
+            robot_feature, *robot_patch = _surface_patch(m, data, nearest, robot_point, tangent)
+            obstacle_feature, *obstacle_patch = _surface_patch(
+                m, data, obstacle_geom, obstacle_point, tangent
+            )
+            self._patches[row] = (
+                tangent,
+                tuple(robot_patch),
+                tuple(obstacle_patch),
+                (robot_feature, obstacle_feature),
+            )
 
     def distances(self, state: RobotState) -> np.ndarray:
         self._measure(state)
         return self._distances.copy()
+
+    def contact_features(self, state: RobotState) -> list[tuple[str, str] | None]:
+        """Per row, the features the witness points lie on (robot's, obstacle's), e.g.
+        ("face", "sphere"); None for a row whose obstacle is out of reach."""
+        self._measure(state)
+        return [None if patch is None else patch[3] for patch in self._patches]
 
     def _point_kinematics(self, state: RobotState, row: int):
         frame_id = self.pairs[row][2]
@@ -565,6 +746,7 @@ class ObstacleTask(Task):
             normal = self._normals[row]
             if not normal.any():
                 continue
+            tangent, robot_patch, obstacle_patch, _ = self._patches[row]
             frame_id, lever = self._point_kinematics(state, row)
             frame_drift = state.frame_drift(frame_id)
             twist = state.frame_velocity(frame_id)
@@ -575,9 +757,14 @@ class ObstacleTask(Task):
                 + np.cross(frame_drift[3:], lever)
                 + np.cross(omega, np.cross(omega, lever))
             )
-            tangential = point_velocity - normal * (normal @ point_velocity)
-            radius = self._distances[row] + self.pairs[row][3]
-            drift[row] = normal @ point_drift + (tangential @ tangential) / radius
+            drift[row] = normal @ point_drift + _curvature_acceleration(
+                self._distances[row],
+                tangent,
+                point_velocity,
+                np.cross(omega, normal),
+                robot_patch,
+                obstacle_patch,
+            )
         return drift
 
     def compute_error(self, state: RobotState, reference: np.ndarray | None) -> np.ndarray:
