@@ -338,9 +338,12 @@ def build_posture(behavior, context: _Context) -> Task | None:
     trajectory: Trajectory | None
     if kind == "keyframe":
         if target.keyframe not in robot.keyframe_names:
-            context.error(
-                "target.keyframe",
-                unknown_name_message("keyframe", target.keyframe, robot.keyframe_names),
+            context.errors.append(
+                _error(
+                    context.document,
+                    ("behaviors", context.index, "target", "keyframe"),
+                    unknown_name_message("keyframe", target.keyframe, robot.keyframe_names),
+                )
             )
             return None
         q, _ = robot.keyframe(target.keyframe)
@@ -350,7 +353,7 @@ def build_posture(behavior, context: _Context) -> Task | None:
         if value is None:
             return None
         trajectory = _PartialConstant(value)
-        _check_limits(value, joints, context)
+        _check_limits(value, joints, context, ("target", "value"), target.value)
     elif kind == "offset":
         offset = _joint_vector(target.offset, joints, context, "offset", 0.0)
         trajectory = None if offset is None else Constant(offset, relative=True)
@@ -377,8 +380,9 @@ def build_posture(behavior, context: _Context) -> Task | None:
         if any(value is None for value in values):
             return None
         if not target.relative:
-            for value in values:
-                _check_limits(value, joints, context)
+            for number, (value, point) in enumerate(zip(values, target.waypoints, strict=True)):
+                loc = ("target", "waypoints", number, "value")
+                _check_limits(value, joints, context, loc, point.value)
         trajectory = MinimumJerk(
             [point.time for point in target.waypoints], values, target.relative
         )
@@ -396,16 +400,32 @@ def build_posture(behavior, context: _Context) -> Task | None:
     )
 
 
-def _check_limits(values: np.ndarray, joints: list, context: _Context) -> None:
-    for value, joint in zip(values, joints, strict=True):
-        if np.isnan(value):
+def _check_limits(values: np.ndarray, joints: list, context: _Context, loc: tuple, written) -> None:
+    """An error, at the offending number, for every absolute posture target outside its limits.
+
+    Args:
+        values: the target, one value per joint (NaN: not given).
+        loc: location of the target's value node, below the behavior.
+        written: the value as written (a list, one number for all joints, or a name mapping),
+            to point at the offending entry.
+    """
+    for position, (value, joint) in enumerate(zip(values, joints, strict=True)):
+        if np.isnan(value) or joint.lower <= value <= joint.upper:
             continue
-        if not joint.lower <= value <= joint.upper:
-            context.error(
-                "target",
+        if isinstance(written, dict):
+            entry: tuple = (joint.name,)
+        elif isinstance(written, list) and len(written) == len(joints):
+            entry = (position,)
+        else:
+            entry = ()
+        context.errors.append(
+            _error(
+                context.document,
+                ("behaviors", context.index, *loc, *entry),
                 f"target {value:.3f} of joint '{joint.name}' is outside its limits "
                 f"[{joint.lower:.3f}, {joint.upper:.3f}]",
             )
+        )
 
 
 def build_joint_limits(behavior, context: _Context) -> Task | None:
@@ -626,22 +646,21 @@ def _initial_state(
 def _check_gains(spec: BehaviorFile, document: YamlDocument) -> list[Diagnostic]:
     warnings = []
     limit = MAX_FREQUENCY_FRACTION_OF_RATE * spec.rate
+    # Critical damping at the highest frequency allowed: 2 ω_max [1/s].
+    damping_limit = 2.0 * 2.0 * math.pi * limit
     for index, behavior in enumerate(spec.behaviors):
         if behavior.type == "effort":
             continue
         stiffness, damping = behavior.gains.stiffness_damping()
         frequency = math.sqrt(stiffness) / (2.0 * math.pi)
-        if (
-            frequency > limit
-            or damping / spec.rate > 2.0 * math.pi * MAX_FREQUENCY_FRACTION_OF_RATE * 2
-        ):
+        if frequency > limit or damping > damping_limit:
             warnings.append(
                 Diagnostic(
                     document.location(("behaviors", index, "gains")),
                     f"behaviors.{index}.gains",
                     f"gains too stiff for the {spec.rate:g} Hz control rate: natural frequency "
                     f"{frequency:.1f} Hz, damping {damping:.0f} 1/s (keep the frequency below "
-                    f"{limit:.0f} Hz)",
+                    f"{limit:.0f} Hz and the damping below {damping_limit:.0f} 1/s)",
                     "warning",
                 )
             )
@@ -724,6 +743,20 @@ def _sorted(diagnostics: list[Diagnostic]) -> list[Diagnostic]:
     return sorted(diagnostics, key=key)
 
 
+def _own_rank(level: Level, state: RobotState, threshold: float) -> int:
+    """Directions a level could control with no level above it, at the state.
+
+    Counted like the controller counts them: singular values of the mass-whitened Jacobian J W
+    with each row normalized, above ``threshold`` (the rank blend's midpoint).
+    """
+    jacobian = np.vstack([task.evaluate(state).jacobian for task in level.tasks]) @ state.whitening
+    norms = np.linalg.norm(jacobian, axis=1)
+    rows = jacobian[norms > 1e-12] / norms[norms > 1e-12, None]
+    if rows.size == 0:
+        return 0
+    return int(np.count_nonzero(np.linalg.svd(rows, compute_uv=False) >= threshold))
+
+
 def _summarize(
     controller: PrioritizedController, compiled: CompiledBehavior
 ) -> tuple[list[LevelSummary], list[Diagnostic]]:
@@ -738,12 +771,20 @@ def _summarize(
     diagnostics = output.levels[len(output.levels) - len(controller.levels) :]
     summary, warnings = [], []
     first_index = {behavior.name: i for i, behavior in enumerate(compiled.spec.behaviors)}
+    threshold = math.sqrt(10.0) * controller.settings.rank_threshold
     for level, diagnostic in zip(controller.levels, diagnostics, strict=True):
-        if diagnostic.dim == 0 or (diagnostic.rank == 0 and diagnostic.dropped < diagnostic.dim):
+        own = _own_rank(level, state, threshold)
+        # Directions the level has by itself but the levels above take: what shadowing means.
+        # A barrier far from its zone may have no direction at all (an obstacle out of reach of
+        # the distance query): it is inactive, not shadowed.
+        shadowed_directions = max(0, own - (diagnostic.dim - diagnostic.dropped))
+        if diagnostic.dim == 0 or own == 0:
             shadowed = "inactive"
-        elif diagnostic.dropped == diagnostic.dim:
+        elif shadowed_directions >= own:
             shadowed = "fully"
-        elif diagnostic.dropped:
+        elif diagnostic.rank == 0:
+            shadowed = "inactive"
+        elif shadowed_directions:
             shadowed = "partly"
         else:
             shadowed = "no"

@@ -1,0 +1,355 @@
+"""Tests of the compiler's robot-dependent checks: ranks and shadowing at the initial state,
+unknown names with the nearest valid ones, gains too stiff for the control rate and posture
+targets outside joint limits, each with its exact located message."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from wbcspec.errors import SpecError
+from wbcspec.spec.compiler import CompiledBehavior, LevelSummary, compile_behavior
+
+HEADER = "name: case\nduration: 1\n"
+BALL = "obstacles:\n  - {name: ball, shape: sphere, position: [1.0, 0.0, 1.0], size: [0.1]}\n"
+
+
+def write(tmp_path: Path, behaviors: str, extra: str = "") -> tuple[Path, list[str]]:
+    path = tmp_path / "case.yaml"
+    text = HEADER + extra + "behaviors:\n" + behaviors
+    path.write_text(text, encoding="utf-8")
+    return path, text.splitlines()
+
+
+def compiled(tmp_path: Path, behaviors: str, extra: str = "") -> CompiledBehavior:
+    return compile_behavior(write(tmp_path, behaviors, extra)[0])
+
+
+def refused(tmp_path: Path, behaviors: str, extra: str = "") -> tuple[Path, list[str], list[str]]:
+    path, lines = write(tmp_path, behaviors, extra)
+    with pytest.raises(SpecError) as caught:
+        compile_behavior(path)
+    return path, lines, str(caught.value).splitlines()
+
+
+def at(path: Path, lines: list[str], line_number: int, needle: str) -> str:
+    """``FILE:LINE:COL`` of the first ``needle`` on a 1-based line."""
+    return f"{path}:{line_number}:{lines[line_number - 1].index(needle) + 1}"
+
+
+SHADOW = re.compile(
+    r"(?P<where>.+): behaviors\.(?P<index>\d+)\.priority: warning: priority (?P<priority>\d+) "
+    r"\((?P<names>[^)]*)\) is fully shadowed by higher levels at the initial state: "
+    r"rank 0 of (?P<dim>\d+) \(smallest normalized singular value (?P<sigma>[0-9.e+-]+)\)"
+)
+
+
+def shadow_warning(result: CompiledBehavior) -> re.Match:
+    (warning,) = result.warnings
+    match = SHADOW.fullmatch(str(warning))
+    assert match, str(warning)
+    return match
+
+
+# --- ranks and shadowing ------------------------------------------------------------------
+
+
+def test_posture_below_a_full_posture_on_the_same_joints_is_fully_shadowed(tmp_path) -> None:
+    result = compiled(
+        tmp_path,
+        "  - {name: whole_body, type: posture, priority: 0}\n"
+        "  - {name: arm, type: posture, priority: 1, joints: [left_elbow, left_shoulder_pitch]}\n",
+    )
+    assert result.summary == [
+        LevelSummary(0, ["whole_body"], 29, 29, "no"),
+        LevelSummary(1, ["arm"], 2, 0, "fully"),
+    ]
+    match = shadow_warning(result)
+    lines = result.path.read_text().splitlines()
+    assert match["where"] == at(result.path, lines, 5, "1, joints")
+    assert (match["index"], match["priority"], match["names"], match["dim"]) == (
+        "1",
+        "1",
+        "arm",
+        "2",
+    )
+    # Nothing is left below 29 independent joint directions: the figure is rounding noise.
+    assert float(match["sigma"]) < 1e-9
+
+
+def test_hand_position_below_a_pose_of_the_same_hand_is_shadowed_in_3_of_3(tmp_path) -> None:
+    result = compiled(
+        tmp_path,
+        "  - {name: hand_pose, type: pose, frame: left_hand, priority: 0}\n"
+        "  - {name: hand, type: position, frame: left_hand, priority: 1}\n",
+    )
+    assert result.summary == [
+        LevelSummary(0, ["hand_pose"], 6, 6, "no"),
+        LevelSummary(1, ["hand"], 3, 0, "fully"),
+    ]
+    match = shadow_warning(result)
+    assert (match["names"], match["dim"]) == ("hand", "3")
+    assert float(match["sigma"]) < 1e-9
+
+
+def test_left_hand_below_right_hand_keeps_full_rank(tmp_path) -> None:
+    result = compiled(
+        tmp_path,
+        "  - {name: right, type: position, frame: right_hand, priority: 0}\n"
+        "  - {name: left, type: position, frame: left_hand, priority: 1}\n",
+    )
+    assert result.summary == [
+        LevelSummary(0, ["right"], 3, 3, "no"),
+        LevelSummary(1, ["left"], 3, 3, "no"),
+    ]
+    assert result.warnings == []
+
+
+def test_a_level_below_one_hand_loses_exactly_that_hands_directions(tmp_path) -> None:
+    # The paper's conflicting-posture case: 29 joints, 3 of them taken by the hand.
+    result = compiled(
+        tmp_path,
+        "  - {name: hand, type: position, frame: left_hand, priority: 0}\n"
+        "  - {name: posture, type: posture, priority: 1}\n",
+    )
+    assert result.summary[1] == LevelSummary(1, ["posture"], 29, 26, "partly")
+    assert result.warnings == []
+
+
+def test_obstacle_barrier_idle_at_the_start_is_inactive_not_shadowed(tmp_path) -> None:
+    result = compiled(
+        tmp_path,
+        "  - {name: keep_away, type: obstacle, bodies: [left_hand_link], obstacles: [ball],\n"
+        "     threshold: 0.05, priority: 0}\n"
+        "  - {name: hand, type: position, frame: left_hand, priority: 1}\n",
+        BALL,
+    )
+    assert result.summary == [
+        LevelSummary(0, ["keep_away"], 1, 0, "inactive"),
+        LevelSummary(1, ["hand"], 3, 3, "no"),
+    ]
+    assert result.warnings == []
+
+
+def test_obstacle_barrier_inside_its_threshold_is_active(tmp_path) -> None:
+    # The ball is placed 2 cm from the left hand's box (hand at x ≈ 0.1, box half-depth 4.5 cm).
+    ball = (
+        "obstacles:\n  - {name: ball, shape: sphere, position: [0.26, 0.25, 0.80], size: [0.1]}\n"
+    )
+    result = compiled(
+        tmp_path,
+        "  - {name: keep_away, type: obstacle, bodies: [left_hand_link], obstacles: [ball],\n"
+        "     threshold: 0.05, priority: 0}\n",
+        ball,
+    )
+    assert result.summary == [LevelSummary(0, ["keep_away"], 1, 1, "no")]
+
+
+def test_joint_limit_barrier_away_from_limits_is_inactive(tmp_path) -> None:
+    result = compiled(
+        tmp_path,
+        "  - {name: limits, type: joint_limits, joints: [left_elbow, waist_yaw], priority: 0}\n"
+        "  - {name: posture, type: posture, priority: 1}\n",
+    )
+    assert result.summary == [
+        LevelSummary(0, ["limits"], 2, 0, "inactive"),
+        LevelSummary(1, ["posture"], 29, 29, "no"),
+    ]
+    assert result.warnings == []
+
+
+def test_behavior_entering_later_is_analysed_as_if_started(tmp_path) -> None:
+    result = compiled(
+        tmp_path,
+        "  - {name: hand_pose, type: pose, frame: left_hand, priority: 0, start: 0.5}\n"
+        "  - {name: hand, type: position, frame: left_hand, priority: 1}\n",
+    )
+    assert result.summary[1] == LevelSummary(1, ["hand"], 3, 0, "fully")
+
+
+# --- unknown names ------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("behaviors", "extra", "line", "needle", "message"),
+    [
+        (
+            "  - {name: a, type: position, frame: left_hnd, priority: 0}\n",
+            "",
+            4,
+            "left_hnd",
+            "behaviors.0.frame: unknown frame 'left_hnd' (did you mean 'left_hand', "
+            "'left_hand_link' or 'left_shin_link'?)",
+        ),
+        (
+            "  - {name: a, type: posture, joints: [left_elbow, left_elbo], priority: 0}\n",
+            "",
+            4,
+            "left_elbo]",
+            "behaviors.0.joints.1: unknown joint 'left_elbo' (did you mean 'left_elbow', "
+            "'left_knee' or 'right_elbow'?)",
+        ),
+        (
+            "  - {name: a, type: posture, priority: 0, target: {keyframe: stnd}}\n",
+            "",
+            4,
+            "stnd",
+            "behaviors.0.target.keyframe: unknown keyframe 'stnd' (did you mean 'stand'?)",
+        ),
+        (
+            "  - {name: a, type: posture, priority: 0}\n",
+            "initial: {keyframe: sit}\n",
+            3,
+            "sit",
+            "initial.keyframe: unknown keyframe 'sit' (valid: stand)",
+        ),
+        (
+            "  - {name: a, type: posture, priority: 0}\n",
+            "initial:\n  joints: {left_elbw: -0.5}\n",
+            4,
+            "-0.5",
+            "initial.joints.left_elbw: unknown joint 'left_elbw' (did you mean 'left_elbow', "
+            "'left_knee' or 'right_elbow'?)",
+        ),
+        (
+            "  - {name: a, type: obstacle, bodies: [torso], obstacles: [ball], threshold: 0.1,\n"
+            "     priority: 0}\n",
+            BALL,
+            6,
+            "torso",
+            "behaviors.0.bodies.0: unknown body 'torso' (did you mean 'torso_link'?)",
+        ),
+        (
+            "  - {name: a, type: posture, joints: [left_elbow], priority: 0,\n"
+            "     target: {value: {right_elbow: -0.5}}}\n",
+            "",
+            5,
+            "-0.5",
+            "behaviors.0.target.value.right_elbow: unknown joint 'right_elbow' (did you mean "
+            "'left_elbow'?)",
+        ),
+    ],
+    ids=[
+        "frame",
+        "joint",
+        "target_keyframe",
+        "initial_keyframe",
+        "initial_joint",
+        "body",
+        "joint_not_selected",
+    ],
+)
+def test_unknown_names_list_the_nearest_valid_ones(
+    tmp_path, behaviors: str, extra: str, line: int, needle: str, message: str
+) -> None:
+    path, lines, errors = refused(tmp_path, behaviors, extra)
+    assert errors == [f"{at(path, lines, line, needle)}: {message}"]
+
+
+def test_every_unknown_name_of_a_file_is_reported_at_once(tmp_path) -> None:
+    path, lines, errors = refused(
+        tmp_path,
+        "  - {name: a, type: position, frame: left_hnd, priority: 0}\n"
+        "  - {name: b, type: posture, joints: [neck_yw], priority: 1}\n",
+        "initial: {keyframe: sit}\n",
+    )
+    assert [error.split(": ", 2)[1] for error in errors] == [
+        "initial.keyframe",
+        "behaviors.0.frame",
+        "behaviors.1.joints.0",
+    ]
+    assert errors[0].startswith(at(path, lines, 3, "sit"))
+
+
+# --- gains and joint limits ---------------------------------------------------------------
+
+
+def test_gains_too_stiff_for_the_rate_warn_with_the_limits(tmp_path) -> None:
+    result = compiled(
+        tmp_path, "  - {name: a, type: posture, priority: 0, gains: {frequency: 60}}\n"
+    )
+    lines = result.path.read_text().splitlines()
+    assert [str(warning) for warning in result.warnings] == [
+        f"{at(result.path, lines, 4, '{frequency')}: behaviors.0.gains: warning: gains too stiff "
+        "for the 1000 Hz control rate: natural frequency 60.0 Hz, damping 754 1/s (keep the "
+        "frequency below 50 Hz and the damping below 628 1/s)"
+    ]
+
+
+def test_damping_too_high_for_the_rate_warns(tmp_path) -> None:
+    # 5 Hz is fine at 500 Hz, but 400 1/s is above the 314 1/s critical damping at 25 Hz.
+    result = compiled(
+        tmp_path,
+        "  - {name: a, type: posture, priority: 0, gains: {stiffness: 1000, damping: 400}}\n",
+        "rate: 500\n",
+    )
+    (warning,) = result.warnings
+    assert warning.message == (
+        "gains too stiff for the 500 Hz control rate: natural frequency 5.0 Hz, damping 400 1/s "
+        "(keep the frequency below 25 Hz and the damping below 314 1/s)"
+    )
+
+
+def test_gains_within_the_limits_do_not_warn(tmp_path) -> None:
+    result = compiled(
+        tmp_path, "  - {name: a, type: posture, priority: 0, gains: {frequency: 45}}\n"
+    )
+    assert result.warnings == []
+
+
+@pytest.mark.parametrize(
+    ("target", "needle", "field", "message"),
+    [
+        (
+            "{value: [-2.7, 0.5]}",
+            "-2.7",
+            "target.value.0",
+            "target -2.700 of joint 'left_elbow' is outside its limits [-2.600, 0.050]",
+        ),
+        (
+            "{value: {left_knee: -0.1}}",
+            "-0.1",
+            "target.value.left_knee",
+            "target -0.100 of joint 'left_knee' is outside its limits [0.000, 2.500]",
+        ),
+        (
+            "{waypoints: [{time: 1, value: [-1.0, 0.5]}, {time: 2, value: {left_knee: 2.6}}]}",
+            "2.6",
+            "target.waypoints.1.value.left_knee",
+            "target 2.600 of joint 'left_knee' is outside its limits [0.000, 2.500]",
+        ),
+    ],
+    ids=["list", "mapping", "waypoint"],
+)
+def test_posture_targets_outside_joint_limits_are_refused(
+    tmp_path, target: str, needle: str, field: str, message: str
+) -> None:
+    path, lines, errors = refused(
+        tmp_path,
+        f"  - {{name: a, type: posture, joints: [left_elbow, left_knee], priority: 0,\n"
+        f"     target: {target}}}\n",
+    )
+    assert errors == [f"{at(path, lines, 5, needle)}: behaviors.0.{field}: {message}"]
+
+
+def test_relative_waypoints_are_not_checked_against_limits(tmp_path) -> None:
+    result = compiled(
+        tmp_path,
+        "  - {name: a, type: posture, joints: [left_knee], priority: 0,\n"
+        "     target: {waypoints: [{time: 1, value: [-0.1]}], relative: true}}\n",
+    )
+    assert result.warnings == []
+
+
+def test_initial_joint_outside_its_limits_is_refused(tmp_path) -> None:
+    path, lines, errors = refused(
+        tmp_path,
+        "  - {name: a, type: posture, priority: 0}\n",
+        "initial:\n  joints: {left_elbow: 0.3}\n",
+    )
+    assert errors == [
+        f"{at(path, lines, 4, '0.3')}: initial.joints.left_elbow: 0.300 is outside the joint's "
+        "limits [-2.600, 0.050]"
+    ]
