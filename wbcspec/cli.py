@@ -16,13 +16,49 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
+from rich import box
 from rich.console import Console
 from rich.table import Table
+from typer._click.exceptions import ClickException, NoArgsIsHelpError, UsageError
+from typer.core import TyperGroup
 
 from wbcspec import __version__
 from wbcspec.errors import SpecError, WbcError
 
+
+class _OneLineErrors(TyperGroup):
+    """The `wbc` group, with usage errors (bad option values, unknown options) on one line.
+
+    Typer prints them in a boxed panel over several lines; a user's terminal and a CI log read
+    better with ``wbc run: error: …`` alone.
+    """
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, standalone_mode, **extra)
+        try:
+            # In non-standalone mode typer returns the exit code of a `typer.Exit` (or None).
+            code = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        except NoArgsIsHelpError as error:
+            message = error.format_message()
+            if message.strip():
+                typer.echo(message, err=True)
+            sys.exit(error.exit_code)
+        except UsageError as error:
+            command = error.ctx.command_path if error.ctx is not None else "wbc"
+            _say_error(f"{command}: error: {error.format_message()} (see {command} --help)")
+            sys.exit(error.exit_code)
+        except ClickException as error:
+            _say_error(f"error: {error.format_message()}")
+            sys.exit(error.exit_code)
+        except typer.Abort:
+            _say_error("aborted")
+            sys.exit(1)
+        sys.exit(code if isinstance(code, int) else 0)
+
+
 app = typer.Typer(
+    cls=_OneLineErrors,
     name="wbc",
     help="Prioritized whole-body behaviors in YAML, run by a dynamically consistent "
     "torque controller on a MuJoCo humanoid.",
@@ -33,15 +69,40 @@ app = typer.Typer(
 compare_app = typer.Typer(help="Compare runs of one behavior file.", no_args_is_help=True)
 app.add_typer(compare_app, name="compare")
 
-out = Console()
-err = Console(stderr=True)
+
+def _console(stderr: bool) -> Console:
+    # Rich wraps at 80 columns when the output is not a terminal; a log or a pipe (`make run`,
+    # CI) reads better with the tables whole. A terminal keeps its own width.
+    stream = sys.stderr if stderr else sys.stdout
+    wide = not stream.isatty() and "COLUMNS" not in os.environ
+    return Console(stderr=stderr, width=120 if wide else None)
+
+
+out = _console(stderr=False)
+err = _console(stderr=True)
 
 CONTROLLER_NAMES = ("dynamically_consistent", "non_dynamically_consistent")
+BASES = ("fixed", "floating")
+
+
+def _say(message: str) -> None:
+    """One line on stdout, printed as is (a path with brackets is not Rich markup)."""
+    out.print(message, markup=False, highlight=False, soft_wrap=True)
+
+
+def _say_error(message: str) -> None:
+    err.print(message, markup=False, highlight=False, soft_wrap=True)
 
 
 def _fail(message: str, code: int = 1) -> typer.Exit:
-    err.print(message, markup=False, highlight=False, soft_wrap=True)
+    """Print the message on stderr and return the `typer.Exit` to raise (1: bad file, 2: usage)."""
+    _say_error(message)
     return typer.Exit(code)
+
+
+def _check_base(base: str) -> None:
+    if base not in BASES:
+        raise _fail(f"error: unknown base '{base}' (valid: {', '.join(BASES)})", 2)
 
 
 def _version(value: bool) -> None:
@@ -86,12 +147,13 @@ def inspect(
     """Print a robot's joints (limits, torque limits), sites and bodies."""
     from wbcspec.robot import load_robot
 
+    _check_base(base)
     try:
         loaded = load_robot(robot, base)  # type: ignore[arg-type]
     except WbcError as error:
         raise _fail(f"error: {error}") from None
     mass = sum(inertia.mass for inertia in loaded.model.inertias)
-    out.print(
+    _say(
         f"{loaded.name} ({loaded.path}), base {loaded.base}: nq {loaded.nq}, nv {loaded.nv}, "
         f"{int(loaded.actuated.sum())} actuated, mass {mass:.1f} kg"
     )
@@ -121,7 +183,7 @@ def inspect(
         )
     out.print(bodies)
     if loaded.keyframe_names:
-        out.print("keyframes: " + ", ".join(loaded.keyframe_names))
+        _say("keyframes: " + ", ".join(loaded.keyframe_names))
 
 
 # --- behavior files ------------------------------------------------------------------------
@@ -148,7 +210,7 @@ def _compile_or_exit(path: Path, quiet: bool):
 
 def _print_warnings(compiled) -> None:
     for warning in compiled.warnings:
-        err.print(f"{_where(compiled.path, warning)}warning: {warning.message}", markup=False)
+        _say_error(f"{_where(compiled.path, warning)}warning: {warning.message}")
 
 
 def _where(path: Path, diagnostic) -> str:
@@ -167,23 +229,19 @@ def check(
         try:
             compiled = _compile(path)
         except SpecError as error:
-            err.print(str(error), markup=False, highlight=False, soft_wrap=True)
+            _say_error(str(error))
             failed = True
             continue
         except WbcError as error:
-            err.print(f"{path}: {error}", markup=False, soft_wrap=True)
+            _say_error(f"{path}: {error}")
             failed = True
             continue
         spec = compiled.spec
-        table = Table(
-            "priority",
-            "behaviors",
-            "dim",
-            "rank",
-            "shadowed",
-            title=f"{path}: {spec.name} on {compiled.robot.name} ({spec.base}), "
-            f"{spec.controller}, {spec.duration:g} s at {spec.rate:g} Hz",
+        _say(
+            f"{path}: {spec.name} on {compiled.robot.name} ({spec.base}), "
+            f"{spec.controller}, {spec.duration:g} s at {spec.rate:g} Hz"
         )
+        table = Table("priority", "behaviors", "dim", "rank", "shadowed")
         if compiled.robot.floating:
             supports = spec.contacts if spec.contacts is not None else ["left_foot", "right_foot"]
             table.add_row("supports", ", ".join(supports), str(6 * len(supports)), "-", "-")
@@ -224,12 +282,43 @@ def _fresh_path(path: Path) -> Path:
         counter += 1
 
 
-def _output_path(behavior: Path, output: Path | None, overwrite: bool, suffix: str = "") -> Path:
-    if output is None:
-        return _fresh_path(Path("runs") / f"{behavior.stem}{suffix}.rrd")
-    if output.exists() and not overwrite:
-        raise _fail(f"error: {output} exists; choose another -o or pass --overwrite")
-    return output
+def _check_outputs(outputs: dict[str, Path | None], overwrite: bool) -> None:
+    """Check that the output files can be written before minutes of simulation are spent.
+
+    Args:
+        outputs: option name -> file (None when the option is not given).
+        overwrite: existing files may be replaced.
+
+    Raises:
+        typer.Exit: a file exists (without --overwrite), is a directory, or cannot be written.
+    """
+    given = [(option, path) for option, path in outputs.items() if path is not None]
+    # Refusals first, so that a refused command leaves no folder behind.
+    for option, path in given:
+        if path.is_dir():
+            raise _fail(f"error: {option} {path} is a directory; give a file name", 2)
+        if path.exists() and not overwrite:
+            raise _fail(f"error: {path} exists; choose another {option} or pass --overwrite", 2)
+    for option, path in given:
+        existed = path.exists()
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            # Opening for append is the one test that holds everywhere (a read-only mount, /proc,
+            # a permission the process lacks) and leaves an existing file as it was.
+            with path.open("ab"):
+                pass
+        except OSError as error:
+            raise _fail(f"error: cannot write {option} {path}: {error.strerror}") from None
+        if not existed:
+            path.unlink()
+
+
+def _recording_path(behavior: Path, output: Path | None, overwrite: bool, suffix: str = "") -> Path:
+    """-o as given, or runs/<file stem><suffix>.rrd, made unique unless --overwrite."""
+    if output is not None:
+        return output
+    default = Path("runs") / f"{behavior.stem}{suffix}.rrd"
+    return default if overwrite else _fresh_path(default)
 
 
 def _properties(compiled, controllers: list[str]) -> dict[str, str]:
@@ -251,20 +340,26 @@ def _properties(compiled, controllers: list[str]) -> dict[str, str]:
     }
 
 
-def _progress(quiet: bool, label: str):
-    if quiet:
-        return None
+class _Progress:
+    """Simulated time and real-time factor on stderr: updated in place on a terminal, one line
+    at the end elsewhere (a log keeps no carriage-return redraws)."""
 
-    def report(simulated: float, wall: float) -> None:
+    def __init__(self, label: str) -> None:
+        self.label = label
+        self.line = ""
+        self.live = err.is_terminal
+
+    def __call__(self, simulated: float, wall: float) -> None:
         factor = simulated / wall if wall > 0 else 0.0
-        err.print(
-            f"\r{label}: {simulated:6.2f} s simulated, {factor:5.2f}x real time",
-            end="",
-            markup=False,
-            highlight=False,
-        )
+        self.line = f"{self.label}: {simulated:6.2f} s simulated, {factor:5.2f}x real time"
+        if self.live:
+            err.print("\r" + self.line, end="", markup=False, highlight=False)
 
-    return report
+    def finish(self) -> None:
+        if self.live:
+            err.print("", markup=False)
+        elif self.line:
+            _say_error(self.line)
 
 
 def _simulate(compiled, controller: str, duration, recording, prefix: str, quiet: bool):
@@ -281,63 +376,94 @@ def _simulate(compiled, controller: str, duration, recording, prefix: str, quiet
         def observer(now: float, simulator, output) -> None:
             recorder.log_step(now, simulator.data, output)
 
-    result = run_behavior(
-        compiled, controller, duration, observer=observer, progress=_progress(quiet, controller)
-    )
+    progress = None if quiet else _Progress(controller)
+    result = run_behavior(compiled, controller, duration, observer=observer, progress=progress)
     if recorder is not None:
         recorder.flush()
-    if not quiet:
-        err.print("", markup=False)
+    if progress is not None:
+        progress.finish()
     return result
 
 
+def _error_text(value: float | None, unit: str) -> str:
+    if value is None:
+        return "-"
+    return f"{value * 1000.0:.3g}" if unit == "m" else f"{value:.3g}"
+
+
 def _summary_table(results: dict) -> Table:
+    """Per behavior (and controller) its error: start, RMS, largest and final, in mm or rad."""
     names = list(results)
-    table = Table(
-        "behavior", "type", "priority", "unit", *[f"{name}\nrms / max / final" for name in names]
-    )
+    several = len(names) > 1
+    columns = ["behavior", "priority", "unit"] + (["controller"] if several else [])
+    table = Table(*columns, "initial", "rms", "max", "final", box=box.SIMPLE_HEAD, show_edge=False)
+    for column in table.columns[len(columns) :]:
+        column.justify = "right"
     first = results[names[0]].metrics["behaviors"]
     for index, behavior in enumerate(first):
-        cells = []
-        for name in names:
+        unit = "mm" if behavior["unit"] == "m" else behavior["unit"]
+        for row, name in enumerate(names):
             entry = results[name].metrics["behaviors"][index]
-            if entry["rms_error"] is None:
-                cells.append("inactive")
-            else:
-                cells.append(
-                    f"{entry['rms_error']:.4g} / {entry['max_error']:.4g} / "
-                    f"{entry['final_error']:.4g}"
-                )
-        table.add_row(
-            behavior["name"], behavior["type"], str(behavior["priority"]), behavior["unit"], *cells
-        )
+            cells = [
+                _error_text(entry[key], behavior["unit"])
+                for key in ("initial_error", "rms_error", "max_error", "final_error")
+            ]
+            label = [behavior["name"], str(behavior["priority"]), unit] if row == 0 else [""] * 3
+            table.add_row(*label, *([name] if several else []), *cells)
+        if several and index < len(first) - 1:
+            table.add_section()
     return table
+
+
+def _timing_line(name: str, metrics: dict) -> str:
+    return (
+        f"{name}: {metrics['ticks']} ticks in {metrics['wall_time_s']:.2f} s "
+        f"({metrics['realtime_factor']:.2f}x real time), tick median "
+        f"{metrics['tick_time_us']['median']:.0f} µs, saturated ticks {metrics['saturated_ticks']}"
+    )
 
 
 def _open_recording(path: Path | None, live: bool, compiled, controllers: list[str]):
     from wbcspec.recording import Recording
 
-    if path is not None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-    return Recording(
-        path,
-        live=live,
-        properties=_properties(compiled, controllers),
-        blueprint_runs=controllers if len(controllers) > 1 else [""],
-    )
+    try:
+        return Recording(
+            path,
+            live=live,
+            properties=_properties(compiled, controllers),
+            blueprint_runs=controllers if len(controllers) > 1 else [""],
+        )
+    except (OSError, RuntimeError) as error:  # rerun reports an unwritable file as RuntimeError
+        raise _fail(
+            f"error: cannot open the recording {path or '(live viewer)'}: {error}"
+        ) from None
 
 
-def _report_run(metrics: dict, quiet: bool) -> int:
+def _write_json(path: Path, payload: dict) -> None:
+    try:
+        path.write_text(json.dumps(payload, indent=2) + "\n")
+    except OSError as error:
+        raise _fail(f"error: cannot write {path}: {error.strerror}") from None
+
+
+def _report_run(metrics: dict) -> int:
+    """Exit code of a finished run: 1 when it diverged, 130 when Ctrl-C stopped it."""
     code = 0
     if metrics["diverged"]:
-        err.print(
-            "error: the simulation diverged (non-finite state or joint speeds above the bound)"
+        _say_error(
+            f"error: {metrics['controller']}: the simulation diverged (non-finite state or joint "
+            f"speeds above the bound) at {metrics['duration_s']:.3f} s"
         )
         code = 1
     if metrics.get("interrupted"):
-        err.print("interrupted: the recording holds what was simulated")
+        _say_error("interrupted: the recording holds what was simulated")
         code = 130
     return code
+
+
+def _check_duration(duration: float | None) -> None:
+    if duration is not None and not (duration > 0 and duration < float("inf")):
+        raise _fail(f"error: --duration must be a positive number of seconds, got {duration:g}", 2)
 
 
 @app.command()
@@ -365,18 +491,22 @@ def run(
         bool, typer.Option(help="Also stream to a Rerun viewer while simulating.")
     ] = False,
     quiet: Annotated[bool, typer.Option(help="No progress or summary output.")] = False,
-    overwrite: Annotated[bool, typer.Option(help="Allow -o to replace an existing file.")] = False,
+    overwrite: Annotated[
+        bool, typer.Option(help="Allow the outputs to replace existing files.")
+    ] = False,
 ) -> None:
     """Simulate a behavior file in MuJoCo and record it to Rerun."""
     if controller is not None and controller not in CONTROLLER_NAMES:
         raise _fail(
             f"error: unknown controller '{controller}' (valid: {', '.join(CONTROLLER_NAMES)})", 2
         )
-    if duration is not None and not duration > 0:
-        raise _fail("error: --duration must be positive", 2)
+    _check_duration(duration)
+    if no_record and output is not None:
+        raise _fail("error: -o and --no-record exclude each other", 2)
     compiled = _compile_or_exit(file, quiet)
     name = controller or compiled.spec.controller
-    path = None if no_record else _output_path(file, output, overwrite)
+    path = None if no_record else _recording_path(file, output, overwrite)
+    _check_outputs({"-o": path, "--metrics": metrics}, overwrite)
     recording = None
     if path is not None or live:
         recording = _open_recording(path, live, compiled, [name])
@@ -386,20 +516,13 @@ def run(
         if recording is not None:
             recording.close()
     if metrics is not None:
-        metrics.parent.mkdir(parents=True, exist_ok=True)
-        metrics.write_text(json.dumps(result.metrics, indent=2) + "\n")
+        _write_json(metrics, result.metrics)
     if not quiet:
         out.print(_summary_table({name: result}))
-        measured = result.metrics
-        out.print(
-            f"{measured['ticks']} ticks in {measured['wall_time_s']:.2f} s "
-            f"({measured['realtime_factor']:.2f}x real time), tick median "
-            f"{measured['tick_time_us']['median']:.0f} µs, saturated ticks "
-            f"{measured['saturated_ticks']}"
-        )
+        _say(_timing_line(name, result.metrics))
         if path is not None:
-            out.print(f"recording: {path}  (view it with: wbc view {path})")
-    code = _report_run(result.metrics, quiet)
+            _say(f"recording: {path}  (view it with: wbc view {path})")
+    code = _report_run(result.metrics)
     if code:
         raise typer.Exit(code)
 
@@ -422,19 +545,23 @@ def compare_controllers(
         bool, typer.Option("--no-record", help="Do not write a recording.")
     ] = False,
     quiet: Annotated[bool, typer.Option(help="No progress output.")] = False,
-    overwrite: Annotated[bool, typer.Option(help="Allow -o to replace an existing file.")] = False,
+    overwrite: Annotated[
+        bool, typer.Option(help="Allow the outputs to replace existing files.")
+    ] = False,
 ) -> None:
     """Run one behavior file under several controllers and compare the behaviors' errors."""
-    names = [name.strip() for name in controllers.split(",") if name.strip()]
+    # Order kept, repeats dropped: each run is recorded under its controller's name.
+    names = list(dict.fromkeys(name.strip() for name in controllers.split(",") if name.strip()))
     unknown = [name for name in names if name not in CONTROLLER_NAMES]
     if unknown or not names:
-        raise _fail(
-            f"error: unknown controller '{unknown[0] if unknown else ''}' "
-            f"(valid: {', '.join(CONTROLLER_NAMES)})",
-            2,
-        )
+        given = f"unknown controller '{unknown[0]}'" if unknown else "no controller given"
+        raise _fail(f"error: --controllers: {given} (valid: {', '.join(CONTROLLER_NAMES)})", 2)
+    _check_duration(duration)
+    if no_record and output is not None:
+        raise _fail("error: -o and --no-record exclude each other", 2)
     compiled = _compile_or_exit(file, quiet)
-    path = None if no_record else _output_path(file, output, overwrite, "-compare")
+    path = None if no_record else _recording_path(file, output, overwrite, "-compare")
+    _check_outputs({"-o": path, "--json": json_path, "--plot": plot}, overwrite)
     recording = _open_recording(path, False, compiled, names) if path is not None else None
     results = {}
     try:
@@ -446,20 +573,42 @@ def compare_controllers(
         if recording is not None:
             recording.close()
     out.print(_summary_table(results))
+    if not quiet:
+        for name, result in results.items():
+            _say(_timing_line(name, result.metrics))
     if json_path is not None:
-        json_path.parent.mkdir(parents=True, exist_ok=True)
-        payload = {"controllers": {name: result.metrics for name, result in results.items()}}
-        json_path.write_text(json.dumps(payload, indent=2) + "\n")
+        _write_json(
+            json_path, {"controllers": {name: result.metrics for name, result in results.items()}}
+        )
+        _say(f"metrics: {json_path}")
     if plot is not None:
         from wbcspec.plot import plot_errors
 
-        plot_errors(compiled, results, plot)
-        out.print(f"plot: {plot}")
+        try:
+            plot_errors(compiled, results, plot)
+        except OSError as error:
+            raise _fail(f"error: cannot write {plot}: {error.strerror}") from None
+        _say(f"plot: {plot}")
     if path is not None:
-        out.print(f"recording: {path}  (view it with: wbc view {path})")
-    codes = [_report_run(result.metrics, quiet) for result in results.values()]
+        _say(f"recording: {path}  (view it with: wbc view {path})")
+    codes = [_report_run(result.metrics) for result in results.values()]
     if any(codes):
         raise typer.Exit(max(codes))
+
+
+def _viewer() -> str | None:
+    """The `rerun` executable installed with rerun-sdk (next to this Python first)."""
+    beside = Path(sys.executable).with_name("rerun")
+    if beside.is_file() and os.access(beside, os.X_OK):
+        return str(beside)
+    return shutil.which("rerun")
+
+
+def _has_display() -> bool:
+    # Only X11/Wayland systems need a display variable; macOS and Windows always have a screen.
+    if not sys.platform.startswith("linux"):
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
 @app.command()
@@ -469,15 +618,16 @@ def view(
     """Open a recording in the Rerun viewer that comes with rerun-sdk."""
     if not file.is_file():
         raise _fail(f"error: recording not found: {file}")
-    viewer = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
-    if (
-        not os.environ.get("DISPLAY")
-        and not os.environ.get("WAYLAND_DISPLAY")
-        and sys.platform.startswith("linux")
-    ):
+    viewer = _viewer()
+    if viewer is None:
+        raise _fail(
+            f"error: the Rerun viewer is not installed here: run `pip install rerun-sdk`, then "
+            f"`rerun {file}`"
+        )
+    if not _has_display():
         raise _fail(
             f"no display here: copy {file} to a machine with one and run `rerun {file.name}` "
-            f"(pip install rerun-sdk), or serve it with `rerun --web-viewer {file}`"
+            f"(pip install rerun-sdk), or serve it to a browser with `rerun --web-viewer {file}`"
         )
     raise typer.Exit(subprocess.call([viewer, str(file)]))
 
@@ -485,19 +635,20 @@ def view(
 @app.command()
 def bench(
     base: Annotated[str, typer.Option(help="Humanoid base: fixed or floating.")] = "fixed",
-    ticks: Annotated[int, typer.Option(min=2000, help="Timed ticks.")] = 3000,
+    ticks: Annotated[
+        int, typer.Option(min=100, help="Timed ticks (the README's figures use the default).")
+    ] = 3000,
     json_output: Annotated[bool, typer.Option("--json", help="Print the figures as JSON.")] = False,
 ) -> None:
     """Time the controller tick for a 4-level stack on the bundled humanoid."""
     from wbcspec.bench import benchmark_tick
 
-    if base not in ("fixed", "floating"):
-        raise _fail(f"error: unknown base '{base}' (valid: fixed, floating)", 2)
+    _check_base(base)
     figures = benchmark_tick(base, ticks)  # type: ignore[arg-type]
     if json_output:
         sys.stdout.write(json.dumps(figures) + "\n")
         return
-    out.print(
+    _say(
         f"humanoid, {base} base, nv {figures['nv']}, {figures['levels']} levels, {ticks} ticks\n"
         f"controller tick   median {figures['tick_us']['median']:.1f} µs, "
         f"p99 {figures['tick_us']['p99']:.1f} µs\n"

@@ -1,0 +1,416 @@
+"""The `wbc` command line, driven in-process with Typer's CliRunner on short runs.
+
+Every test runs with its own temporary folder as working directory, so the default outputs
+(`runs/…`) land there and never in the repository.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+import yaml
+from rerun.chunk import RrdReader
+from typer.testing import CliRunner
+
+from wbcspec import cli
+
+ROOT = Path(__file__).resolve().parent.parent
+ELBOW = ROOT / "behaviors" / "paper" / "elbow_oscillation.yaml"
+TREE = ROOT / "tests" / "models" / "tree.xml"
+CONTROLLERS = ("dynamically_consistent", "non_dynamically_consistent")
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+# Short runs: 50 ticks at the files' 1 kHz.
+SHORT = "0.05"
+
+METRIC_TYPES = {
+    "behavior_file": str,
+    "robot": str,
+    "base": str,
+    "controller": str,
+    "duration_s": float,
+    "control_dt_s": float,
+    "ticks": int,
+    "wall_time_s": float,
+    "realtime_factor": float,
+    "diverged": bool,
+    "fell": bool,
+    "tick_time_us": dict,
+    "saturated_ticks": int,
+    "behaviors": list,
+}
+BEHAVIOR_TYPES = {
+    "name": str,
+    "type": str,
+    "priority": int,
+    "unit": str,
+    "initial_error": float,
+    "final_error": float,
+    "rms_error": float,
+    "max_error": float,
+}
+
+
+@pytest.fixture(autouse=True)
+def in_tmp_dir(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+def wbc(*args: str | Path):
+    """Run `wbc ARGS…` in-process; the result has exit_code, stdout, stderr and output."""
+    return CliRunner().invoke(cli.app, [str(arg) for arg in args])
+
+
+def single_line(result) -> str:
+    """The one line a failing command printed (stdout and stderr together), checked to be it."""
+    assert result.exit_code != 0, result.output
+    # An exception escaping the command would be caught by the runner with exit code 1.
+    assert result.exception is None or isinstance(result.exception, SystemExit), result.exception
+    lines = [line for line in result.output.splitlines() if line.strip()]
+    assert len(lines) == 1, result.output
+    assert "Traceback" not in result.output
+    return lines[0]
+
+
+def check_metrics(metrics: dict, behavior_file: Path, controller: str, duration: float) -> None:
+    """Every field of the metrics JSON, with its type and a value consistent with the run."""
+    for key, kind in METRIC_TYPES.items():
+        assert isinstance(metrics[key], kind), (key, metrics[key])
+    spec = yaml.safe_load(behavior_file.read_text())
+    assert Path(metrics["behavior_file"]).resolve() == behavior_file.resolve()
+    assert metrics["robot"] == spec["robot"]
+    assert metrics["base"] == spec["base"]
+    assert metrics["controller"] == controller
+    assert metrics["control_dt_s"] == pytest.approx(1.0 / spec["rate"])
+    assert metrics["ticks"] == round(duration * spec["rate"])
+    assert metrics["duration_s"] == pytest.approx(metrics["ticks"] * metrics["control_dt_s"])
+    assert metrics["wall_time_s"] > 0.0
+    assert metrics["realtime_factor"] == pytest.approx(
+        metrics["duration_s"] / metrics["wall_time_s"]
+    )
+    assert metrics["diverged"] is False
+    assert metrics["fell"] is False
+    ticks = metrics["tick_time_us"]
+    assert set(ticks) == {"median", "p99"}
+    assert 0.0 < ticks["median"] <= ticks["p99"]
+    # A tick is microseconds of work, far below the whole run's wall time.
+    assert ticks["median"] * 1e-6 < metrics["wall_time_s"]
+    assert 0 <= metrics["saturated_ticks"] <= metrics["ticks"]
+    expected = [(entry["name"], entry["type"], entry["priority"]) for entry in spec["behaviors"]]
+    assert [(b["name"], b["type"], b["priority"]) for b in metrics["behaviors"]] == expected
+    for behavior in metrics["behaviors"]:
+        for key, kind in BEHAVIOR_TYPES.items():
+            assert isinstance(behavior[key], kind), (behavior["name"], key, behavior[key])
+        assert behavior["unit"] in ("m", "rad")
+        errors = [behavior[key] for key in ("initial_error", "final_error", "rms_error")]
+        assert all(math.isfinite(value) and value >= 0.0 for value in errors)
+        assert behavior["max_error"] >= max(errors) - 1e-15
+
+
+# --- run -----------------------------------------------------------------------------------
+
+
+def test_run_writes_the_recording_and_every_metric(in_tmp_dir: Path) -> None:
+    result = wbc("run", ELBOW, "--duration", SHORT, "--metrics", "out/metrics.json")
+    assert result.exit_code == 0, result.output
+    recording = in_tmp_dir / "runs" / "elbow_oscillation.rrd"
+    assert f"recording: {Path('runs') / 'elbow_oscillation.rrd'}" in result.stdout
+    entities = {chunk.entity_path for chunk in RrdReader(recording).stream().to_chunks()}
+    for behavior in ("left_hand", "left_elbow", "posture"):
+        assert f"/behaviors/{behavior}/error" in entities
+        assert behavior in result.stdout  # the summary table
+    metrics = json.loads((in_tmp_dir / "out" / "metrics.json").read_text())
+    check_metrics(metrics, ELBOW, "dynamically_consistent", float(SHORT))
+    assert "real time" in result.stderr  # the progress line
+
+
+def test_default_recording_path_never_overwrites_unless_asked(in_tmp_dir: Path) -> None:
+    runs = in_tmp_dir / "runs"
+    assert wbc("run", ELBOW, "--duration", "0.01", "--quiet").exit_code == 0
+    first = (runs / "elbow_oscillation.rrd").read_bytes()
+    second = wbc("run", ELBOW, "--duration", "0.01")
+    assert second.exit_code == 0, second.output
+    assert "runs/elbow_oscillation-1.rrd" in second.stdout
+    assert (runs / "elbow_oscillation.rrd").read_bytes() == first
+    assert (runs / "elbow_oscillation-1.rrd").stat().st_size > 0
+
+    assert wbc("run", ELBOW, "--duration", "0.01", "--quiet", "--overwrite").exit_code == 0
+    assert sorted(path.name for path in runs.iterdir()) == [
+        "elbow_oscillation-1.rrd",
+        "elbow_oscillation.rrd",
+    ]
+    # Every recording has its own random id: a rewritten file differs from the first one.
+    assert (runs / "elbow_oscillation.rrd").read_bytes() != first
+
+
+@pytest.mark.parametrize("option", ["-o", "--metrics"])
+def test_an_existing_output_file_is_kept(in_tmp_dir: Path, option: str) -> None:
+    mine = in_tmp_dir / "mine.txt"
+    mine.write_text("a user's file\n")
+    line = single_line(wbc("run", ELBOW, "--duration", "0.01", option, mine))
+    assert "mine.txt exists" in line and "--overwrite" in line
+    assert mine.read_text() == "a user's file\n"
+    assert not (in_tmp_dir / "runs").exists()
+
+
+def test_no_record_writes_no_recording(in_tmp_dir: Path) -> None:
+    result = wbc("run", ELBOW, "--duration", "0.01", "--no-record", "--metrics", "m.json")
+    assert result.exit_code == 0, result.output
+    assert "recording:" not in result.stdout
+    assert sorted(path.name for path in in_tmp_dir.rglob("*")) == ["m.json"]
+
+
+def test_run_under_the_other_controller(in_tmp_dir: Path) -> None:
+    result = wbc(
+        "run",
+        ELBOW,
+        "--duration",
+        "0.01",
+        "--no-record",
+        "--quiet",
+        "--controller",
+        "non_dynamically_consistent",
+        "--metrics",
+        "m.json",
+    )
+    assert result.exit_code == 0, result.output
+    assert result.output == ""  # --quiet
+    metrics = json.loads((in_tmp_dir / "m.json").read_text())
+    check_metrics(metrics, ELBOW, "non_dynamically_consistent", 0.01)
+
+
+# --- compare controllers -------------------------------------------------------------------
+
+
+def test_compare_writes_json_plot_and_one_recording(in_tmp_dir: Path) -> None:
+    result = wbc(
+        "compare", "controllers", ELBOW, "--duration", SHORT, "--json", "c.json", "--plot", "c.png"
+    )
+    assert result.exit_code == 0, result.output
+    payload = json.loads((in_tmp_dir / "c.json").read_text())
+    assert list(payload) == ["controllers"]
+    assert list(payload["controllers"]) == list(CONTROLLERS)
+    for name, metrics in payload["controllers"].items():
+        check_metrics(metrics, ELBOW, name, float(SHORT))
+        assert name in result.stdout
+    # The two controllers act differently on the elbow from the first ticks on.
+    elbow = [payload["controllers"][name]["behaviors"][1]["rms_error"] for name in CONTROLLERS]
+    assert elbow[0] != elbow[1]
+    assert (in_tmp_dir / "c.png").read_bytes()[:8] == PNG_MAGIC
+    recording = in_tmp_dir / "runs" / "elbow_oscillation-compare.rrd"
+    entities = {chunk.entity_path for chunk in RrdReader(recording).stream().to_chunks()}
+    for name in CONTROLLERS:
+        assert f"/{name}/behaviors/left_elbow/error" in entities
+
+
+def test_compare_a_chosen_controller(in_tmp_dir: Path) -> None:
+    result = wbc(
+        "compare",
+        "controllers",
+        ELBOW,
+        "--duration",
+        "0.01",
+        "--no-record",
+        "--controllers",
+        "non_dynamically_consistent, non_dynamically_consistent",
+        "--json",
+        "c.json",
+    )
+    assert result.exit_code == 0, result.output
+    payload = json.loads((in_tmp_dir / "c.json").read_text())
+    assert list(payload["controllers"]) == ["non_dynamically_consistent"]
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (["run", ELBOW, "--duration", "-1"], ["--duration", "positive"]),
+        (["run", ELBOW, "--duration", "nan"], ["--duration"]),
+        (["run", ELBOW, "--duration", "long"], ["--duration", "wbc run --help"]),
+        (["run", ELBOW, "--controller", "fast"], ["fast", *CONTROLLERS]),
+        (["run", ELBOW, "--colour", "red"], ["--colour"]),
+        (["run", ELBOW, "-o", "x.rrd", "--no-record"], ["-o", "--no-record"]),
+        (["run"], ["file"]),
+        (["compare", "controllers", ELBOW, "--controllers", "mine"], ["mine", *CONTROLLERS]),
+        (["compare", "controllers", ELBOW, "--controllers", ","], ["no controller", *CONTROLLERS]),
+        (["compare", "controllers", ELBOW, "--duration", "0"], ["--duration"]),
+        (["inspect", "humanoid", "--base", "sideways"], ["sideways", "fixed", "floating"]),
+        (["bench", "--base", "sideways"], ["sideways", "fixed", "floating"]),
+        (["bench", "--ticks", "5"], ["--ticks"]),
+    ],
+)
+def test_bad_options_fail_on_one_line(in_tmp_dir: Path, args: list, words: list[str]) -> None:
+    result = wbc(*args)
+    line = single_line(result)
+    assert result.exit_code == 2
+    for word in words:
+        assert word in line
+    assert not list(in_tmp_dir.iterdir())  # nothing simulated, nothing written
+
+
+def write(path: Path, text: str) -> Path:
+    path.write_text(text)
+    return path
+
+
+BAD_FILES = {
+    "missing": (None, "file not found"),
+    "not_yaml": ("name: demo\nbehaviors: [unclosed\n", "YAML syntax error"),
+    "schema_error": (
+        "name: demo\nduration: -2\nbehaviors:\n  - {name: p, type: posture, priority: 0}\n",
+        "duration",
+    ),
+    "unknown_frame": (
+        "name: demo\nduration: 1\nbehaviors:\n"
+        "  - {name: hand, type: position, frame: left_hnd, priority: 0, target: hold}\n",
+        "left_hand",  # the nearest valid name is suggested
+    ),
+}
+
+
+@pytest.mark.parametrize("command", [["run"], ["compare", "controllers"], ["check"]])
+@pytest.mark.parametrize("case", list(BAD_FILES))
+def test_bad_files_fail_on_one_line(in_tmp_dir: Path, command: list[str], case: str) -> None:
+    text, words = BAD_FILES[case]
+    path = in_tmp_dir / f"{case}.yaml"
+    if text is not None:
+        path.write_text(text)
+    line = single_line(wbc(*command, path))
+    assert f"{case}.yaml" in line and words in line
+    assert not (in_tmp_dir / "runs").exists()
+
+
+# --- inspect, check, schema, robots ----------------------------------------------------------
+
+
+@pytest.mark.parametrize("base", ["fixed", "floating"])
+def test_inspect_a_robot_that_is_not_bundled(base: str) -> None:
+    result = wbc("inspect", TREE, "--base", base)
+    assert result.exit_code == 0, result.output
+    assert f"base {base}" in result.stdout
+    for name in ("arm_a", "base_site", "arm_link"):  # a joint, a site, a body of tree.xml
+        assert name in result.stdout
+
+
+UNSUPPORTED_MJCF = """<mujoco>
+  <worldbody>
+    <body name="link">
+      <joint name="shoulder" type="ball"/>
+      <geom type="sphere" size="0.1"/>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
+@pytest.mark.parametrize(
+    ("name", "text", "words"),
+    [
+        ("missing.xml", None, "not found"),
+        ("notes.xml", "these are notes, not <xml\n", "not an XML file"),
+        ("ball.xml", UNSUPPORTED_MJCF, "ball"),
+    ],
+)
+def test_inspect_bad_robot_files(in_tmp_dir: Path, name: str, text: str | None, words: str):
+    path = in_tmp_dir / name
+    if text is not None:
+        path.write_text(text)
+    line = single_line(wbc("inspect", path))
+    assert name in line and words in line
+
+
+def test_check_passes_on_every_shipped_behavior() -> None:
+    files = sorted((ROOT / "behaviors").glob("**/*.yaml"))
+    assert len(files) >= 3
+    result = wbc("check", *files)
+    assert result.exit_code == 0, result.output
+    for path in files:
+        assert f"{path}: {yaml.safe_load(path.read_text())['name']} on " in result.stdout
+
+
+def test_schema_prints_the_json_schema() -> None:
+    result = wbc("schema")
+    assert result.exit_code == 0
+    schema = json.loads(result.stdout)
+    assert "behaviors" in schema["properties"]
+    assert schema == json.loads((ROOT / "schema" / "behavior.schema.json").read_text())
+
+
+def test_version_and_robots() -> None:
+    version = wbc("--version")
+    assert version.exit_code == 0 and version.stdout.startswith("wbcspec ")
+    robots = wbc("robots")
+    assert robots.exit_code == 0
+    humanoid = next(line for line in robots.stdout.splitlines() if "humanoid" in line)
+    assert "29" in humanoid and "35" in humanoid  # nv fixed and floating
+
+
+# --- view and bench ----------------------------------------------------------------------------
+
+
+@pytest.fixture
+def recording_file(in_tmp_dir: Path) -> Path:
+    path = in_tmp_dir / "x.rrd"
+    path.write_bytes(b"RRF2")
+    return path
+
+
+@pytest.fixture
+def no_viewer_spawned(monkeypatch: pytest.MonkeyPatch) -> list:
+    """Replaces the viewer process: the calls it would have made are collected."""
+    calls: list = []
+    monkeypatch.setattr(cli.subprocess, "call", lambda command: calls.append(command) or 0)
+    return calls
+
+
+def test_view_without_a_display_says_what_to_run(
+    recording_file: Path, monkeypatch: pytest.MonkeyPatch, no_viewer_spawned: list
+) -> None:
+    monkeypatch.setattr(cli.sys, "platform", "linux")
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    line = single_line(wbc("view", recording_file))
+    assert "no display" in line and "rerun x.rrd" in line and "--web-viewer" in line
+    assert no_viewer_spawned == []
+
+
+def test_view_without_the_viewer_says_what_to_install(
+    recording_file: Path, monkeypatch: pytest.MonkeyPatch, no_viewer_spawned: list
+) -> None:
+    monkeypatch.setattr(cli, "_viewer", lambda: None)
+    line = single_line(wbc("view", recording_file))
+    assert "pip install rerun-sdk" in line
+    assert no_viewer_spawned == []
+
+
+def test_view_opens_the_viewer_on_the_file(
+    recording_file: Path, monkeypatch: pytest.MonkeyPatch, no_viewer_spawned: list
+) -> None:
+    monkeypatch.setattr(cli.sys, "platform", "linux")
+    monkeypatch.setenv("DISPLAY", ":0")
+    monkeypatch.setattr(cli, "_viewer", lambda: "/opt/rerun")
+    result = wbc("view", recording_file)
+    assert result.exit_code == 0, result.output
+    assert no_viewer_spawned == [["/opt/rerun", str(recording_file)]]
+
+
+def test_view_of_a_missing_file(no_viewer_spawned: list) -> None:
+    assert "not found" in single_line(wbc("view", "missing.rrd"))
+    assert no_viewer_spawned == []
+
+
+def test_bench_json() -> None:
+    result = wbc("bench", "--json", "--ticks", "100")
+    assert result.exit_code == 0, result.output
+    figures = json.loads(result.stdout)
+    assert set(figures["tick_us"]) == {"median", "p99"}
+    assert 0.0 < figures["tick_us"]["median"] <= figures["tick_us"]["p99"]
+    assert figures["dynamics_floor_us"] > 0.0
+    assert figures["ratio"] == pytest.approx(
+        figures["tick_us"]["median"] / figures["dynamics_floor_us"]
+    )
+    assert figures["nv"] == 29
+    assert figures["levels"] == 4
