@@ -4,14 +4,20 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+PIP := $(BIN)/python -m pip --quiet --disable-pip-version-check
+# The paper's experiments: behaviors/paper/<name>.yaml -> docs/figures/<name>.{json,png}.
+FIGURES := elbow_oscillation conflicting_posture multitask
 
 .PHONY: run test lint bench figures clean
 
 $(STAMP): pyproject.toml
-	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dev]'
-	touch $(STAMP)
+	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info < (3, 11))' 2>/dev/null || \
+	  { echo "wbcspec needs Python 3.11 or newer: make PYTHON=python3.11 ..."; exit 1; }
+	@test -x $(BIN)/python || { echo "creating $(VENV)/"; $(PYTHON) -m venv $(VENV); }
+	@echo "installing wbcspec and its dependencies into $(VENV)/"
+	@$(PIP) install --upgrade pip
+	@$(PIP) install -e '.[dev]'
+	@touch $(STAMP)
 
 run: $(STAMP)
 	$(BIN)/wbc run behaviors/paper/elbow_oscillation.yaml
@@ -24,12 +30,15 @@ lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 
+# Reruns the paper's experiments under both controllers, then rewrites the README's table from
+# the JSON files (tests/test_paper_table.py fails when the README and the JSON disagree).
 figures: $(STAMP)
-	mkdir -p docs/figures
-	for name in elbow_oscillation conflicting_posture multitask; do \
+	@for name in $(FIGURES); do \
+	  echo "$(BIN)/wbc compare controllers behaviors/paper/$$name.yaml"; \
 	  $(BIN)/wbc compare controllers behaviors/paper/$$name.yaml --no-record --quiet \
-	    --json docs/figures/$$name.json --plot docs/figures/$$name.png || exit 1; \
+	    --overwrite --json docs/figures/$$name.json --plot docs/figures/$$name.png || exit 1; \
 	done
+	$(BIN)/python -m wbcspec.paper_table docs/figures --readme README.md
 
 bench: $(STAMP)
 	$(BIN)/wbc bench

@@ -38,7 +38,7 @@ def plot_errors(compiled, results: dict, path: Path) -> None:
     figure.suptitle(f"{compiled.name}: behavior errors by controller")
     figure.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(path, dpi=110)
+    figure.savefig(path, dpi=80)
     plt.close(figure)
 
 

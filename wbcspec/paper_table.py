@@ -1,0 +1,181 @@
+"""The README's table of the paper's experiments, computed from the JSON that `make figures` writes.
+
+`make figures` runs ``wbc compare controllers`` on each ``behaviors/paper/<name>.yaml`` into
+``docs/figures/<name>.json``; this module turns those files into the markdown table, so the
+README never holds a typed number::
+
+    python -m wbcspec.paper_table docs/figures                      # print the table
+    python -m wbcspec.paper_table docs/figures --readme README.md   # rewrite it in the README
+
+In the README the table sits between the `BEGIN` and `END` marker comments; a test compares that
+block with what this module prints from the committed JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+BEGIN = "<!-- paper-table: written by `make figures` from docs/figures/*.json -->"
+END = "<!-- /paper-table -->"
+CONTROLLERS = ("dynamically_consistent", "non_dynamically_consistent")
+
+
+@dataclass(frozen=True)
+class Row:
+    """One line of the table: a measure of some behaviors of one experiment.
+
+    Attributes:
+        experiment: stem of the behavior file and of its JSON (``elbow_oscillation``).
+        behaviors: names of the behaviors measured; several are shown as ``a / b``.
+        label: what the row measures, in words.
+        measure: ``rms`` (RMS error), ``max`` (largest error) or ``start_end`` (initial → final).
+        claim: what the paper says about it (empty for a second row of an experiment).
+    """
+
+    experiment: str
+    behaviors: tuple[str, ...]
+    label: str
+    measure: str
+    claim: str = ""
+
+
+ROWS = (
+    Row(
+        "elbow_oscillation",
+        ("left_elbow",),
+        "elbow, RMS error",
+        "rms",
+        "the dynamically consistent controller tracks the elbow; (28) barely moves it (Figs. 5-6)",
+    ),
+    Row("elbow_oscillation", ("left_hand",), "held hand, max error", "max"),
+    Row(
+        "conflicting_posture",
+        ("posture",),
+        "posture error, start → end",
+        "start_end",
+        "the dynamically consistent controller locally minimizes the posture error; (28) "
+        "increases it (Figs. 7-8)",
+    ),
+    Row(
+        "multitask",
+        ("left_hand", "right_hand"),
+        "hands, max error",
+        "max",
+        "both hands fixed, CoM controlled, distance kept to an obstacle (Fig. 3)",
+    ),
+    Row("multitask", ("keep_away",), "deepest entry into the obstacle threshold", "max"),
+)
+
+
+def _number(value: float, unit: str) -> str:
+    # Lengths in mm with three significant digits; angles in rad to the mrad.
+    return f"{value * 1000.0:.3g}" if unit == "m" else f"{value:.3f}"
+
+
+def _cell(metrics: dict, row: Row) -> str:
+    by_name = {behavior["name"]: behavior for behavior in metrics["behaviors"]}
+    values = []
+    for name in row.behaviors:
+        if name not in by_name:
+            raise ValueError(f"{row.experiment}: no behavior '{name}' in the figures' JSON")
+        behavior = by_name[name]
+        unit = behavior["unit"]
+        if row.measure == "start_end":
+            values.append(
+                f"{_number(behavior['initial_error'], unit)} → "
+                f"{_number(behavior['final_error'], unit)}"
+            )
+        else:
+            values.append(_number(behavior[f"{row.measure}_error"], unit))
+    return " / ".join(values) + (" mm" if unit == "m" else f" {unit}")
+
+
+def load_figures(folder: Path) -> dict[str, dict]:
+    """The `make figures` JSON of every experiment in `ROWS`, by experiment name.
+
+    Raises:
+        FileNotFoundError: a JSON file is missing (run `make figures`).
+    """
+    experiments = dict.fromkeys(row.experiment for row in ROWS)
+    return {name: json.loads((folder / f"{name}.json").read_text()) for name in experiments}
+
+
+def table(figures: dict[str, dict]) -> str:
+    """The markdown block: one sentence on the conditions, then the table (no markers)."""
+    first = figures[ROWS[0].experiment]["controllers"][CONTROLLERS[0]]
+    rate = round(1.0 / first["control_dt_s"])
+    rate_text = f"{rate / 1000:g} kHz" if rate >= 1000 else f"{rate} Hz"
+    conditions = f"{first['base']}-base {first['robot']}, {rate_text}, {first['duration_s']:g} s"
+    lines = [
+        f"Measured with `make figures` ({conditions}; errors as the Euclidean norm of each "
+        "behavior's error vector):",
+        "",
+        "| file | behavior | dynamically consistent | eq. (28) | paper's claim |",
+        "|---|---|---|---|---|",
+    ]
+    previous = None
+    for row in ROWS:
+        controllers = figures[row.experiment]["controllers"]
+        name = f"`paper/{row.experiment}.yaml`" if row.experiment != previous else ""
+        cells = [_cell(controllers[controller], row) for controller in CONTROLLERS]
+        lines.append(f"| {name} | {row.label} | {cells[0]} | {cells[1]} | {row.claim} |")
+        previous = row.experiment
+    return "\n".join(lines) + "\n"
+
+
+def replace_block(text: str, block: str) -> str:
+    """The README text with the block between the markers replaced.
+
+    Raises:
+        ValueError: the markers are missing or out of order.
+    """
+    start = text.find(BEGIN)
+    end = text.find(END)
+    if start < 0 or end < start:
+        raise ValueError(f"the README has no '{BEGIN}' ... '{END}' block")
+    # Blank lines around the block keep the markers out of the table in every markdown renderer.
+    return text[: start + len(BEGIN)] + "\n\n" + block + "\n" + text[end:]
+
+
+def readme_block(text: str) -> str:
+    """The block between the markers of a README, as `table` returns it.
+
+    Raises:
+        ValueError: the markers are missing or out of order.
+    """
+    start = text.find(BEGIN)
+    end = text.find(END)
+    if start < 0 or end < start:
+        raise ValueError(f"the README has no '{BEGIN}' ... '{END}' block")
+    return text[start + len(BEGIN) : end].strip("\n") + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m wbcspec.paper_table", description=__doc__.split("\n\n")[0]
+    )
+    parser.add_argument("folder", type=Path, help="folder of the JSON files (docs/figures)")
+    parser.add_argument("--readme", type=Path, help="rewrite the table in this README")
+    args = parser.parse_args(argv)
+    try:
+        block = table(load_figures(args.folder))
+        if args.readme is not None:
+            args.readme.write_text(replace_block(args.readme.read_text(), block))
+            print(f"table written into {args.readme}")
+        else:
+            sys.stdout.write(block)
+    except FileNotFoundError as error:
+        print(f"error: {error.filename} not found: run `make figures`", file=sys.stderr)
+        return 1
+    except ValueError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
