@@ -14,9 +14,10 @@ $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info < (3, 11))' 2>/dev/null || \
 	  { echo "wbcspec needs Python 3.11 or newer: make PYTHON=python3.11 ..."; exit 1; }
 	@test -x $(BIN)/python || { echo "creating $(VENV)/"; $(PYTHON) -m venv $(VENV); }
-	@echo "installing wbcspec and its dependencies into $(VENV)/"
-	@$(PIP) install --upgrade pip
-	@$(PIP) install -e '.[dev]'
+	@echo "installing wbcspec and its dependencies into $(VENV)/ (log: $(VENV)/install.log)"
+	@# pip's and setuptools' notices go to the log; it is shown when the install fails.
+	@{ $(PIP) install --upgrade pip && $(PIP) install -e '.[dev]'; } > $(VENV)/install.log 2>&1 \
+	  || { cat $(VENV)/install.log; echo "installing into $(VENV)/ failed (log above)"; exit 1; }
 	@touch $(STAMP)
 
 run: $(STAMP)
