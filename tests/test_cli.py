@@ -16,6 +16,7 @@ from rerun.chunk import RrdReader
 from typer.testing import CliRunner
 
 from wbcspec import cli
+from wbcspec import recording as recording_module
 
 ROOT = Path(__file__).resolve().parent.parent
 ELBOW = ROOT / "behaviors" / "paper" / "elbow_oscillation.yaml"
@@ -414,3 +415,74 @@ def test_bench_json() -> None:
     )
     assert figures["nv"] == 29
     assert figures["levels"] == 4
+
+
+# --- live viewer ---------------------------------------------------------------------------
+
+
+def no_live_viewer(**kwargs):
+    raise RuntimeError("no display to open a viewer on")
+
+
+def test_live_without_a_viewer_records_to_the_file(
+    in_tmp_dir: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(recording_module.rr, "spawn", no_live_viewer)
+    result = wbc("run", ELBOW, "--duration", "0.01", "--live", "-o", "live.rrd")
+    assert result.exit_code == 0, result.output
+    warnings = [line for line in result.stderr.splitlines() if "warning" in line]
+    assert warnings == [
+        "warning: no live Rerun viewer (no display to open a viewer on); recording to the file only"
+    ]
+    assert (in_tmp_dir / "live.rrd").stat().st_size > 0
+
+
+def test_live_only_without_a_viewer_fails_on_one_line(
+    in_tmp_dir: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(recording_module.rr, "spawn", no_live_viewer)
+    line = single_line(wbc("run", ELBOW, "--duration", "0.01", "--live", "--no-record"))
+    assert line == "error: cannot open the recording (live viewer): no display to open a viewer on"
+
+
+def test_ctrl_c_keeps_what_was_simulated(in_tmp_dir: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from wbcspec.simulator import Simulator
+
+    step = Simulator.step
+    steps = []
+
+    def interrupted_step(self, torque):
+        if len(steps) == 20:
+            raise KeyboardInterrupt
+        steps.append(1)
+        step(self, torque)
+
+    monkeypatch.setattr(Simulator, "step", interrupted_step)
+    result = wbc("run", ELBOW, "--duration", "1", "-o", "cut.rrd", "--metrics", "m.json")
+    assert result.exit_code == 130
+    assert "interrupted: the recording holds what was simulated" in result.stderr
+    metrics = json.loads((in_tmp_dir / "m.json").read_text())
+    assert metrics["interrupted"] is True
+    assert metrics["ticks"] == 20
+    chunks = list(RrdReader(in_tmp_dir / "cut.rrd").stream().to_chunks())
+    assert any(chunk.entity_path == "/behaviors/left_elbow/error" for chunk in chunks)
+
+
+def test_a_diverged_run_exits_non_zero(in_tmp_dir: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from wbcspec.simulator import Simulator
+
+    state = Simulator.state
+    calls = []
+
+    def blowing_up(self):
+        q, v = state(self)
+        calls.append(1)
+        return q, (v * math.nan if len(calls) > 10 else v)
+
+    monkeypatch.setattr(Simulator, "state", blowing_up)
+    result = wbc("run", ELBOW, "--duration", "1", "-o", "nan.rrd", "--metrics", "m.json")
+    assert result.exit_code == 1
+    assert "error: dynamically_consistent: the simulation diverged" in result.stderr
+    metrics = json.loads((in_tmp_dir / "m.json").read_text())
+    assert metrics["diverged"] is True and metrics["ticks"] == 10
+    assert (in_tmp_dir / "nan.rrd").stat().st_size > 0

@@ -12,6 +12,7 @@ import json
 import shutil
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 from typing import Annotated
 
@@ -396,7 +397,16 @@ def _summary_table(results: dict) -> Table:
     names = list(results)
     several = len(names) > 1
     columns = ["behavior", "priority", "unit"] + (["controller"] if several else [])
-    table = Table(*columns, "initial", "rms", "max", "final", box=box.SIMPLE_HEAD, show_edge=False)
+    table = Table(
+        *columns,
+        "initial",
+        "rms",
+        "max",
+        "final",
+        box=box.SIMPLE_HEAD,
+        show_edge=False,
+        pad_edge=False,
+    )
     for column in table.columns[len(columns) :]:
         column.justify = "right"
     first = results[names[0]].metrics["behaviors"]
@@ -424,19 +434,25 @@ def _timing_line(name: str, metrics: dict) -> str:
 
 
 def _open_recording(path: Path | None, live: bool, compiled, controllers: list[str]):
+    """The Recording of a command; its warnings (no live viewer, ...) as one line each."""
     from wbcspec.recording import Recording
 
     try:
-        return Recording(
-            path,
-            live=live,
-            properties=_properties(compiled, controllers),
-            blueprint_runs=controllers if len(controllers) > 1 else [""],
-        )
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            recording = Recording(
+                path,
+                live=live,
+                properties=_properties(compiled, controllers),
+                blueprint_runs=controllers if len(controllers) > 1 else [""],
+            )
     except (OSError, RuntimeError) as error:  # rerun reports an unwritable file as RuntimeError
         raise _fail(
             f"error: cannot open the recording {path or '(live viewer)'}: {error}"
         ) from None
+    for warning in caught:
+        _say_error(f"warning: {warning.message}")
+    return recording
 
 
 def _write_json(path: Path, payload: dict) -> None:
