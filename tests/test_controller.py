@@ -265,7 +265,7 @@ def test_eq28_does_not_give_lower_levels_their_acceleration(humanoid_fixed, help
 # --- simulated stability of random stacks --------------------------------------------------
 
 RANDOM_STACKS = 20
-RANDOM_STACK_SECONDS = 1.0
+RANDOM_STACK_SECONDS = 5.0
 
 
 def random_stack(robot, helpers, rng):
@@ -373,8 +373,7 @@ def random_stack(robot, helpers, rng):
     return PrioritizedController(robot, levels, controller=controller)
 
 
-# Seed 6 exceeds the joint-speed bound: an open bug of the controller, noted on issue 3.
-@pytest.mark.parametrize("seed", [seed for seed in range(RANDOM_STACKS + 1) if seed != 6])
+@pytest.mark.parametrize("seed", range(RANDOM_STACKS + 1))
 def test_random_stacks_stay_finite_and_slow(humanoid_fixed, helpers, seed):
     robot = humanoid_fixed
     rng = np.random.default_rng(1000 + seed)

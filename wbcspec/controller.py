@@ -24,6 +24,15 @@ that becomes uncontrollable fades out without a torque jump. The same blend, mul
 rows' activations (schedules, barrier zones), decides how much of each direction a level removes
 from the space left to the levels below.
 
+**Nearly singular directions.** A kept direction with a small σ costs a whitened force 1/σ
+times its residual: a direction barely above the rank band whose target cannot be reached (a CoM
+offset that, once a posture holds most joints, only the wrists and ankles can produce) would
+drive light joints at thousands of rad/s² into their position and torque limits. Below
+``singular_floor`` a direction is therefore commanded as if its σ were the floor: λ = σ² is
+floored at floor² in the inverse, which caps the whitened force per unit residual at 1/floor,
+and a fraction σ²/floor² of the direction's command is realized. Directions above the floor, the
+working range of a well-posed level, are controlled exactly (ẍ = F*).
+
 **Floating base.** Supports (feet in flat contact) form level 0 with zero acceleration: every
 level below is then consistent with the contact constraint. The generalized force Γ the levels
 produce is realized by actuator torques and contact wrenches, Γ = Sᵀ τ + J_sᵀ f: the base rows
@@ -58,11 +67,14 @@ class ControllerSettings:
         null_space_damping: joint-space damping [1/s] of whatever no behavior controls (with its
             gravity compensated), so free directions neither drift nor fall.
         friction: Coulomb friction coefficient assumed at the supports (for the cone check).
+        singular_floor: normalized singular value below which a direction is commanded as if
+            its singular value were this one (see the module's notes).
     """
 
     rank_threshold: float = 1e-3
     null_space_damping: float = 10.0
     friction: float = 1.0
+    singular_floor: float = 0.05
 
 
 @dataclass
@@ -212,6 +224,7 @@ class PrioritizedController:
         self._eigenvalue_band = (threshold**2, (10.0 * threshold) ** 2)
         # λ at which the blend reaches one half: σ = √10 · threshold.
         self._eigenvalue_midpoint = 10.0 * threshold**2
+        self._eigenvalue_floor = self.settings.singular_floor**2
 
     @property
     def tasks(self) -> list[Task]:
@@ -268,7 +281,9 @@ class PrioritizedController:
                 induced = whitened_jacobian @ (whitened_force - bias_whitened) + stacked.drift
                 residual = scale * (stacked.command - induced)
                 coefficients = vectors.T @ residual
-                coefficients *= (1.0 if fully_controlled else controlled) / eigenvalues_kept
+                coefficients *= (1.0 if fully_controlled else controlled) / np.maximum(
+                    eigenvalues_kept, self._eigenvalue_floor
+                )
                 level_force = projected.T @ (vectors @ coefficients)
             else:
                 level_force = self._eq28_force(
@@ -441,9 +456,10 @@ class PrioritizedController:
         eigenvalues, vectors = eigenvalues[first_kept:], eigenvectors[:, first_kept:]
         controlled = self._controlled_fraction(eigenvalues, high, vectors, stacked)
         own = scale * (stacked.command + whitened_jacobian @ bias_whitened - stacked.drift)
-        coefficients = (vectors.T @ own) * (
-            (1.0 if controlled is None else controlled) / eigenvalues
+        gain = (1.0 if controlled is None else controlled) / np.maximum(
+            eigenvalues, self._eigenvalue_floor
         )
+        coefficients = (vectors.T @ own) * gain
         return projected.T @ (vectors @ coefficients)
 
     def _realize_with_supports(

@@ -789,7 +789,9 @@ def _summarize(
         else:
             shadowed = "no"
         summary.append(
-            LevelSummary(level.priority, level.names, diagnostic.dim, diagnostic.rank, shadowed)
+            # The level's full dimension: a barrier's rows outside their zone do not act, but
+            # they are the behavior's.
+            LevelSummary(level.priority, level.names, level.dim, diagnostic.rank, shadowed)
         )
         if shadowed == "fully":
             index = first_index[level.names[0]]
