@@ -127,8 +127,8 @@ def table(figures: dict[str, dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def replace_block(text: str, block: str) -> str:
-    """The README text with the block between the markers replaced.
+def _block_span(text: str) -> tuple[int, int]:
+    """Where the block's content begins and ends (after BEGIN, before END).
 
     Raises:
         ValueError: the markers are missing or out of order.
@@ -137,21 +137,20 @@ def replace_block(text: str, block: str) -> str:
     end = text.find(END)
     if start < 0 or end < start:
         raise ValueError(f"the README has no '{BEGIN}' ... '{END}' block")
+    return start + len(BEGIN), end
+
+
+def replace_block(text: str, block: str) -> str:
+    """The README text with the block between the markers replaced."""
+    start, end = _block_span(text)
     # Blank lines around the block keep the markers out of the table in every markdown renderer.
-    return text[: start + len(BEGIN)] + "\n\n" + block + "\n" + text[end:]
+    return text[:start] + "\n\n" + block + "\n" + text[end:]
 
 
 def readme_block(text: str) -> str:
-    """The block between the markers of a README, as `table` returns it.
-
-    Raises:
-        ValueError: the markers are missing or out of order.
-    """
-    start = text.find(BEGIN)
-    end = text.find(END)
-    if start < 0 or end < start:
-        raise ValueError(f"the README has no '{BEGIN}' ... '{END}' block")
-    return text[start + len(BEGIN) : end].strip("\n") + "\n"
+    """The block between the markers of a README, as `table` returns it."""
+    start, end = _block_span(text)
+    return text[start:end].strip("\n") + "\n"
 
 
 def main(argv: list[str] | None = None) -> int:
