@@ -27,8 +27,8 @@ from the space left to the levels below.
 **Floating base.** Supports (feet in flat contact) form level 0 with zero acceleration: every
 level below is then consistent with the contact constraint. The generalized force Γ the levels
 produce is realized by actuator torques and contact wrenches, Γ = Sᵀ τ + J_sᵀ f: the base rows
-fix f up to internal forces (the least-norm f is taken), and τ = (Γ − J_sᵀ f) on the actuated
-joints; the unactuated base receives no torque.
+fix f up to internal forces (the least-norm f is taken, its moments measured against a sole's half
+width), and τ = (Γ − J_sᵀ f) on the actuated joints; the unactuated base receives no torque.
 """
 
 from __future__ import annotations
@@ -57,11 +57,14 @@ class ControllerSettings:
         null_space_damping: joint-space damping [1/s] of whatever no behavior controls (with its
             gravity compensated), so free directions neither drift nor fall.
         friction: Coulomb friction coefficient assumed at the supports (for the cone check).
+        support_moment_arm: length ℓ [m] that trades a support's moments against its forces
+            when the contact wrenches are distributed (about the sole's half width).
     """
 
     rank_threshold: float = 1e-3
     null_space_damping: float = 10.0
     friction: float = 1.0
+    support_moment_arm: float = 0.05
 
 
 @dataclass
@@ -415,10 +418,24 @@ class PrioritizedController:
     def _realize_with_supports(
         self, evaluations: dict[str, TaskEvaluation], generalized: np.ndarray
     ) -> tuple[np.ndarray, SupportForces]:
-        """Split Γ into actuator torques and the least-norm support wrenches: Γ = Sᵀτ + J_sᵀ f."""
+        """Split Γ into actuator torques and support wrenches: Γ = Sᵀτ + J_sᵀ f.
+
+        The base rows, Γ_base = J_s,baseᵀ f, fix the net wrench on the robot; the internal wrenches
+        left free (the supports squeezing or twisting against each other) are chosen by the least
+        ``Σ ‖f_i‖² + ‖m_i‖² / ℓ²`` over the supports' forces f_i [N] and moments m_i [N m], with
+        ℓ = `ControllerSettings.support_moment_arm`. This is the least norm of forces spread over
+        a sole of half width ℓ: a moment about the line between the feet is carried by shifting
+        load from one foot to the other (lever: the stance width) rather than by each foot's
+        ankle alone (lever: ℓ), which would tip the feet onto their edges. Every choice gives the
+        same accelerations while the supports hold.
+        """
         support_jacobian = np.vstack([evaluations[task.name].jacobian for task in self.supports])
         base = ~self._actuated
-        wrench = np.linalg.lstsq(support_jacobian[:, base].T, generalized[base], rcond=None)[0]
+        arm = self.settings.support_moment_arm
+        # f = D u with D = diag(1, 1, 1, ℓ, ℓ, ℓ) per support turns the weighted norm into ‖u‖.
+        metric = np.tile([1.0, 1.0, 1.0, arm, arm, arm], len(self.supports))
+        scaled = support_jacobian[:, base].T * metric
+        wrench = metric * np.linalg.lstsq(scaled, generalized[base], rcond=None)[0]
         torque = generalized - support_jacobian.T @ wrench
         torque[base] = 0.0
         wrenches = wrench.reshape(len(self.supports), -1)

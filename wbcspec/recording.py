@@ -16,6 +16,11 @@ A `Recording` owns one `rerun.RecordingStream`; each run of a behavior (one cont
 * ``levels/<priority>/rank``, ``dropped``, ``min_singular_value``.
 * ``contacts``: contact forces as arrows at the contact points every `CONTACT_EVERY` steps,
   scaled by `CONTACT_FORCE_SCALE` [m/N].
+* ``support/polygon`` (floating base): the convex hull of the robot's contact points with the
+  ground, and ``support/com``: the centre of mass projected on the ground, every
+  `CONTACT_EVERY` steps.
+* ``pushes``: external forces applied by the simulator (scheduled pushes) as arrows ending at
+  their line of action, scaled by `PUSH_FORCE_SCALE` [m/N], every step while one acts.
 * ``world/markers/<name>``: extra points from `RunRecorder.log_markers`.
 
 Per-step data is only copied into preallocated numpy buffers; every ``flush_every`` steps (and at
@@ -29,6 +34,7 @@ from __future__ import annotations
 
 import atexit
 import importlib.metadata
+import math
 import uuid
 import warnings
 from collections.abc import Iterable, Mapping, Sequence
@@ -49,6 +55,10 @@ MARKER_EVERY = 20
 CONTACT_EVERY = 10
 CONTACT_FORCE_SCALE = 1e-3
 """Arrow length per newton of contact force [m/N]."""
+PUSH_FORCE_SCALE = 2e-3
+"""Arrow length per newton of push [m/N]."""
+HULL_TOLERANCE = 1e-4
+"""Support-polygon corners closer than this to the line of their neighbours are dropped [m]."""
 PLANE_HALF_SIZE = 5.0
 """Half extent drawn for an infinite MuJoCo plane [m]."""
 PLANE_THICKNESS = 0.002
@@ -66,6 +76,8 @@ _TARGET_COLOR = np.array([[255, 64, 64, 255]], dtype=np.uint8)
 _CURRENT_COLOR = np.array([[64, 200, 255, 255]], dtype=np.uint8)
 _CONTACT_COLOR = np.array([[255, 200, 0, 255]], dtype=np.uint8)
 _MARKER_COLOR = np.array([[120, 255, 120, 255]], dtype=np.uint8)
+_SUPPORT_COLOR = np.array([[80, 255, 160, 255]], dtype=np.uint8)
+_PUSH_COLOR = np.array([[255, 60, 200, 255]], dtype=np.uint8)
 _SOLID = rr.components.FillMode.Solid
 
 
@@ -139,7 +151,9 @@ def default_blueprint(runs: Sequence[str] = ("",)) -> rrb.Blueprint:
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Spatial3DView(
-                name="world", origin=origin, contents=contents("world", "contacts", "behaviors")
+                name="world",
+                origin=origin,
+                contents=contents("world", "contacts", "support", "pushes", "behaviors"),
             ),
             rrb.Vertical(
                 rrb.TimeSeriesView(name="behaviors", origin=origin, contents=contents("behaviors")),
@@ -377,6 +391,19 @@ class RunRecorder:
         self._contact_origins: list[np.ndarray] = []
         self._contact_vectors: list[np.ndarray] = []
         self._markers: dict[str, tuple[list[float], list[np.ndarray]]] = {}
+        # Support polygon and CoM projection (floating base), sampled with the contacts.
+        self._floating = robot.floating
+        static_geoms = m.body_weldid[m.geom_bodyid] == 0
+        self._static_geoms = static_geoms
+        self._support_times: list[float] = []
+        self._support_polygons: list[np.ndarray] = []
+        self._com_points: list[np.ndarray] = []
+        self._ground_height = 0.0
+        # Pushes: sampled every step while one acts, then cleared once.
+        self._push_times: list[float] = []
+        self._push_origins: list[np.ndarray] = []
+        self._push_vectors: list[np.ndarray] = []
+        self._pushes_shown = False
         self._styled_markers: set[str] = set()
 
         self._log_static()
@@ -455,6 +482,22 @@ class RunRecorder:
             rr.Arrows3D.from_fields(colors=_CONTACT_COLOR, radii=0.004),
             static=True,
         )
+        log(
+            f"{self.root}/pushes",
+            rr.Arrows3D.from_fields(colors=_PUSH_COLOR, radii=0.012),
+            static=True,
+        )
+        if self._floating:
+            log(
+                f"{self.root}/support/polygon",
+                rr.LineStrips3D.from_fields(colors=_SUPPORT_COLOR, radii=0.004),
+                static=True,
+            )
+            log(
+                f"{self.root}/support/com",
+                rr.Points3D.from_fields(colors=_SUPPORT_COLOR, radii=0.02),
+                static=True,
+            )
 
     # --- per step ---------------------------------------------------------------------------
 
@@ -483,8 +526,13 @@ class RunRecorder:
             j = index.get(level.priority)
             if j is not None:
                 values[j] = (level.rank, level.dropped, level.min_singular_value)
-        if self._step % CONTACT_EVERY == 0 and (data.ncon or self._contacts_shown):
-            self._sample_contacts(time, data)
+        if self._step % CONTACT_EVERY == 0:
+            if data.ncon or self._contacts_shown:
+                self._sample_contacts(time, data)
+            if self._floating:
+                self._sample_support(time, data)
+        if self._pushes_shown or data.xfrc_applied.any():
+            self._sample_pushes(time, data)
         self._step += 1
         self._count = i + 1
         if self._count >= self._capacity:
@@ -504,6 +552,42 @@ class RunRecorder:
         self._contact_origins.append(origins)
         self._contact_vectors.append(vectors * CONTACT_FORCE_SCALE)
         self._contacts_shown = count > 0
+
+    def _sample_support(self, time: float, data: mujoco.MjData) -> None:
+        """Support polygon: hull of the ground contacts; CoM: its projection on the ground."""
+        count = data.ncon
+        polygon = np.zeros((0, 3))
+        if count:
+            first = data.contact.geom1[:count]
+            second = data.contact.geom2[:count]
+            on_ground = self._static_geoms[first] != self._static_geoms[second]
+            points = np.array(data.contact.pos[:count], dtype=float).reshape(count, 3)[on_ground]
+            if len(points):
+                self._ground_height = float(points[:, 2].mean())
+                hull = convex_hull_2d(points[:, :2])
+                polygon = np.column_stack((hull, np.full(len(hull), self._ground_height)))
+                # Closed strip.
+                polygon = np.vstack((polygon, polygon[:1]))
+        com = np.array(data.subtree_com[0], dtype=float)
+        com[2] = self._ground_height
+        self._support_times.append(time)
+        self._support_polygons.append(polygon)
+        self._com_points.append(com[None])
+
+    def _sample_pushes(self, time: float, data: mujoco.MjData) -> None:
+        """Arrows for the external forces on bodies, ending at their lines of action."""
+        forces = data.xfrc_applied[:, :3]
+        pushed = np.flatnonzero(np.any(forces != 0.0, axis=1))
+        force = np.array(forces[pushed], dtype=float)
+        torque = np.array(data.xfrc_applied[pushed, 3:], dtype=float)
+        # The point of the line of action nearest the centre of mass: c + f x t / |f|^2.
+        nearest = np.cross(force, torque) / np.sum(force * force, axis=1, keepdims=True)
+        point = np.array(data.xipos[pushed], dtype=float) + nearest
+        vectors = force * PUSH_FORCE_SCALE
+        self._push_times.append(time)
+        self._push_origins.append(point - vectors)
+        self._push_vectors.append(vectors)
+        self._pushes_shown = len(pushed) > 0
 
     def log_markers(self, time: float, name: str, points: np.ndarray) -> None:
         """Buffer extra world points (support polygon, CoM projection, ...) at ``world/markers``."""
@@ -533,6 +617,19 @@ class RunRecorder:
                 ).partition(lengths),
             )
             self._contact_times, self._contact_origins, self._contact_vectors = [], [], []
+        if self._push_times:
+            origins = np.concatenate(self._push_origins)
+            self._send_batches(
+                f"{self.root}/pushes",
+                self._push_times,
+                self._push_vectors,
+                lambda vectors, lengths: rr.Arrows3D.columns(
+                    vectors=vectors, origins=origins
+                ).partition(lengths),
+            )
+            self._push_times, self._push_origins, self._push_vectors = [], [], []
+        if self._support_times:
+            self._send_support()
         for name, (times, batches) in self._markers.items():
             if not times:
                 continue
@@ -549,6 +646,25 @@ class RunRecorder:
                 lambda points, lengths: rr.Points3D.columns(positions=points).partition(lengths),
             )
         self._markers = {}
+
+    def _send_support(self) -> None:
+        times = self._support_times
+        index = [rr.TimeColumn(TIMELINE, duration=np.asarray(times))]
+        strips = [polygon for polygon in self._support_polygons if len(polygon)]
+        lengths = np.array([1 if len(polygon) else 0 for polygon in self._support_polygons])
+        self.stream.send_columns(
+            f"{self.root}/support/polygon",
+            indexes=index,
+            columns=rr.LineStrips3D.columns(strips=strips).partition(lengths),
+        )
+        self.stream.send_columns(
+            f"{self.root}/support/com",
+            indexes=index,
+            columns=rr.Points3D.columns(positions=np.concatenate(self._com_points)).partition(
+                np.ones(len(times), dtype=np.int64)
+            ),
+        )
+        self._support_times, self._support_polygons, self._com_points = [], [], []
 
     def _send_batches(self, path: str, times: list[float], batches: list[np.ndarray], columns):
         lengths = np.array([len(batch) for batch in batches], dtype=np.int64)
@@ -647,6 +763,35 @@ class RunRecorder:
 
 
 # --- geometry -------------------------------------------------------------------------------
+
+
+def convex_hull_2d(points: np.ndarray) -> np.ndarray:
+    """Vertices of the convex hull of 2D points, counter-clockwise (Andrew's monotone chain).
+
+    Repeated points and points within `HULL_TOLERANCE` of an edge are dropped; fewer than three
+    distinct points come back as they are (a point or a segment).
+    """
+    unique = np.unique(np.asarray(points, dtype=float).reshape(-1, 2), axis=0)
+    if len(unique) < 3:
+        return unique
+
+    def keeps(o, corner, point) -> bool:
+        # (corner − o) x (point − o) is the corner's distance to the right of o → point (outside
+        # a counter-clockwise hull) times |point − o|: it stays if it sticks out that far.
+        cross = (corner[0] - o[0]) * (point[1] - o[1]) - (corner[1] - o[1]) * (point[0] - o[0])
+        return cross > HULL_TOLERANCE * math.hypot(point[0] - o[0], point[1] - o[1])
+
+    def chain(ordered) -> list:
+        hull: list = []
+        for point in ordered:
+            while len(hull) >= 2 and not keeps(hull[-2], hull[-1], point):
+                hull.pop()
+            hull.append(point)
+        return hull
+
+    lower = chain(unique)
+    upper = chain(unique[::-1])
+    return np.array(lower[:-1] + upper[:-1])
 
 
 def _xyzw(quat_wxyz: Iterable[float]) -> np.ndarray:

@@ -7,11 +7,12 @@ import time as wall_clock
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+import mujoco
 import numpy as np
 
 from wbcspec.controller import ControllerName, ControlOutput, Stack
 from wbcspec.simulator import Simulator
-from wbcspec.spec.compiler import CompiledBehavior
+from wbcspec.spec.compiler import CompiledBehavior, Push, support_bodies
 
 # Joint speeds above this are taken as divergence [rad/s]: no humanoid joint moves that fast.
 MAX_JOINT_SPEED = 100.0
@@ -92,7 +93,11 @@ def run_behavior(
     lowest_height = initial_height
     worst_friction = 0.0
     unilateral_ticks = 0
-    pushes = compiled.pushes
+    supports = stack.controller.supports
+    support_travel = np.zeros(len(supports))
+    ground = _GroundContacts(robot, support_bodies(robot, supports)) if robot.floating else None
+    fell_at = None
+    pushes = [_PushRecord(push, robot.mj_body_id(push.body)) for push in compiled.pushes]
     started = wall_clock.perf_counter()
     last_report = started
     done = 0
@@ -113,6 +118,12 @@ def run_behavior(
             if output.supports is not None:
                 worst_friction = max(worst_friction, float(np.max(output.supports.friction_ratio)))
                 unilateral_ticks += int(output.supports.unilateral_violation.any())
+                for index, task in enumerate(supports):
+                    # The support's error is its displacement from where it stood at the start.
+                    moved = float(np.linalg.norm(output.evaluations[task.name].error[:3]))
+                    support_travel[index] = max(support_travel[index], moved)
+            if fell_at is None and ground is not None and ground.fallen(simulator.data):
+                fell_at = now
             times.append(now)
             for behavior in series:
                 evaluation = output.evaluations.get(behavior.name)
@@ -124,7 +135,10 @@ def run_behavior(
             if observer is not None:
                 observer(now, simulator, output)
             simulator.step(output.torque)
-            lowest_height = min(lowest_height, float(simulator.data.xpos[root, 2]))
+            height = float(simulator.data.xpos[root, 2])
+            lowest_height = min(lowest_height, height)
+            if fell_at is None and robot.floating and height < FALLEN_HEIGHT * initial_height:
+                fell_at = simulator.time
             done = tick + 1
             if progress is not None and (wall := wall_clock.perf_counter()) - last_report > 0.1:
                 last_report = wall
@@ -147,7 +161,9 @@ def run_behavior(
         "wall_time_s": wall_time,
         "realtime_factor": simulated / wall_time if wall_time > 0 else math.inf,
         "diverged": diverged,
-        "fell": bool(robot.floating and lowest_height < 0.5 * initial_height),
+        "fell": fell_at is not None,
+        "fell_at_s": fell_at,
+        "lowest_root_height_m": lowest_height,
         "interrupted": interrupted,
         "tick_time_us": {
             "median": float(np.median(measured)),
@@ -160,18 +176,105 @@ def run_behavior(
         metrics["supports"] = {
             "max_friction_ratio": worst_friction,
             "unilateral_violation_ticks": unilateral_ticks,
+            "max_displacement_m": {
+                task.name.removeprefix("support/"): float(travel)
+                for task, travel in zip(supports, support_travel, strict=True)
+            },
         }
+    if pushes:
+        metrics["pushes"] = [push.metrics(simulator.data) for push in pushes]
     return RunResult(metrics, times, series, interrupted)
 
 
-def _apply_pushes(simulator: Simulator, pushes: list, now: float) -> None:
-    forces: dict[str, np.ndarray] = {}
-    for push in pushes:
-        force = forces.setdefault(push.body, np.zeros(3))
-        if push.start <= now < push.start + push.duration:
-            force += push.force
-    for body, force in forces.items():
-        simulator.apply_wrench(body, force)
+# The root below this fraction of its initial height means the robot is down.
+FALLEN_HEIGHT = 0.5
+
+
+class _GroundContacts:
+    """Detects a floating robot touching the ground with anything but its supports."""
+
+    def __init__(self, robot, support_body_ids: list[int]) -> None:
+        model = robot.mj_model
+        body_of_geom = model.geom_bodyid
+        static = model.body_weldid[body_of_geom] == 0
+        on_support = np.isin(body_of_geom, support_body_ids)
+        self._static = static
+        self._other_robot_geom = ~static & ~on_support
+
+    def fallen(self, data) -> bool:
+        count = data.ncon
+        if count == 0:
+            return False
+        first = data.contact.geom1[:count]
+        second = data.contact.geom2[:count]
+        static, other = self._static, self._other_robot_geom
+        return bool(np.any((static[first] & other[second]) | (static[second] & other[first])))
+
+
+@dataclass
+class _PushRecord:
+    """A scheduled push and what it did: applied time and the pushed body's response."""
+
+    push: Push
+    body_id: int
+    applied_ticks: int = 0
+    start_position: np.ndarray | None = None
+    start_velocity: np.ndarray | None = None
+    end_velocity: np.ndarray | None = None
+    largest_displacement: float = 0.0
+
+    def update(self, data, now: float) -> bool:
+        """Track the body at this tick; returns whether the push acts now."""
+        active = self.push.active(now)
+        if active:
+            if self.start_position is None:
+                self.start_position = data.xpos[self.body_id].copy()
+                self.start_velocity = _body_velocity(data, self.body_id)
+            self.applied_ticks += 1
+        elif self.start_velocity is not None and self.end_velocity is None:
+            self.end_velocity = _body_velocity(data, self.body_id)
+        if self.start_position is not None:
+            offset = data.xpos[self.body_id] - self.start_position
+            self.largest_displacement = max(
+                self.largest_displacement, float(np.linalg.norm(offset))
+            )
+        return active
+
+    def metrics(self, data) -> dict:
+        push = self.push
+        change = None
+        if self.start_velocity is not None:
+            end = (
+                self.end_velocity
+                if self.end_velocity is not None
+                else _body_velocity(data, self.body_id)
+            )
+            change = (end - self.start_velocity).tolist()
+        return {
+            "body": push.body,
+            "force_N": push.force.tolist(),
+            "start_s": push.start,
+            "duration_s": push.duration,
+            "applied_ticks": self.applied_ticks,
+            "body_velocity_change_mps": change,
+            "max_body_displacement_m": self.largest_displacement,
+        }
+
+
+def _body_velocity(data, body_id: int) -> np.ndarray:
+    """Linear velocity of the body's frame origin in world axes [m/s]."""
+    velocity = np.zeros(6)
+    mujoco.mj_objectVelocity(data.model, data, mujoco.mjtObj.mjOBJ_BODY, body_id, velocity, 0)
+    return velocity[3:]
+
+
+def _apply_pushes(simulator: Simulator, pushes: list[_PushRecord], now: float) -> None:
+    """Apply the pushes acting now (the runner is the only source of external forces)."""
+    simulator.clear_wrenches()
+    for record in pushes:
+        if record.update(simulator.data, now):
+            push = record.push
+            simulator.add_force(push.body, push.force, push.point)
 
 
 def _behavior_metrics(behavior: BehaviorSeries) -> dict:

@@ -77,6 +77,23 @@ class Simulator:
         self.data.xfrc_applied[body_id, :3] = force
         self.data.xfrc_applied[body_id, 3:] = 0.0 if torque is None else torque
 
+    def add_force(self, body: str, force: np.ndarray, point: np.ndarray | None = None) -> None:
+        """Add a force [N, world axes] at a point of the body (its frame, [m]) to what it bears.
+
+        MuJoCo applies external wrenches at the body's centre of mass, so a force elsewhere
+        comes with the moment (p − c) × f about it [N m]. It stays applied until
+        `clear_wrenches`.
+        """
+        body_id = self.robot.mj_body_id(body)
+        if body_id < 0:
+            raise KeyError(body)
+        data = self.data
+        force = np.asarray(force, dtype=float)
+        data.xfrc_applied[body_id, :3] += force
+        if point is not None and np.any(point):
+            world_point = data.xpos[body_id] + data.xmat[body_id].reshape(3, 3) @ point
+            data.xfrc_applied[body_id, 3:] += np.cross(world_point - data.xipos[body_id], force)
+
     def clear_wrenches(self) -> None:
         self.data.xfrc_applied[:] = 0.0
 

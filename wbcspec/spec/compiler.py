@@ -8,11 +8,13 @@ state. Each behavior type is built by one function registered in `TASK_BUILDERS`
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import mujoco
 import numpy as np
 import pinocchio as pin
 
@@ -45,16 +47,39 @@ from wbcspec.trajectories import Constant, Hold, MinimumJerk, Schedule, Sine, Tr
 MAX_FREQUENCY_FRACTION_OF_RATE = 0.05
 SUPPORT_STIFFNESS = 100.0
 SUPPORT_DAMPING = 20.0
+PUSH_TIME_TOLERANCE = 1e-9
+"""[s]"""
 
 
 @dataclass(frozen=True)
 class Push:
-    """An external force on a body over a time window."""
+    """An external force on a body over a time window.
+
+    Attributes:
+        body: the pushed body.
+        force: force in world axes [N].
+        start: when it starts [s].
+        duration: how long it acts [s].
+        point: point of application in the body's frame [m].
+    """
 
     body: str
     force: np.ndarray
     start: float
     duration: float
+    point: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def active(self, time: float) -> bool:
+        """Whether the push acts at ``time`` [s]: start included, end excluded.
+
+        Times are compared to within a nanosecond, so that a simulated clock summing its steps
+        gives the push exactly duration / step ticks.
+        """
+        return (
+            self.start - PUSH_TIME_TOLERANCE
+            <= time
+            < self.start + self.duration - (PUSH_TIME_TOLERANCE)
+        )
 
 
 @dataclass
@@ -114,7 +139,7 @@ class CompiledBehavior:
             levels,
             controller or self.spec.controller,
             supports=supports,
-            settings=settings,
+            settings=settings or support_settings(self.robot, supports),
         )
 
 
@@ -538,6 +563,77 @@ def _build_supports(
     return supports
 
 
+def _colliding_geoms(model, body: int) -> list[int]:
+    """Geoms of a body that collide with something (non-zero contype or conaffinity)."""
+    return [
+        geom
+        for geom in range(model.ngeom)
+        if model.geom_bodyid[geom] == body
+        and (model.geom_contype[geom] or model.geom_conaffinity[geom])
+    ]
+
+
+def _has_ground(robot: Robot) -> bool:
+    """Whether some geom fixed to the world can collide with some geom of the robot."""
+    model = robot.mj_model
+    static = [
+        geom for geom in range(model.ngeom) if model.body_weldid[model.geom_bodyid[geom]] == 0
+    ]
+    moving = [
+        geom for geom in range(model.ngeom) if model.body_weldid[model.geom_bodyid[geom]] != 0
+    ]
+    return any(
+        (model.geom_contype[a] & model.geom_conaffinity[b])
+        or (model.geom_contype[b] & model.geom_conaffinity[a])
+        for a in static
+        for b in moving
+    )
+
+
+def support_body(robot: Robot, task: Task) -> int:
+    """MuJoCo body carrying a support's frame (a site, or a body of the frame's name)."""
+    model = robot.mj_model
+    name = robot.model.frames[task.translation.frame_id].name
+    site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, name)
+    if site >= 0:
+        return int(model.site_bodyid[site])
+    return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
+
+
+def support_bodies(robot: Robot, supports: list[Task]) -> list[int]:
+    """MuJoCo bodies of the supports, in their order."""
+    return [support_body(robot, task) for task in supports]
+
+
+def support_settings(robot: Robot, supports: list[Task]) -> ControllerSettings:
+    """Controller settings whose support moment arm is the narrowest sole's half width.
+
+    A sole is a support body's colliding box (its smaller horizontal half size) or sphere,
+    capsule or cylinder (its radius); without one the default arm stands.
+    """
+    settings = ControllerSettings()
+    model = robot.mj_model
+    widths = []
+    for task in supports:
+        body = support_body(robot, task)
+        for geom in _colliding_geoms(model, body) if body >= 0 else []:
+            size = model.geom_size[geom]
+            if model.geom_type[geom] == mujoco.mjtGeom.mjGEOM_BOX:
+                widths.append(float(min(size[0], size[1])))
+            elif model.geom_type[geom] in _ROUND_GEOMS:
+                widths.append(float(size[0]))
+    if not widths:
+        return settings
+    return dataclasses.replace(settings, support_moment_arm=min(widths))
+
+
+_ROUND_GEOMS = (
+    mujoco.mjtGeom.mjGEOM_SPHERE,
+    mujoco.mjtGeom.mjGEOM_CAPSULE,
+    mujoco.mjtGeom.mjGEOM_CYLINDER,
+)
+
+
 # --- the file as a whole -------------------------------------------------------------------
 
 
@@ -661,6 +757,16 @@ def compile_behavior(path: Path | str) -> CompiledBehavior:
         robot = load_robot(spec.robot, spec.base, _obstacles(spec), relative_to=path.parent)
     except RobotError as error:
         raise SpecError(str(path), [_error(document, ("robot",), str(error))]) from None
+    if robot.floating and not _has_ground(robot):
+        errors.append(
+            _error(
+                document,
+                ("robot",),
+                f"a floating base needs ground to stand on, but {robot.path.name} has no static "
+                "geom the robot collides with (a bundled robot's name, e.g. 'humanoid', loads "
+                "its scene with a floor)",
+            )
+        )
     q, v = _initial_state(spec, robot, document, errors)
     pushes = []
     for index, push in enumerate(spec.pushes):
@@ -672,7 +778,15 @@ def compile_behavior(path: Path | str) -> CompiledBehavior:
                     unknown_name_message("body", push.body, robot.body_names),
                 )
             )
-        pushes.append(Push(push.body, np.asarray(push.force, float), push.start, push.duration))
+        pushes.append(
+            Push(
+                push.body,
+                np.asarray(push.force, float),
+                push.start,
+                push.duration,
+                np.asarray(push.point, float),
+            )
+        )
     try:
         levels, supports = _build_stack(spec, robot, document, path)
     except SpecError as error:
@@ -708,7 +822,13 @@ def compile_behavior(path: Path | str) -> CompiledBehavior:
         warnings=_check_gains(spec, document),
     )
     try:
-        controller = PrioritizedController(robot, levels, spec.controller, supports=supports)
+        controller = PrioritizedController(
+            robot,
+            levels,
+            spec.controller,
+            supports=supports,
+            settings=support_settings(robot, supports),
+        )
     except ValueError as error:
         raise SpecError(str(path), [Diagnostic(None, "base", str(error), "error")]) from None
     compiled.summary, shadow_warnings = _summarize(controller, compiled)
@@ -771,4 +891,6 @@ __all__ = [
     "LevelSummary",
     "Push",
     "compile_behavior",
+    "support_bodies",
+    "support_settings",
 ]
