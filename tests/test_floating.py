@@ -356,3 +356,24 @@ def test_push_is_applied_recorded_and_survived(tmp_path):
     point = np.array(com[-1][0])
     assert strip[:, 1].min() < point[1] < strip[:, 1].max()
     assert strip[:, 0].min() < point[0] < strip[:, 0].max()
+
+
+def test_a_force_off_the_centre_of_mass_comes_with_its_moment(humanoid_floating):
+    """add_force at a point p of the body: MuJoCo gets f and (p − c) × f about the CoM c."""
+    from wbcspec.simulator import Simulator
+
+    simulator = Simulator(humanoid_floating)
+    simulator.reset_keyframe("stand")
+    body = humanoid_floating.mj_body_id("pelvis_link")
+    force, point = np.array([0.0, 100.0, 0.0]), np.array([0.1, 0.0, 0.2])
+    simulator.add_force("pelvis_link", force, point)
+    simulator.add_force("pelvis_link", force)
+    data = simulator.data
+    world_point = data.xpos[body] + data.xmat[body].reshape(3, 3) @ point
+    np.testing.assert_allclose(data.xfrc_applied[body, :3], 2.0 * force)
+    np.testing.assert_allclose(
+        data.xfrc_applied[body, 3:], np.cross(world_point - data.xipos[body], force), atol=1e-12
+    )
+    assert np.linalg.norm(data.xfrc_applied[body, 3:]) > 1.0
+    simulator.clear_wrenches()
+    assert not data.xfrc_applied.any()
