@@ -36,8 +36,8 @@ working range of a well-posed level, are controlled exactly (ẍ = F*).
 **Floating base.** Supports (feet in flat contact) form level 0 with zero acceleration: every
 level below is then consistent with the contact constraint. The generalized force Γ the levels
 produce is realized by actuator torques and contact wrenches, Γ = Sᵀ τ + J_sᵀ f: the base rows
-fix f up to internal forces (the least-norm f is taken), and τ = (Γ − J_sᵀ f) on the actuated
-joints; the unactuated base receives no torque.
+fix f up to internal forces (the least-norm f is taken, its moments measured against a sole's half
+width), and τ = (Γ − J_sᵀ f) on the actuated joints; the unactuated base receives no torque.
 """
 
 from __future__ import annotations
@@ -69,12 +69,15 @@ class ControllerSettings:
         friction: Coulomb friction coefficient assumed at the supports (for the cone check).
         singular_floor: normalized singular value below which a direction is commanded as if
             its singular value were this one (see the module's notes).
+        support_moment_arm: length ℓ [m] that trades a support's moments against its forces
+            when the contact wrenches are distributed (about the sole's half width).
     """
 
     rank_threshold: float = 1e-3
     null_space_damping: float = 10.0
     friction: float = 1.0
     singular_floor: float = 0.05
+    support_moment_arm: float = 0.05
 
 
 @dataclass
@@ -225,6 +228,11 @@ class PrioritizedController:
         # λ at which the blend reaches one half: σ = √10 · threshold.
         self._eigenvalue_midpoint = 10.0 * threshold**2
         self._eigenvalue_floor = self.settings.singular_floor**2
+        arm = self.settings.support_moment_arm
+        self._support_metric = np.concatenate(
+            [np.array([1.0, 1.0, 1.0, arm, arm, arm])[: task.dim] for task in self.supports]
+            or [np.zeros(0)]
+        )
 
     @property
     def tasks(self) -> list[Task]:
@@ -465,14 +473,25 @@ class PrioritizedController:
     def _realize_with_supports(
         self, evaluations: dict[str, TaskEvaluation], generalized: np.ndarray
     ) -> tuple[np.ndarray, SupportForces]:
-        """Split Γ into actuator torques and the least-norm support wrenches: Γ = Sᵀτ + J_sᵀ f."""
+        """Split Γ into actuator torques and support wrenches: Γ = Sᵀτ + J_sᵀ f.
+
+        The base rows, Γ_base = J_s,baseᵀ f, fix the net wrench on the robot; the internal wrenches
+        left free (the supports squeezing or twisting against each other) are chosen by the least
+        ``Σ ‖f_i‖² + ‖m_i‖² / ℓ²`` over the supports' forces f_i [N] and moments m_i [N m], with
+        ℓ = `ControllerSettings.support_moment_arm`. This is the least norm of forces spread over
+        a sole of half width ℓ: a moment about the line between the feet is carried by shifting
+        load from one foot to the other (lever: the stance width) rather than by each foot's
+        ankle alone (lever: ℓ), which would tip the feet onto their edges. Every choice gives the
+        same accelerations while the supports hold.
+        """
         support_jacobian = np.vstack([evaluations[task.name].jacobian for task in self.supports])
         base = ~self._actuated
-        # Least-norm f with J_bᵀ f = Γ_b (J_b: the supports' base columns, full column rank when
-        # the supports hold the base): f = J_b (J_bᵀ J_b)⁻¹ Γ_b.
-        base_columns = support_jacobian[:, base]
-        base_gram = eigenpy.LLT(base_columns.T @ base_columns)
-        wrench = base_columns @ base_gram.solve(generalized[base])
+        # Least weighted norm f = D u with J_bᵀ D u = Γ_b (J_b: the supports' base columns, full
+        # column rank when the supports hold the base): u = (J_bᵀ D)ᵀ (J_bᵀ D² J_b)⁻¹ Γ_b, where
+        # D = diag(1, 1, 1, ℓ, ℓ, ℓ) per support turns the weighted norm into ‖u‖.
+        scaled = support_jacobian[:, base].T * self._support_metric
+        gram = eigenpy.LLT(scaled @ scaled.T)
+        wrench = self._support_metric * (scaled.T @ gram.solve(generalized[base]))
         torque = generalized - support_jacobian.T @ wrench
         torque[base] = 0.0
         wrenches = wrench.reshape(len(self.supports), -1)
