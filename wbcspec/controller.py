@@ -270,11 +270,17 @@ class PrioritizedController:
                 continue
             whitened_jacobian = stacked.jacobian @ whitening
             scale = self._row_scale(whitened_jacobian, stacked)
-            scaled_jacobian = scale[:, None] * whitened_jacobian
+            scaled_jacobian = (
+                scale * whitened_jacobian
+                if stacked.segments is None
+                else scale[:, None] * whitened_jacobian
+            )
             projected = scaled_jacobian if free is None else scaled_jacobian @ free
             eigenvalues, eigenvectors = symmetric_eigen(projected @ projected.T)
             # Ascending eigenvalues: the dropped directions come first.
-            first_kept = int(np.searchsorted(eigenvalues, low, side="right"))
+            first_kept = (
+                0 if eigenvalues[0] > low else int(np.searchsorted(eigenvalues, low, "right"))
+            )
             if first_kept == len(eigenvalues):
                 outcomes.append((level, stacked, eigenvalues, np.zeros(0)))
                 continue
@@ -282,8 +288,6 @@ class PrioritizedController:
             vectors = eigenvectors[:, first_kept:]
             controlled = self._controlled_fraction(eigenvalues_kept, high, vectors, stacked)
             fully_controlled = controlled is None
-            if fully_controlled:
-                controlled = np.ones(len(eigenvalues_kept))
             if consistent or index == 0:
                 # The acceleration the levels above and the bias already produce in this level.
                 induced = whitened_jacobian @ (whitened_force - bias_whitened) + stacked.drift
@@ -324,10 +328,11 @@ class PrioritizedController:
         total += mass_whitening @ free_force
         supports = None
         if self.supports:
-            total, supports = self._realize_with_supports(evaluations, total)
+            total, supports = self._realize_with_supports(outcomes[0][1].jacobian, total)
         commanded = total
         commanded[~self._actuated] = 0.0
-        torque = np.clip(commanded, -self._limits, self._limits)
+        # np.minimum/np.maximum: np.clip's dispatch costs several times more on a short vector.
+        torque = np.minimum(np.maximum(commanded, -self._limits), self._limits)
         saturated = torque != commanded
         return ControlOutput(
             torque=torque,
@@ -339,8 +344,9 @@ class PrioritizedController:
         )
 
     @staticmethod
-    def _row_scale(whitened_jacobian: np.ndarray, stacked: _StackedLevel) -> np.ndarray:
-        """S: per behavior, √weight over the RMS whitened norm of its rows.
+    def _row_scale(whitened_jacobian: np.ndarray, stacked: _StackedLevel) -> np.ndarray | float:
+        """S: per behavior, √weight over the RMS whitened norm of its rows (a scalar for a level
+        of one behavior).
 
         The RMS row norm is the inverse square root of the behavior's mean effective mass, so
         every behavior enters its level at unit scale whatever its units and inertia, while its
@@ -351,8 +357,7 @@ class PrioritizedController:
             mean = float(np.vdot(whitened_jacobian, whitened_jacobian)) / rows
             # Weights only trade behaviors off inside a level: a lone behavior is at unit scale.
             active = stacked.sqrt_weight > 0.0 and mean > 1e-24
-            factor = 1.0 / math.sqrt(mean) if active else 0.0
-            return np.full(rows, factor)
+            return 1.0 / math.sqrt(mean) if active else 0.0
         squared = (whitened_jacobian * whitened_jacobian).sum(axis=1)
         starts, counts = stacked.segments
         mean = np.add.reduceat(squared, starts) / counts
@@ -381,17 +386,24 @@ class PrioritizedController:
         level: Level,
         stacked: _StackedLevel | None,
         eigenvalues: np.ndarray,
-        controlled: np.ndarray,
+        controlled: np.ndarray | None,
         torque: np.ndarray,
     ) -> LevelDiagnostics:
+        """``controlled`` None: every kept direction (eigenvalue above the band's low end) is
+        fully controlled."""
         if stacked is None:
             return LevelDiagnostics(level.priority, 0, 0, 0, 0.0, torque)
         dim = len(stacked.command)
-        rank = int(np.count_nonzero(controlled >= 0.5))
+        count = len(eigenvalues)
+        # Eigenvalues are ascending: counts above a value are one search.
+        if controlled is None:
+            rank = count - int(np.searchsorted(eigenvalues, self._eigenvalue_band[0], "right"))
+        else:
+            rank = int(np.count_nonzero(controlled >= 0.5))
         # Uncontrollable directions are decided by the rank blend alone: a barrier outside its
         # zone is inactive, not shadowed.
-        controllable = int(np.count_nonzero(eigenvalues >= self._eigenvalue_midpoint))
-        smallest = math.sqrt(max(float(eigenvalues[0]), 0.0)) if len(eigenvalues) else 0.0
+        controllable = count - int(np.searchsorted(eigenvalues, self._eigenvalue_midpoint))
+        smallest = math.sqrt(max(float(eigenvalues[0]), 0.0)) if count else 0.0
         return LevelDiagnostics(level.priority, dim, rank, dim - controllable, smallest, torque)
 
     def _stack(
@@ -471,7 +483,7 @@ class PrioritizedController:
         return projected.T @ (vectors @ coefficients)
 
     def _realize_with_supports(
-        self, evaluations: dict[str, TaskEvaluation], generalized: np.ndarray
+        self, support_jacobian: np.ndarray, generalized: np.ndarray
     ) -> tuple[np.ndarray, SupportForces]:
         """Split Γ into actuator torques and support wrenches: Γ = Sᵀτ + J_sᵀ f.
 
@@ -483,8 +495,11 @@ class PrioritizedController:
         load from one foot to the other (lever: the stance width) rather than by each foot's
         ankle alone (lever: ℓ), which would tip the feet onto their edges. Every choice gives the
         same accelerations while the supports hold.
+
+        Args:
+            support_jacobian: the supports' stacked Jacobian J_s (level 0's rows).
+            generalized: Γ (n).
         """
-        support_jacobian = np.vstack([evaluations[task.name].jacobian for task in self.supports])
         base = ~self._actuated
         # Least weighted norm f = D u with J_bᵀ D u = Γ_b (J_b: the supports' base columns, full
         # column rank when the supports hold the base): u = (J_bᵀ D)ᵀ (J_bᵀ D² J_b)⁻¹ Γ_b, where
@@ -498,8 +513,9 @@ class PrioritizedController:
         normal = wrenches[:, 2]
         tangential = np.hypot(wrenches[:, 0], wrenches[:, 1])
         friction = self.settings.friction
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = np.where(normal > 0.0, tangential / (friction * normal), math.inf)
+        pushing = normal > 0.0
+        ratio = np.full(len(normal), math.inf)
+        ratio[pushing] = tangential[pushing] / (friction * normal[pushing])
         return torque, SupportForces(
             wrenches=wrenches, friction_ratio=ratio, unilateral_violation=normal < 0.0
         )

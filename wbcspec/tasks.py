@@ -276,6 +276,9 @@ class OrientationTask(Task):
     def reference_rotation(self, reference: np.ndarray) -> np.ndarray:
         if self.absolute is not None:
             return self.absolute
+        if not reference.any():
+            # A held orientation (the common case) needs no exponential.
+            return self.start_rotation
         return pin.exp3(reference) @ self.start_rotation
 
     def compute_jacobian(self, state: RobotState) -> np.ndarray:
