@@ -17,6 +17,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
+import eigenpy
 import mujoco
 import numpy as np
 import pinocchio as pin
@@ -183,6 +184,13 @@ def axis_indices(axes: str) -> np.ndarray:
     return np.array([AXES.index(axis) for axis in axes], dtype=int)
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b of two 3-vectors: numpy's general `np.cross` costs fifteen times more."""
+    a0, a1, a2 = a.tolist()
+    b0, b1, b2 = b.tolist()
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def _skew(vector: np.ndarray) -> np.ndarray:
     x, y, z = vector
     return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
@@ -239,7 +247,7 @@ class PointTask(Task):
         if lever is None:
             return drift[:3][self.rows]
         omega = state.frame_velocity(self.frame_id)[3:]
-        linear = drift[:3] + np.cross(drift[3:], lever) + np.cross(omega, np.cross(omega, lever))
+        linear = drift[:3] + _cross(drift[3:], lever) + _cross(omega, _cross(omega, lever))
         return linear[self.rows]
 
     def compute_error(self, state: RobotState, reference: np.ndarray | None) -> np.ndarray:
@@ -469,9 +477,9 @@ FEATURE_TOLERANCE = 1e-6
 def _tangent_basis(normal: np.ndarray) -> np.ndarray:
     """Two orthonormal rows spanning the plane perpendicular to the unit `normal` (2 x 3)."""
     helper = np.eye(3)[int(np.argmin(np.abs(normal)))]
-    first = np.cross(normal, helper)
+    first = _cross(normal, helper)
     first /= np.linalg.norm(first)
-    return np.vstack([first, np.cross(normal, first)])
+    return np.vstack([first, _cross(normal, first)])
 
 
 def _surface_patch(
@@ -532,7 +540,7 @@ def _principal(
     """(C, S) of a surface with radius radii[0] along `direction` and radii[1] across it."""
     along = tangent.T @ (tangent @ direction)
     along /= np.linalg.norm(along)
-    across = np.cross(np.cross(tangent[0], tangent[1]), along)
+    across = _cross(_cross(tangent[0], tangent[1]), along)
     rows_c, rows_s = [], []
     for unit, radius in zip((along, across), radii, strict=True):
         if np.isinf(radius):
@@ -571,18 +579,20 @@ def _curvature_acceleration(
     w = tangent @ normal_rotation
     robot_c, robot_s = (m @ tangent.T for m in robot_patch)
     obstacle_c, obstacle_s = (m @ tangent.T for m in obstacle_patch)
-    zero = np.zeros((2, 2))
-    identity = np.eye(2)
     # Unknowns [ṅ, s_r, s_o], two tangent coordinates each.
-    system = np.block(
-        [
-            [distance * identity, -identity, identity],
-            [-obstacle_s, zero, obstacle_c],
-            [robot_s, robot_c, zero],
-        ]
-    )
-    right = np.concatenate([u, np.zeros(2), robot_s @ w])
-    solution = np.linalg.lstsq(system, right, rcond=1e-12)[0]
+    system = np.zeros((6, 6))
+    system[0, 0] = system[1, 1] = distance
+    system[0, 2] = system[1, 3] = -1.0
+    system[0, 4] = system[1, 5] = 1.0
+    system[2:4, 0:2] = -obstacle_s
+    system[2:4, 4:6] = obstacle_c
+    system[4:6, 0:2] = robot_s
+    system[4:6, 2:4] = robot_c
+    right = np.zeros(6)
+    right[0:2] = u
+    right[4:6] = robot_s @ w
+    # Least norm through Eigen's complete orthogonal decomposition (rank-revealing).
+    solution = eigenpy.CompleteOrthogonalDecomposition(system).solve(right)
     normal_rate, robot_slide = solution[:2], solution[2:4]
     return float(u @ normal_rate - w @ robot_slide)
 
@@ -759,17 +769,17 @@ class ObstacleTask(Task):
             frame_drift = state.frame_drift(frame_id)
             twist = state.frame_velocity(frame_id)
             omega = twist[3:]
-            point_velocity = twist[:3] + np.cross(omega, lever)
+            point_velocity = twist[:3] + _cross(omega, lever)
             point_drift = (
                 frame_drift[:3]
-                + np.cross(frame_drift[3:], lever)
-                + np.cross(omega, np.cross(omega, lever))
+                + _cross(frame_drift[3:], lever)
+                + _cross(omega, _cross(omega, lever))
             )
             drift[row] = normal @ point_drift + _curvature_acceleration(
                 self._distances[row],
                 tangent,
                 point_velocity,
-                np.cross(omega, normal),
+                _cross(omega, normal),
                 robot_patch,
                 obstacle_patch,
             )
