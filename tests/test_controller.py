@@ -24,7 +24,7 @@ from wbcspec.tasks import (
     PoseTask,
     PostureTask,
 )
-from wbcspec.trajectories import Constant, Hold, Sine
+from wbcspec.trajectories import Constant, Hold, Schedule, Sine
 
 DC = "dynamically_consistent"
 EQ28 = "non_dynamically_consistent"
@@ -502,3 +502,232 @@ def test_paper_conflicting_posture_below_the_hand(humanoid_fixed, helpers):
     assert consistent_end < start, report
     assert consistent_end < eq28_end, report
     assert consistent_hand < 2e-3, report
+
+
+# --- schedule blends -------------------------------------------------------------------------
+#
+# A behavior whose schedule activation a lies in (0, 1) gives Γ(a) = (1 − a) Γ(stack without it)
+# + a Γ(stack with it fully active). The schedules below are swapped on the same task objects, so
+# the stacks compared share every bound target.
+
+ABSENT = Schedule(start=1e9)
+ALWAYS = Schedule()
+BLEND_START, BLEND_TIME = 1.0, 1.0
+# The state the blends are computed at, after the targets were bound elsewhere.
+BLEND_STATE_TIME = 5.0
+
+
+def blend_setup(helpers, seed):
+    """The four-level stack, targets bound at one state near `stand`, and a second state."""
+    robot = humanoid(helpers)
+    rng = np.random.default_rng(seed)
+    controller = four_level_stack(robot, helpers, DC)
+    tasks = {task.name: task for task in controller.tasks}
+    start = RobotState(robot)
+    start.update(*helpers.near_keyframe(robot, rng, spread=0.1, speed=0.0))
+    controller.compute(start)  # binds every Hold() target at the start state
+    state = RobotState(robot)
+    state.update(*helpers.near_keyframe(robot, rng, spread=0.1, speed=0.5), time=BLEND_STATE_TIME)
+    return controller, tasks, state
+
+
+def compute_with(controller, state, tasks, schedules):
+    """The controller's output with the named tasks' schedules replaced (then restored)."""
+    saved = {name: tasks[name].schedule for name in schedules}
+    try:
+        for name, schedule in schedules.items():
+            tasks[name].schedule = schedule
+        return controller.compute(state)
+    finally:
+        for name, schedule in saved.items():
+            tasks[name].schedule = schedule
+
+
+def entering_at(activation_time):
+    """A schedule entering over BLEND_TIME that is `activation_time` into its blend at the
+    state's time (0 ≤ activation_time ≤ 1 in units of the blend)."""
+    return Schedule(start=BLEND_STATE_TIME - activation_time * BLEND_TIME, blend=BLEND_TIME)
+
+
+def acceleration_from(torque, state, evaluation):
+    """J A⁻¹ (Γ − h) + J̇ v of one behavior under a commanded torque."""
+    inverse = state.inverse_mass_matrix
+    return evaluation.jacobian @ inverse @ (torque - state.bias) + evaluation.drift
+
+
+@property_settings
+@given(seed=seeds, progress=st.floats(min_value=0.02, max_value=0.98))
+def test_blending_task_gets_the_interpolated_acceleration(helpers, seed, progress):
+    """ẍ = a F* + (1 − a) ẍ_without for the entering right hand (full rank at level 1)."""
+    controller, tasks, state = blend_setup(helpers, seed)
+    schedule = entering_at(progress)
+    activation = schedule.activation(state.time)
+    assert 0.0 < activation < 1.0
+    blended = compute_with(controller, state, tasks, {"right_hand": schedule})
+    without = compute_with(controller, state, tasks, {"right_hand": ABSENT})
+    full = compute_with(controller, state, tasks, {"right_hand": ALWAYS})
+    evaluation = blended.evaluations["right_hand"]
+    assert np.linalg.norm(evaluation.error) > 0.0, "the target must be bound elsewhere"
+    acceleration, scale = task_acceleration(blended, state, "right_hand")
+    # Fully active, the hand gets F*: the interpolation is between F* and what the rest gives.
+    full_acceleration = acceleration_from(full.commanded, state, evaluation)
+    assert np.linalg.norm(full_acceleration - evaluation.command) <= 1e-8 * scale
+    without_acceleration = acceleration_from(without.commanded, state, evaluation)
+    # The blend is a real one: without the hand the stack gives it something else than F*.
+    assert np.linalg.norm(without_acceleration - evaluation.command) > 1e-3 * np.linalg.norm(
+        evaluation.command
+    )
+    expected = activation * evaluation.command + (1.0 - activation) * without_acceleration
+    miss = np.linalg.norm(acceleration - expected)
+    assert miss <= 1e-8 * scale, f"a = {activation:.3f}: miss {miss:.3e}, scale {scale:.3e}"
+
+
+@property_settings
+@given(seed=seeds, progress=st.floats(min_value=0.02, max_value=0.98))
+def test_higher_levels_are_unaffected_by_a_blending_level(helpers, seed, progress):
+    """The left hand above the entering right hand keeps its torque and its F*, and nothing
+    below it (the blending levels included) accelerates it."""
+    controller, tasks, state = blend_setup(helpers, seed)
+    blended = compute_with(controller, state, tasks, {"right_hand": entering_at(progress)})
+    full = compute_with(controller, state, tasks, {"right_hand": ALWAYS})
+    top = blended.levels[0]
+    np.testing.assert_allclose(
+        top.torque, full.levels[0].torque, rtol=0, atol=1e-12 * np.abs(top.torque).max()
+    )
+    acceleration, scale = task_acceleration(blended, state, "left_hand")
+    command = blended.evaluations["left_hand"].command
+    assert np.linalg.norm(acceleration - command) <= 1e-8 * scale
+    below = blended.commanded - top.torque
+    jacobian = blended.evaluations["left_hand"].jacobian
+    inverse = state.inverse_mass_matrix
+    induced = np.linalg.norm(jacobian @ inverse @ below)
+    bound = 1e-9 * np.linalg.norm(jacobian, 2) * np.linalg.norm(inverse, 2) * np.linalg.norm(below)
+    assert induced <= bound, f"the levels below accelerate the left hand: {induced:.3e}"
+
+
+@property_settings
+@given(seed=seeds)
+def test_blend_ends_are_absence_and_the_unscheduled_stack(helpers, seed):
+    """a = 0 is the stack without the behavior, a = 1 the unscheduled one, and Γ(a) tends to
+    both as a approaches its ends."""
+    controller, tasks, state = blend_setup(helpers, seed)
+    robot = humanoid(helpers)
+    without_level = PrioritizedController(
+        robot,
+        [Level(0, [tasks["left_hand"]]), Level(1, []), *controller.levels[2:]],
+        controller=DC,
+    )
+    absent = without_level.compute(state)
+    unscheduled = compute_with(controller, state, tasks, {"right_hand": ALWAYS})
+    scale = np.linalg.norm(unscheduled.commanded) + np.linalg.norm(absent.commanded)
+    gap = np.linalg.norm(unscheduled.commanded - absent.commanded)
+    assert gap > 1e-3 * scale, "the right hand must matter"
+    at_zero = compute_with(controller, state, tasks, {"right_hand": entering_at(0.0)})
+    at_one = compute_with(controller, state, tasks, {"right_hand": entering_at(1.0)})
+    assert np.linalg.norm(at_zero.commanded - absent.commanded) <= 1e-12 * scale
+    assert np.linalg.norm(at_one.commanded - unscheduled.commanded) <= 1e-12 * scale
+    # One hundredth of a millisecond into the blend, or from its end, of a 1 s blend.
+    for progress, reference in ((1e-5, absent), (1.0 - 1e-5, unscheduled)):
+        schedule = entering_at(progress)
+        activation = schedule.activation(state.time)
+        distance = activation if reference is absent else 1.0 - activation
+        assert 0.0 < distance < 1e-12
+        near = compute_with(controller, state, tasks, {"right_hand": schedule})
+        difference = np.linalg.norm(near.commanded - reference.commanded)
+        assert difference <= 2.0 * distance * gap + 1e-12 * scale
+
+
+def test_two_blending_tasks_interpolate_the_four_stacks(helpers):
+    """Two behaviors partly active at one tick (right hand at level 1, CoM at level 2): Γ is
+    the bilinear interpolation of the four stacks with each absent or fully active."""
+    for seed in range(3):
+        controller, tasks, state = blend_setup(helpers, seed)
+        hand_schedule, com_schedule = entering_at(0.3), entering_at(0.7)
+        a_hand = hand_schedule.activation(state.time)
+        a_com = com_schedule.activation(state.time)
+        blended = compute_with(
+            controller, state, tasks, {"right_hand": hand_schedule, "com": com_schedule}
+        )
+        expected = np.zeros(len(blended.commanded))
+        for hand_on, com_on in ((0, 0), (0, 1), (1, 0), (1, 1)):
+            corner = compute_with(
+                controller,
+                state,
+                tasks,
+                {
+                    "right_hand": ALWAYS if hand_on else ABSENT,
+                    "com": ALWAYS if com_on else ABSENT,
+                },
+            )
+            weight = (a_hand if hand_on else 1.0 - a_hand) * (a_com if com_on else 1.0 - a_com)
+            expected += weight * corner.commanded
+        helpers.assert_relative(blended.commanded, expected, 1e-12, what="bilinear blend")
+        # Level torques and the null-space remainder still add up to the commanded torque.
+        remainder = blended.commanded - sum(level.torque for level in blended.levels)
+        assert np.all(np.isfinite(remainder))
+        # The diagnostics are those of the stack with both fully active.
+        full = compute_with(controller, state, tasks, {"right_hand": ALWAYS, "com": ALWAYS})
+        assert [(level.dim, level.rank, level.dropped) for level in blended.levels] == [
+            (level.dim, level.rank, level.dropped) for level in full.levels
+        ]
+
+
+def run_entering_hand(robot, helpers, seconds=1.5):
+    """Level 0 right-hand pose with a 10 cm forward step, entering at 0.2 s over 0.5 s and
+    leaving over [0.9, 1.4] s; level 1 a posture holding every joint. Fixed base, 1 kHz.
+
+    Returns per tick: time [s], torque (n), hand displacement from the blend's start (3) [m].
+    """
+    q_indices, v_indices = helpers.joint_indices(robot)
+    hand = PoseTask(
+        "hand",
+        robot.frame_id("right_hand"),
+        stiffness=400.0,
+        damping=40.0,
+        target=Constant([0.10, 0.0, 0.0, 0.0, 0.0, 0.0], relative=True),
+        schedule=Schedule(start=0.2, stop=1.4, blend=0.5),
+    )
+    posture = PostureTask(
+        "posture", q_indices, v_indices, robot.nv, stiffness=100.0, damping=20.0, target=Hold()
+    )
+    stack = PrioritizedController(robot, [Level(0, [hand]), Level(1, [posture])])
+    simulator = Simulator(robot)
+    simulator.reset_keyframe("stand")
+    state = RobotState(robot)
+    times, torques, positions = [], [], []
+    for _ in range(round(seconds / simulator.timestep)):
+        q, v = simulator.state()
+        state.update(q, v, simulator.time)
+        output = stack.compute(state)
+        times.append(simulator.time)
+        torques.append(output.torque.copy())
+        positions.append(hand.translation.position(state).copy())
+        simulator.step(output.torque)
+    times, positions = np.array(times), np.array(positions)
+    start = positions[np.searchsorted(times, 0.2 - 1e-9)]
+    return times, np.array(torques), positions - start
+
+
+def test_entering_hand_moves_during_the_blend_without_a_torque_step(humanoid_fixed, helpers):
+    """The blend shapes the hand's entry: it is under way by mid-blend and the torque changes
+    smoothly, entering and leaving.
+
+    The bound on the per-tick torque change: the blend alone changes Γ at the rate ȧ ΔΓ, with
+    max ȧ = 1.875 / 0.5 s and ΔΓ the hand's full torque, a few tens of N m for 10 cm at
+    K_p = 400/s², i.e. about 0.1-0.3 N m per 1 ms tick. 1 N m leaves room for the state-driven
+    change (the previous soft removal made an 11 N m step here at the end of the blend).
+    """
+    times, torques, displacement = run_entering_hand(humanoid_fixed, helpers)
+    forward = displacement[:, 0]
+    mid_blend = forward[np.searchsorted(times, 0.45 - 1e-9)]
+    blend_end = forward[np.searchsorted(times, 0.7 - 1e-9)]
+    held = forward[np.searchsorted(times, 0.9 - 1e-9)]
+    steps = np.abs(np.diff(torques, axis=0)).max(axis=1)[times[1:] > 0.2]
+    report = (
+        f"hand forward at mid-blend {mid_blend * 100:.2f} cm, at blend end {blend_end * 100:.2f}"
+        f" cm, held {held * 100:.2f} cm of 10; largest per-tick torque change {steps.max():.3f} N m"
+    )
+    assert mid_blend > 0.01, report
+    assert blend_end > 0.05, report
+    assert abs(held - 0.10) < 0.01, report
+    assert steps.max() < 1.0, report

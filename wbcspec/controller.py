@@ -21,8 +21,39 @@ scale or units; the same scaling sets the weighted least-squares trade-off insid
 Directions whose normalized singular value σ lies below ``rank_threshold`` are
 dropped, those above ten times it are kept, with a C² blend in log σ between, so a direction
 that becomes uncontrollable fades out without a torque jump. The same blend, multiplied by the
-rows' activations (schedules, barrier zones), decides how much of each direction a level removes
-from the space left to the levels below.
+activation of the rows a direction involves (a barrier's rows entering their zone), decides the
+fraction c of the direction a level controls and removes from the space left to the levels
+below: Z ← Z (I − V diag(s) Vᵀ) with s = 1 − √(1 − c), V the right singular vectors of B̂ (the
+level's directions in whitened joint space).
+
+**Schedule blends.** A behavior entering or leaving has a schedule activation a(t) ∈ [0, 1] (a
+C² smoothstep over its blend time). Softly removing its directions as above does not blend it:
+the level below sees them with singular values shrunk by √(1 − c), and, being dynamically
+consistent, inverts them and keeps full authority over them until √(1 − c) σ falls into the rank
+band, then loses it within a few ticks, so the behavior hardly acts during the blend and the
+torque steps at its end. Following the intermediate desired values of Mansard, Khatib and
+Kheddar (2009), the controller instead interpolates whole stacks:
+
+    Γ(a) = (1 − a) Γ(stack without the behavior) + a Γ(stack with it fully active).
+
+Both stacks share every level above the behavior's, which is computed once; the levels from the
+behavior's down are computed twice, only while a blend is under way. Hence (i) the levels above
+are exact in both stacks and so in the blend; (ii) the behavior itself gets
+ẍ = a F* + (1 − a) ẍ_without, where ẍ_without = J A⁻¹ (Γ_without − h) + J̇ v is the acceleration
+the rest of the stack would give it (Γ is affine in a at a fixed state, so is J A⁻¹ Γ); (iii)
+a = 0 is the behavior's absence and a = 1 the hard hierarchy exactly; (iv) Γ is continuous in a
+and in the state, since each of the two stacks is. Several behaviors blending at one tick are
+decided one at a time, in priority order (2^m stacks for m of them): Γ is then the multilinear
+interpolation of the stacks with each of them absent or fully active, weighted by the products
+of a_i and 1 − a_i. A barrier's rows in their activation ramp (`wbcspec.tasks.ACTIVATION_ZONE`,
+the outer 3 % of the zone) keep the soft removal, with its compensation by the levels below:
+their activations change with the state, row by row, so an interpolation would need a stack per
+combination of ramping rows, while the ramp is thin enough to be crossed quickly.
+
+A level's diagnostics during a blend (dim, rank, dropped, smallest singular value) are those of
+the stack with every blending behavior fully active, i.e. the level as it will be once the
+blend is over (as it was before a blend-out); its torque is its share of the blended torque, so
+the levels' torques and the free-space remainder still add up to the commanded torque.
 
 **Nearly singular directions.** A kept direction with a small σ costs a whitened force 1/σ
 times its residual: a direction barely above the rank band whose target cannot be reached (a CoM
@@ -100,12 +131,15 @@ class LevelDiagnostics:
     Attributes:
         priority: the level's priority.
         dim: acting rows (behaviors whose schedule has started, barrier rows inside their zone).
-        rank: directions controlled (rank blend times activation at least one half).
+        rank: directions controlled (rank blend times barrier activation at least one half).
         dropped: directions the levels above leave no freedom for (rank blend below one half),
             whatever the rows' activation; rank + dropped < dim while a barrier is inactive.
         min_singular_value: smallest normalized singular value of the level's task-consistent
             Jacobian (0 for an empty level).
         torque: the generalized force this level contributes (n).
+
+    While a behavior's schedule blends, dim, rank, dropped and min_singular_value describe the
+    stack with it fully active, and torque is the level's share of the blended torque.
     """
 
     priority: int
@@ -184,6 +218,22 @@ class _StackedLevel:
     segments: tuple[np.ndarray, np.ndarray] | None = None
 
 
+@dataclass(slots=True)
+class _Tick:
+    """What every level of one tick shares (both branches of a blend included).
+
+    Attributes:
+        whitening: W with W Wᵀ = A⁻¹.
+        bias_whitened: h̃ = Wᵀ h.
+        free_target: the whitened force wanted in the space no level controls (gravity
+            compensation plus joint damping), Wᵀ (h − A K_d v).
+    """
+
+    whitening: np.ndarray
+    bias_whitened: np.ndarray
+    free_target: np.ndarray
+
+
 class PrioritizedController:
     """Prioritized operational space control for any number of levels.
 
@@ -244,21 +294,118 @@ class PrioritizedController:
         n = state.nv
         whitening = state.whitening
         bias_whitened = whitening.T @ state.bias
-        # free: square root of the projector onto what the levels above leave (whitened); None
-        # stands for the identity before the first level.
-        free = None
-        whitened_force = np.zeros(n)
-        consistent = self.controller == "dynamically_consistent"
-        low, high = self._eigenvalue_band
+        mass_whitening = state.mass_matrix @ whitening
+        # Whatever no behavior controls: gravity compensated and damped in joint space.
+        free_target = (
+            mass_whitening.T @ (-self.settings.null_space_damping * state.v) + bias_whitened
+        )
         evaluations: dict[str, TaskEvaluation] = {}
         # Per level (level, stacked rows, eigenvalues, controlled fractions) and its force, for
         # the diagnostics and the torques, which one product gives at the end.
-        outcomes: list[tuple[Level, _StackedLevel | None, np.ndarray, np.ndarray]] = []
+        # Every level's entry is written by the descent.
+        outcomes: list = [None] * len(self._all_levels)
         level_forces = np.zeros((n, len(self._all_levels)))
-        for index, level in enumerate(self._all_levels):
-            stacked = self._stack(level, state, evaluations)
+        free_force = self._descend(
+            state,
+            _Tick(whitening, bias_whitened, free_target),
+            0,
+            None,
+            np.zeros(n),
+            {},
+            evaluations,
+            level_forces,
+            outcomes,
+        )
+        level_torques = mass_whitening @ level_forces
+        diagnostics = [
+            self._diagnostics(level, stacked, eigenvalues, controlled, level_torques[:, index])
+            for index, (level, stacked, eigenvalues, controlled) in enumerate(outcomes)
+        ]
+        total = level_torques.sum(axis=1) + mass_whitening @ free_force
+        supports = None
+        if self.supports:
+            total, supports = self._realize_with_supports(evaluations, total)
+        commanded = total
+        commanded[~self._actuated] = 0.0
+        torque = np.clip(commanded, -self._limits, self._limits)
+        saturated = torque != commanded
+        return ControlOutput(
+            torque=torque,
+            commanded=commanded,
+            saturated=saturated,
+            levels=diagnostics,
+            evaluations=evaluations,
+            supports=supports,
+        )
+
+    def _descend(
+        self,
+        state: RobotState,
+        tick: _Tick,
+        start: int,
+        free: np.ndarray | None,
+        whitened_force: np.ndarray,
+        choices: dict[str, bool],
+        evaluations: dict[str, TaskEvaluation],
+        level_forces: np.ndarray,
+        outcomes: list,
+    ) -> np.ndarray:
+        """The levels from `start` down; returns the whitened force of what no level controls.
+
+        The levels' own forces are written into `level_forces`: the whole stack's whitened force
+        Wᵀ Γ is their sum plus the returned one.
+
+        Args:
+            tick: what every level of this tick shares.
+            start: index of the first level (in `_all_levels`) to evaluate.
+            free: Z, square root of the projector onto what the levels above leave (whitened);
+                None stands for the identity before the first level.
+            whitened_force: Wᵀ Γ_<start, the force of the levels above.
+            choices: behaviors whose schedule is partial, decided: True fully active, False
+                absent.
+            level_forces: per level its whitened force (n x levels), written from `start` on.
+            outcomes: per level what `_diagnostics` needs, written from `start` on.
+        """
+        consistent = self.controller == "dynamically_consistent"
+        low, high = self._eigenvalue_band
+        whitening, bias_whitened = tick.whitening, tick.bias_whitened
+        for index in range(start, len(self._all_levels)):
+            level = self._all_levels[index]
+            stacked, blending = self._stack(level, state, evaluations, choices)
+            if blending is not None:
+                # Γ(a) = (1 − a) Γ(stack without the behavior) + a Γ(stack with it fully
+                # active); the levels above are common to both and already computed.
+                name, activation = blending
+                absent_forces = level_forces.copy()
+                absent_outcomes = list(outcomes)
+                absent = self._descend(
+                    state,
+                    tick,
+                    index,
+                    free,
+                    whitened_force,
+                    {**choices, name: False},
+                    evaluations,
+                    absent_forces,
+                    absent_outcomes,
+                )
+                present = self._descend(
+                    state,
+                    tick,
+                    index,
+                    free,
+                    whitened_force,
+                    {**choices, name: True},
+                    evaluations,
+                    level_forces,
+                    outcomes,
+                )
+                level_forces[:, index:] *= activation
+                level_forces[:, index:] += (1.0 - activation) * absent_forces[:, index:]
+                return activation * present + (1.0 - activation) * absent
             if stacked is None:
-                outcomes.append((level, None, np.zeros(0), np.zeros(0)))
+                outcomes[index] = (level, None, np.zeros(0), np.zeros(0))
+                level_forces[:, index] = 0.0
                 continue
             whitened_jacobian = stacked.jacobian @ whitening
             scale = self._row_scale(whitened_jacobian, stacked)
@@ -268,7 +415,8 @@ class PrioritizedController:
             # Ascending eigenvalues: the dropped directions come first.
             first_kept = int(np.searchsorted(eigenvalues, low, side="right"))
             if first_kept == len(eigenvalues):
-                outcomes.append((level, stacked, eigenvalues, np.zeros(0)))
+                outcomes[index] = (level, stacked, eigenvalues, np.zeros(0))
+                level_forces[:, index] = 0.0
                 continue
             eigenvalues_kept = eigenvalues[first_kept:]
             vectors = eigenvectors[:, first_kept:]
@@ -298,37 +446,13 @@ class PrioritizedController:
             else:
                 shrunk = basis * (1.0 - np.sqrt(np.maximum(1.0 - controlled, 0.0)))
             taken = shrunk if free is None else free @ shrunk
-            free = (np.eye(n) if free is None else free) - taken @ basis.T
-            whitened_force += level_force
+            free = (np.eye(len(whitened_force)) if free is None else free) - taken @ basis.T
+            # A new array: a blend evaluates the levels below twice from the same force above.
+            whitened_force = whitened_force + level_force
             level_forces[:, index] = level_force
-            outcomes.append((level, stacked, eigenvalues, controlled))
-        mass_whitening = state.mass_matrix @ whitening
-        level_torques = mass_whitening @ level_forces
-        diagnostics = [
-            self._diagnostics(level, stacked, eigenvalues, controlled, level_torques[:, index])
-            for index, (level, stacked, eigenvalues, controlled) in enumerate(outcomes)
-        ]
-        total = level_torques.sum(axis=1)
-        # Whatever no behavior controls: gravity compensated and damped in joint space.
-        desired = mass_whitening.T @ (-self.settings.null_space_damping * state.v)
-        remainder = desired + bias_whitened - whitened_force
-        free_force = remainder if free is None else free @ (free.T @ remainder)
-        total += mass_whitening @ free_force
-        supports = None
-        if self.supports:
-            total, supports = self._realize_with_supports(evaluations, total)
-        commanded = total
-        commanded[~self._actuated] = 0.0
-        torque = np.clip(commanded, -self._limits, self._limits)
-        saturated = torque != commanded
-        return ControlOutput(
-            torque=torque,
-            commanded=commanded,
-            saturated=saturated,
-            levels=diagnostics,
-            evaluations=evaluations,
-            supports=supports,
-        )
+            outcomes[index] = (level, stacked, eigenvalues, controlled)
+        remainder = tick.free_target - whitened_force
+        return remainder if free is None else free @ (free.T @ remainder)
 
     @staticmethod
     def _row_scale(whitened_jacobian: np.ndarray, stacked: _StackedLevel) -> np.ndarray:
@@ -387,45 +511,75 @@ class PrioritizedController:
         return LevelDiagnostics(level.priority, dim, rank, dim - controllable, smallest, torque)
 
     def _stack(
-        self, level: Level, state: RobotState, evaluations: dict[str, TaskEvaluation]
-    ) -> _StackedLevel | None:
+        self,
+        level: Level,
+        state: RobotState,
+        evaluations: dict[str, TaskEvaluation],
+        choices: dict[str, bool],
+    ) -> tuple[_StackedLevel | None, tuple[str, float] | None]:
         """Evaluate the level's active behaviors and stack their acting rows.
 
         Rows whose activation is zero (a barrier's rows outside their zone) are left out before
         the level is decomposed: kept in, they would mix into the eigenvectors of the acting rows
         and dilute the control of those.
+
+        Args:
+            evaluations: per behavior its evaluation at this tick, filled on first use (a blend
+                stacks a level more than once).
+            choices: behaviors whose schedule is partial, decided: True fully active, False
+                absent.
+
+        Returns:
+            The stacked rows (None for no acting row) and None; or None and (name, activation)
+            of the first behavior whose schedule activation lies strictly between 0 and 1 and is
+            not in `choices`: the stack must then be evaluated without and with it.
         """
         rows: list[tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]] = []
         time = state.time
         for task in level.tasks:
-            if task.activation(time) <= 0.0:
+            scheduled = task.activation(time)
+            if scheduled <= 0.0:
                 continue
-            evaluation = task.evaluate(state)
-            evaluations[task.name] = evaluation
+            name = task.name
+            if scheduled < 1.0:
+                choice = choices.get(name)
+                if choice is None:
+                    return None, (name, scheduled)
+                if not choice:
+                    continue
+            evaluation = evaluations.get(name)
+            if evaluation is None:
+                evaluation = task.evaluate(state)
+                evaluations[name] = evaluation
             jacobian, drift, command = evaluation.jacobian, evaluation.drift, evaluation.command
             activation = evaluation.activation
-            if activation is not None and np.ndim(activation) > 0:
+            if activation is not None:
+                if scheduled < 1.0:
+                    # Fully active: only a barrier's own activation of its rows remains.
+                    activation = np.minimum(np.asarray(activation) / scheduled, 1.0)
+                if np.ndim(activation) == 0:
+                    whole = float(activation)
+                    activation = None if whole >= 1.0 else np.full(len(command), whole)
+            if activation is not None:
                 acting = activation > 0.0
                 if not acting.any():
                     continue
                 if not acting.all():
                     jacobian, drift, command = jacobian[acting], drift[acting], command[acting]
                     activation = activation[acting]
-            elif activation is not None:
-                activation = np.full(len(command), activation)
             rows.append((math.sqrt(task.weight), jacobian, drift, command, activation))
         if not rows:
-            return None
+            return None, None
         if len(rows) == 1:
             sqrt_weight, jacobian, drift, command, activation = rows[0]
-            return _StackedLevel(jacobian, drift, command, activation, sqrt_weight)
+            return _StackedLevel(jacobian, drift, command, activation, sqrt_weight), None
         activation = None
         if any(row[4] is not None for row in rows):
             activation = np.concatenate(
                 [np.ones(len(row[3])) if row[4] is None else row[4] for row in rows]
             )
         counts = np.array([len(row[3]) for row in rows])
-        return _StackedLevel(
+        stacked = _StackedLevel(
             np.vstack([row[1] for row in rows]),
             np.concatenate([row[2] for row in rows]),
             np.concatenate([row[3] for row in rows]),
@@ -433,6 +587,7 @@ class PrioritizedController:
             np.array([row[0] for row in rows]),
             (np.concatenate(([0], np.cumsum(counts[:-1]))), counts),
         )
+        return stacked, None
 
     def _eq28_force(
         self,

@@ -1,9 +1,12 @@
 # yaml-language-server: $schema=../../schema/behavior.schema.json
 # A behavior that enters and leaves mid-run. At 1 s the right hand's pose behavior blends in over
-# 0.5 s, then lifts the hand 15 cm up and 10 cm forward from where it is at that moment, keeping
+# 0.5 s toward a target 15 cm up and 10 cm forward of where the hand is at that moment, keeping
 # its orientation; from 3.5 s it blends out, and the posture below, which has held its start
-# value all along, takes the arm back. The blend scales the behavior's force smoothly, so neither
-# event makes a torque jump (the largest change from one tick to the next is about 1.4 N m).
+# value all along, takes the arm back. The target is a step: the blend itself shapes the start of
+# the motion. While it blends, the torque is interpolated between the stack without the hand and
+# the stack with it fully active, so the hand is under way by mid-blend (about 2 cm up and 1 cm
+# forward at 1.25 s) and neither event makes a torque jump (at most 0.05 N m from one 1 ms tick
+# to the next during either blend).
 # One level below the hand, the centre of mass is held over the feet (x, y) and the head turns
 # 0.4 rad to the right; neck and waist yaw share the turn. Effort shares the posture's level
 # with a small weight: the posture's pull is traded against joint torque, so the body sags a
@@ -30,12 +33,8 @@ behaviors:
     blend: 0.5           # [s]: fade in over [1, 1.5] s, fade out over [3.5, 4] s
     target:
       # Relative to the pose at the behavior's start (1 s): [dx, dy, dz] in world [m], then a
-      # rotation vector [rad]. Waypoint times count from the start too: the reference waits
-      # for the blend to finish, then moves in 1 s along a minimum-jerk segment.
-      relative: true
-      waypoints:
-        - {time: 0.5, value: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]}
-        - {time: 1.5, value: [0.10, 0.0, 0.15, 0.0, 0.0, 0.0]}
+      # rotation vector [rad].
+      offset: [0.10, 0.0, 0.15, 0.0, 0.0, 0.0]
   - name: balance
     type: com
     axes: xy
