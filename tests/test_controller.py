@@ -662,9 +662,10 @@ def test_two_blending_tasks_interpolate_the_four_stacks(helpers):
             weight = (a_hand if hand_on else 1.0 - a_hand) * (a_com if com_on else 1.0 - a_com)
             expected += weight * corner.commanded
         helpers.assert_relative(blended.commanded, expected, 1e-12, what="bilinear blend")
-        # Level torques and the null-space remainder still add up to the commanded torque.
-        remainder = blended.commanded - sum(level.torque for level in blended.levels)
-        assert np.all(np.isfinite(remainder))
+        # Each level's torque is its share of the blend: the levels above the blends are exact.
+        helpers.assert_relative(
+            blended.levels[0].torque, corner.levels[0].torque, 1e-12, what="level 0 torque"
+        )
         # The diagnostics are those of the stack with both fully active.
         full = compute_with(controller, state, tasks, {"right_hand": ALWAYS, "com": ALWAYS})
         assert [(level.dim, level.rank, level.dropped) for level in blended.levels] == [
