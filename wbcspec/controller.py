@@ -73,6 +73,7 @@ width), and τ = (Γ − J_sᵀ f) on the actuated joints; the unactuated base r
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field
 from typing import Literal
@@ -127,7 +128,7 @@ class Level:
         return [task.name for task in self.tasks]
 
 
-@dataclass
+@dataclass(slots=True)
 class LevelDiagnostics:
     """What one level did at one tick.
 
@@ -217,8 +218,9 @@ class _StackedLevel:
     drift: np.ndarray
     command: np.ndarray
     activation: np.ndarray | None
-    sqrt_weight: np.ndarray | float
-    segments: tuple[np.ndarray, np.ndarray] | None = None
+    # √weight of the level's one behavior, or per behavior with its rows' (start, stop).
+    sqrt_weight: float | list[float]
+    segments: list[tuple[int, int]] | None = None
 
 
 @dataclass(slots=True)
@@ -269,6 +271,12 @@ class PrioritizedController:
             raise ValueError("a floating-base robot needs at least one support")
         self._limits = robot.torque_limits
         self._actuated = robot.actuated
+        unactuated = np.flatnonzero(~self._actuated)
+        # The floating base's coordinates come first: a slice reads them without copying.
+        contiguous = len(unactuated) and unactuated[-1] - unactuated[0] + 1 == len(unactuated)
+        self._base = (
+            slice(int(unactuated[0]), int(unactuated[-1]) + 1) if contiguous else unactuated
+        )
         self._all_levels = (
             [Level(priority=-1, tasks=self.supports)] if self.supports else []
         ) + self.levels
@@ -334,7 +342,7 @@ class PrioritizedController:
         if self.supports:
             total, supports = self._realize_with_supports(outcomes[0][1].jacobian, total)
         commanded = total
-        commanded[~self._actuated] = 0.0
+        commanded[self._base] = 0.0
         # np.minimum/np.maximum: np.clip's dispatch costs several times more on a short vector.
         torque = np.minimum(np.maximum(commanded, -self._limits), self._limits)
         saturated = torque != commanded
@@ -437,15 +445,17 @@ class PrioritizedController:
             vectors = eigenvectors[:, first_kept:]
             controlled = self._controlled_fraction(eigenvalues_kept, high, vectors, stacked)
             fully_controlled = controlled is None
+            # Orthonormal directions of the level in the free space: B̂ᵀ u_i / σ_i.
+            sigma = np.sqrt(eigenvalues_kept)
+            basis = projected.T @ (vectors / sigma)
             if consistent or index == 0:
                 # The acceleration the levels above and the bias already produce in this level.
                 induced = whitened_jacobian @ (whitened_force - bias_whitened) + stacked.drift
-                residual = scale * (stacked.command - induced)
-                coefficients = vectors.T @ residual
-                coefficients *= (1.0 if fully_controlled else controlled) / np.maximum(
-                    eigenvalues_kept, self._eigenvalue_floor
-                )
-                level_force = projected.T @ (vectors @ coefficients)
+                # Along each direction: c_i σ_i / max(σ_i², floor²) times its residual.
+                gain = sigma / np.maximum(eigenvalues_kept, self._eigenvalue_floor)
+                if not fully_controlled:
+                    gain *= controlled
+                level_force = basis @ (gain * (vectors.T @ (scale * (stacked.command - induced))))
             else:
                 level_force = self._eq28_force(
                     stacked, scale, scaled_jacobian, projected, whitened_jacobian, bias_whitened
@@ -453,7 +463,6 @@ class PrioritizedController:
             if free is not None:
                 level_force = free @ level_force
             # The directions this level controls leave the free space, as far as it controls them.
-            basis = projected.T @ (vectors / np.sqrt(eigenvalues_kept))
             if fully_controlled:
                 shrunk = basis
             else:
@@ -482,14 +491,15 @@ class PrioritizedController:
             # Weights only trade behaviors off inside a level: a lone behavior is at unit scale.
             active = stacked.sqrt_weight > 0.0 and mean > 1e-24
             return 1.0 / math.sqrt(mean) if active else 0.0
-        squared = (whitened_jacobian * whitened_jacobian).sum(axis=1)
-        starts, counts = stacked.segments
-        mean = np.add.reduceat(squared, starts) / counts
         # Relative weights, so that a common factor changes neither ranks nor torques.
-        largest = np.max(stacked.sqrt_weight)
-        relative = stacked.sqrt_weight / largest if largest > 0.0 else stacked.sqrt_weight
-        factor = np.divide(relative, np.sqrt(mean), out=np.zeros(len(mean)), where=mean > 1e-24)
-        return np.repeat(factor, counts)
+        largest = max(stacked.sqrt_weight)
+        scale = np.zeros(rows)
+        for sqrt_weight, (start, stop) in zip(stacked.sqrt_weight, stacked.segments, strict=True):
+            block = whitened_jacobian[start:stop]
+            mean = float(np.vdot(block, block)) / (stop - start)
+            if sqrt_weight > 0.0 and mean > 1e-24:
+                scale[start:stop] = sqrt_weight / largest / math.sqrt(mean)
+        return scale
 
     @staticmethod
     def _controlled_fraction(
@@ -518,16 +528,17 @@ class PrioritizedController:
         if stacked is None:
             return LevelDiagnostics(level.priority, 0, 0, 0, 0.0, torque)
         dim = len(stacked.command)
-        count = len(eigenvalues)
-        # Eigenvalues are ascending: counts above a value are one search.
+        # Ascending eigenvalues: counts above a value are one bisection (of a short list).
+        values = eigenvalues.tolist()
+        count = len(values)
         if controlled is None:
-            rank = count - int(np.searchsorted(eigenvalues, self._eigenvalue_band[0], "right"))
+            rank = count - bisect.bisect_right(values, self._eigenvalue_band[0])
         else:
             rank = int(np.count_nonzero(controlled >= 0.5))
         # Uncontrollable directions are decided by the rank blend alone: a barrier outside its
         # zone is inactive, not shadowed.
-        controllable = count - int(np.searchsorted(eigenvalues, self._eigenvalue_midpoint))
-        smallest = math.sqrt(max(float(eigenvalues[0]), 0.0)) if count else 0.0
+        controllable = count - bisect.bisect_left(values, self._eigenvalue_midpoint)
+        smallest = math.sqrt(max(values[0], 0.0)) if count else 0.0
         return LevelDiagnostics(level.priority, dim, rank, dim - controllable, smallest, torque)
 
     def _stack(
@@ -598,14 +609,17 @@ class PrioritizedController:
             activation = np.concatenate(
                 [np.ones(len(row[3])) if row[4] is None else row[4] for row in rows]
             )
-        counts = np.array([len(row[3]) for row in rows])
+        segments, start = [], 0
+        for row in rows:
+            segments.append((start, start + len(row[3])))
+            start += len(row[3])
         stacked = _StackedLevel(
             np.vstack([row[1] for row in rows]),
             np.concatenate([row[2] for row in rows]),
             np.concatenate([row[3] for row in rows]),
             activation,
-            np.array([row[0] for row in rows]),
-            (np.concatenate(([0], np.cumsum(counts[:-1]))), counts),
+            [row[0] for row in rows],
+            segments,
         )
         return stacked, None
 
@@ -655,7 +669,7 @@ class PrioritizedController:
             support_jacobian: the supports' stacked Jacobian J_s (level 0's rows).
             generalized: Γ (n).
         """
-        base = ~self._actuated
+        base = self._base
         # Least weighted norm f = D u with J_bᵀ D u = Γ_b (J_b: the supports' base columns, full
         # column rank when the supports hold the base): u = (J_bᵀ D)ᵀ (J_bᵀ D² J_b)⁻¹ Γ_b, where
         # D = diag(1, 1, 1, ℓ, ℓ, ℓ) per support turns the weighted norm into ‖u‖.

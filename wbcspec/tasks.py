@@ -32,7 +32,7 @@ AXES = "xyz"
 ACTIVATION_ZONE = 0.03
 
 
-@dataclass
+@dataclass(slots=True)
 class TaskEvaluation:
     """One task at one tick.
 
