@@ -45,10 +45,11 @@ a = 0 is the behavior's absence and a = 1 the hard hierarchy exactly; (iv) Γ is
 and in the state, since each of the two stacks is. Several behaviors blending at one tick are
 decided one at a time, in priority order (2^m stacks for m of them): Γ is then the multilinear
 interpolation of the stacks with each of them absent or fully active, weighted by the products
-of a_i and 1 − a_i. A barrier's rows in their activation ramp (`wbcspec.tasks.ACTIVATION_ZONE`,
-the outer 3 % of the zone) keep the soft removal, with its compensation by the levels below:
-their activations change with the state, row by row, so an interpolation would need a stack per
-combination of ramping rows, while the ramp is thin enough to be crossed quickly.
+of a_i and 1 − a_i. A barrier's row in its activation ramp (`wbcspec.tasks.ACTIVATION_ZONE`, the
+outer 3 % of its zone) is blended the same way, row by row: softly removed, it would be
+compensated by the levels below with a torque that grows as 1/√(1 − c) (hundreds of N m on a
+humanoid's waist as a joint-limit row enters). At most `MAX_BLENDS` rows and behaviors are
+interpolated at one tick (2^MAX_BLENDS stacks); beyond them, the rest enter by soft removal.
 
 A level's diagnostics during a blend (dim, rank, dropped, smallest singular value) are those of
 the stack with every blending behavior fully active, i.e. the level as it will be once the
@@ -84,6 +85,10 @@ import numpy as np
 from wbcspec.robot import Robot
 from wbcspec.state import RobotState
 from wbcspec.tasks import Task, TaskEvaluation
+
+# Rows and behaviors interpolated at one tick at the most (the tick then costs up to 2^3 stacks
+# from the first of them down); more partial activations at once enter by soft removal.
+MAX_BLENDS = 3
 
 ControllerName = Literal["dynamically_consistent", "non_dynamically_consistent"]
 CONTROLLERS: tuple[ControllerName, ...] = ("dynamically_consistent", "non_dynamically_consistent")
@@ -572,12 +577,15 @@ class PrioritizedController:
             if scheduled <= 0.0:
                 continue
             name = task.name
+            # A partial schedule decided fully active: only a barrier's row activations remain.
+            fully_scheduled = False
             if scheduled < 1.0:
                 choice = choices.get(name)
-                if choice is None:
+                if choice is None and len(choices) < MAX_BLENDS:
                     return None, (name, scheduled)
-                if not choice:
+                if choice is False:
                     continue
+                fully_scheduled = choice is True
             evaluation = evaluations.get(name)
             if evaluation is None:
                 evaluation = task.evaluate(state)
@@ -585,12 +593,15 @@ class PrioritizedController:
             jacobian, drift, command = evaluation.jacobian, evaluation.drift, evaluation.command
             activation = evaluation.activation
             if activation is not None:
-                if scheduled < 1.0:
-                    # Fully active: only a barrier's own activation of its rows remains.
+                if fully_scheduled:
                     activation = np.minimum(np.asarray(activation) / scheduled, 1.0)
                 if np.ndim(activation) == 0:
                     whole = float(activation)
                     activation = None if whole >= 1.0 else np.full(len(command), whole)
+                else:
+                    activation, blending = self._decide_rows(name, activation, choices)
+                    if blending is not None:
+                        return None, blending
             if activation is not None:
                 acting = activation > 0.0
                 if not acting.any():
@@ -622,6 +633,29 @@ class PrioritizedController:
             segments,
         )
         return stacked, None
+
+    @staticmethod
+    def _decide_rows(
+        name: str, activation: np.ndarray, choices: dict
+    ) -> tuple[np.ndarray | None, tuple[tuple[str, int], float] | None]:
+        """A barrier's rows in their activation ramp, as decided in `choices`.
+
+        Returns the rows' activations with decided rows at 0 (absent) or 1 (fully active),
+        None when every row is then fully active; or, for the first undecided ramping row while
+        fewer than `MAX_BLENDS` have been decided, ((name, row), its activation) to blend.
+        """
+        ramping = np.flatnonzero((activation > 0.0) & (activation < 1.0))
+        if len(ramping) == 0:
+            return (None if activation.min() >= 1.0 else activation), None
+        activation = activation.copy()
+        for row in ramping.tolist():
+            choice = choices.get((name, row))
+            if choice is None:
+                if len(choices) < MAX_BLENDS:
+                    return None, ((name, row), float(activation[row]))
+                continue
+            activation[row] = 1.0 if choice else 0.0
+        return (None if activation.min() >= 1.0 else activation), None
 
     def _eq28_force(
         self,

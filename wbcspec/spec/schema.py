@@ -441,6 +441,9 @@ AnyGains = _tagged_union(
     exclusive=(_STIFFNESS_KEYS, _FREQUENCY_KEYS),
 )
 _DEFAULT_GAINS = FrequencyGains(frequency=2.0, damping_ratio=1.0)
+# A barrier must stop a joint or body inside its zone: at unit mass and critical damping the
+# overshoot past the zone's edge is about v / ω, so a 0.15 rad margin stops 2 rad/s at 10 Hz.
+_BARRIER_GAINS = FrequencyGains(frequency=10.0, damping_ratio=1.0)
 
 
 # --------------------------------------------------------------------------------------------
@@ -919,6 +922,11 @@ class JointLimitsBehavior(BehaviorBase):
     margin: Positive = Field(
         default=0.15, description="Distance from a limit at which the behavior acts [rad]."
     )
+    gains: AnyGains = Field(
+        default=_BARRIER_GAINS,
+        description="Barrier gains: {stiffness, damping} or {frequency, damping_ratio} "
+        "(default 10 Hz, critically damped).",
+    )
 
     def _problems(self) -> list[Problem]:
         problems = super()._problems()
@@ -937,6 +945,11 @@ class ObstacleBehavior(BehaviorBase):
         min_length=1, description="Names of obstacles defined under 'obstacles'."
     )
     threshold: Positive = Field(description="Distance below which the behavior acts [m].")
+    gains: AnyGains = Field(
+        default=_BARRIER_GAINS,
+        description="Barrier gains: {stiffness, damping} or {frequency, damping_ratio} "
+        "(default 10 Hz, critically damped).",
+    )
 
     def _problems(self) -> list[Problem]:
         return (
