@@ -24,30 +24,33 @@ behaviors:
     threshold: 0.10
     priority: 0
     gains: {frequency: 12.0, damping_ratio: 1.0}
+  - name: joint_limits  # every joint kept off the ends of its range
+    type: joint_limits
+    priority: 1
   - name: left_hand
     type: position
     frame: left_hand
-    priority: 1
+    priority: 2
     target: hold
   - name: right_hand
     type: position
     frame: right_hand
-    priority: 1
+    priority: 2
     target: hold
   - name: balance
     type: com
     axes: xy
-    priority: 2
+    priority: 3
     target: hold
   - name: turn          # drives the torso towards the ball
     type: posture
     joints: [waist_yaw, waist_roll]
-    priority: 3
+    priority: 4
     gains: {frequency: 1.0, damping_ratio: 1.0}
     target:
       sine: {amplitude: {waist_yaw: 0.0, waist_roll: 0.25}, frequency: 0.25}
   - name: posture
     type: posture
-    priority: 4
+    priority: 5
     gains: {frequency: 1.0, damping_ratio: 1.0}
     target: hold
