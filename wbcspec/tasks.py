@@ -154,7 +154,11 @@ class Task(ABC):
                 self.target.bind(self.start_value(state))
                 self._bound = True
             reference, xd_ref, xdd_ref = self.target.sample(state.time - self.schedule.start)
-            xd_ref, xdd_ref = self.reference_derivatives(xd_ref, xdd_ref)
+            if self.target.constant:
+                # A set-point: the command is the PD term alone.
+                xd_ref = xdd_ref = None
+            else:
+                xd_ref, xdd_ref = self.reference_derivatives(xd_ref, xdd_ref)
         error = self.compute_error(state, reference)
         command = self.command(state, jacobian, drift, error, velocity, xd_ref, xdd_ref)
         activation = self.activation(state.time)
@@ -179,8 +183,10 @@ class Task(ABC):
         self._bound = False
 
 
-def axis_indices(axes: str) -> np.ndarray:
-    """Row indices of the selected axes, e.g. "xz" -> [0, 2]."""
+def axis_indices(axes: str) -> np.ndarray | slice:
+    """Row indices of the selected axes, e.g. "xz" -> [0, 2]; all three as a slice (a view)."""
+    if axes == AXES:
+        return slice(None)
     return np.array([AXES.index(axis) for axis in axes], dtype=int)
 
 
@@ -347,6 +353,14 @@ class PoseTask(Task):
         )
 
     def compute_error(self, state: RobotState, reference: np.ndarray | None) -> np.ndarray:
+        if self.translation.point is None:
+            # One read of the frame's placement for both parts (supports take this path).
+            placement = state.frame_placement(self.translation.frame_id)
+            error = np.empty(6)
+            error[:3] = reference[:3] - placement.translation
+            target = self.rotation.reference_rotation(reference[3:])
+            error[3:] = pin.log3(target @ placement.rotation.T)
+            return error
         return np.concatenate(
             (
                 self.translation.compute_error(state, reference[:3]),

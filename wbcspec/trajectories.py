@@ -29,7 +29,13 @@ def _zeros(size: int) -> np.ndarray:
 
 
 class Trajectory(ABC):
-    """A reference x(τ) of fixed dimension."""
+    """A reference x(τ) of fixed dimension.
+
+    Attributes:
+        constant: the reference does not move (ẋ = ẍ = 0 at every τ).
+    """
+
+    constant = False
 
     def __init__(self) -> None:
         self.origin: np.ndarray | None = None
@@ -51,6 +57,8 @@ class Trajectory(ABC):
 class Hold(Trajectory):
     """Keep the value the behavior had when it started."""
 
+    constant = True
+
     def sample(self, tau: float) -> Sample:
         origin = self._origin()
         zero = _zeros(len(origin))
@@ -59,6 +67,8 @@ class Hold(Trajectory):
 
 class Constant(Trajectory):
     """A fixed set-point; ``relative`` makes it an offset from the start value."""
+
+    constant = True
 
     def __init__(self, value: Sequence[float], relative: bool = False) -> None:
         super().__init__()
