@@ -149,10 +149,10 @@ def test_default_recording_path_never_overwrites_unless_asked(in_tmp_dir: Path) 
 
 @pytest.mark.parametrize("option", ["-o", "--metrics"])
 def test_an_existing_output_file_is_kept(in_tmp_dir: Path, option: str) -> None:
-    mine = in_tmp_dir / "mine.txt"
+    mine = in_tmp_dir / ("mine.rrd" if option == "-o" else "mine.json")
     mine.write_text("a user's file\n")
     line = single_line(wbc("run", ELBOW, "--duration", "0.01", option, mine))
-    assert "mine.txt exists" in line and "--overwrite" in line
+    assert f"{mine.name} exists" in line and "--overwrite" in line
     assert mine.read_text() == "a user's file\n"
     assert not (in_tmp_dir / "runs").exists()
 
@@ -234,6 +234,7 @@ def test_compare_a_chosen_controller(in_tmp_dir: Path) -> None:
         (["run", ELBOW, "--controller", "fast"], ["fast", *CONTROLLERS]),
         (["run", ELBOW, "--colour", "red"], ["--colour"]),
         (["run", ELBOW, "-o", "x.rrd", "--no-record"], ["-o", "--no-record"]),
+        (["run", ELBOW, "-o", "recording.txt"], ["-o", "recording.txt", ".rrd"]),
         (["run"], ["file"]),
         (["compare", "controllers", ELBOW, "--controllers", "mine"], ["mine", *CONTROLLERS]),
         (["compare", "controllers", ELBOW, "--controllers", ","], ["no controller", *CONTROLLERS]),
@@ -404,7 +405,7 @@ def test_view_of_a_missing_file(no_viewer_spawned: list) -> None:
 
 
 def test_bench_json() -> None:
-    result = wbc("bench", "--json", "--ticks", "100")
+    result = wbc("bench", "--json", "--ticks", "2000")
     assert result.exit_code == 0, result.output
     figures = json.loads(result.stdout)
     assert set(figures["tick_us"]) == {"median", "p99"}
@@ -486,3 +487,13 @@ def test_a_diverged_run_exits_non_zero(in_tmp_dir: Path, monkeypatch: pytest.Mon
     metrics = json.loads((in_tmp_dir / "m.json").read_text())
     assert metrics["diverged"] is True and metrics["ticks"] == 10
     assert (in_tmp_dir / "nan.rrd").stat().st_size > 0
+
+
+def test_a_standing_run_reports_its_support_wrenches(in_tmp_dir: Path) -> None:
+    balance = str(Path(ELBOW).parent.parent / "standing" / "balance.yaml")
+    result = wbc("run", balance, "--duration", "0.05", "--no-record", "--metrics", "m.json")
+    assert result.exit_code == 0, result.output
+    supports = json.loads((in_tmp_dir / "m.json").read_text())["supports"]
+    line = next(line for line in result.stdout.splitlines() if "friction-cone ratio" in line)
+    assert f"{supports['max_friction_ratio']:.3g}" in line
+    assert f"ticks pulling on the floor {supports['unilateral_violation_ticks']}" in line

@@ -317,6 +317,8 @@ def _check_outputs(outputs: dict[str, Path | None], overwrite: bool) -> None:
 def _recording_path(behavior: Path, output: Path | None, overwrite: bool, suffix: str = "") -> Path:
     """-o as given, or runs/<file stem><suffix>.rrd, made unique unless --overwrite."""
     if output is not None:
+        if output.suffix != ".rrd":
+            raise _fail(f"error: -o {output}: a recording's file name ends in .rrd", 2)
         return output
     default = Path("runs") / f"{behavior.stem}{suffix}.rrd"
     return default if overwrite else _fresh_path(default)
@@ -426,11 +428,21 @@ def _summary_table(results: dict) -> Table:
 
 
 def _timing_line(name: str, metrics: dict) -> str:
-    return (
+    line = (
         f"{name}: {metrics['ticks']} ticks in {metrics['wall_time_s']:.2f} s "
         f"({metrics['realtime_factor']:.2f}x real time), tick median "
         f"{metrics['tick_time_us']['median']:.0f} µs, saturated ticks {metrics['saturated_ticks']}"
     )
+    supports = metrics.get("supports")
+    if supports:
+        # The contact wrenches the controller expects at the supports: feasible or not.
+        line += (
+            f", largest friction-cone ratio {supports['max_friction_ratio']:.3g}, "
+            f"ticks pulling on the floor {supports['unilateral_violation_ticks']}"
+        )
+    if metrics.get("fell"):
+        line += ", fell"
+    return line
 
 
 def _open_recording(path: Path | None, live: bool, compiled, controllers: list[str]):
@@ -652,7 +664,7 @@ def view(
 def bench(
     base: Annotated[str, typer.Option(help="Humanoid base: fixed or floating.")] = "fixed",
     ticks: Annotated[
-        int, typer.Option(min=100, help="Timed ticks (the README's figures use the default).")
+        int, typer.Option(min=2000, help="Timed ticks (the README's figures use the default).")
     ] = 3000,
     json_output: Annotated[bool, typer.Option("--json", help="Print the figures as JSON.")] = False,
 ) -> None:
