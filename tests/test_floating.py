@@ -357,6 +357,27 @@ def test_push_is_applied_recorded_and_survived(tmp_path):
     assert strip[:, 1].min() < point[1] < strip[:, 1].max()
     assert strip[:, 0].min() < point[0] < strip[:, 0].max()
 
+    # The controller's expected support wrenches, every tick: the feet carry the robot's weight,
+    # inside the friction cone, never pulling on the floor (as the metrics say).
+    def series(entity: str) -> np.ndarray:
+        return np.array(
+            [
+                row[0]
+                for batch in rows[entity]
+                for row in batch.column("Scalars:scalars").to_pylist()
+            ]
+        )
+
+    feet = ("left_foot", "right_foot")
+    normal = [series(f"/supports/{foot}/normal_force") for foot in feet]
+    assert len(normal[0]) == len(normal[1]) == metrics["ticks"]
+    weight = mass * 9.81
+    np.testing.assert_allclose(np.median(normal[0] + normal[1]), weight, rtol=0.05)
+    ratios = np.concatenate([series(f"/supports/{foot}/friction_ratio") for foot in feet])
+    assert np.nanmax(ratios) == pytest.approx(metrics["supports"]["max_friction_ratio"])
+    pulling = np.concatenate([series(f"/supports/{foot}/pulling") for foot in feet])
+    assert pulling.sum() == metrics["supports"]["unilateral_violation_ticks"] == 0
+
 
 def test_a_force_off_the_centre_of_mass_comes_with_its_moment(humanoid_floating):
     """add_force at a point p of the body: MuJoCo gets f and (p − c) × f about the CoM c."""

@@ -167,11 +167,13 @@ class SupportForces:
         wrenches: per support [force; torque] in world axes at the support frame [N, N m].
         friction_ratio: per support ‖f_tangential‖ / (μ f_normal) (> 1 leaves the cone).
         unilateral_violation: per support, the normal force pulls on the floor.
+        names: the supports' names, in the order of the rows above.
     """
 
     wrenches: np.ndarray
     friction_ratio: np.ndarray
     unilateral_violation: np.ndarray
+    names: tuple[str, ...] = ()
 
 
 @dataclass
@@ -291,6 +293,7 @@ class PrioritizedController:
         # λ at which the blend reaches one half: σ = √10 · threshold.
         self._eigenvalue_midpoint = 10.0 * threshold**2
         self._eigenvalue_floor = self.settings.singular_floor**2
+        self._support_names = tuple(task.name for task in self.supports)
         arm = self.settings.support_moment_arm
         self._support_metric = np.concatenate(
             [np.array([1.0, 1.0, 1.0, arm, arm, arm])[: task.dim] for task in self.supports]
@@ -720,7 +723,10 @@ class PrioritizedController:
         ratio = np.full(len(normal), math.inf)
         ratio[pushing] = tangential[pushing] / (friction * normal[pushing])
         return torque, SupportForces(
-            wrenches=wrenches, friction_ratio=ratio, unilateral_violation=normal < 0.0
+            wrenches=wrenches,
+            friction_ratio=ratio,
+            unilateral_violation=normal < 0.0,
+            names=self._support_names,
         )
 
 

@@ -19,6 +19,9 @@ A `Recording` owns one `rerun.RecordingStream`; each run of a behavior (one cont
 * ``support/polygon`` (floating base): the convex hull of the robot's contact points with the
   ground, and ``support/com``: the centre of mass projected on the ground, every
   `CONTACT_EVERY` steps.
+* ``supports/<support>/normal_force`` [N], ``friction_ratio`` (‖f_t‖ / μ f_n, above 1 outside
+  the cone) and ``pulling`` (1 while the normal force pulls on the floor): the contact wrench
+  the controller expects at each support (floating base), every step.
 * ``pushes``: external forces applied by the simulator (scheduled pushes) as arrows ending at
   their line of action, scaled by `PUSH_FORCE_SCALE` [m/N], every step while one acts.
 * ``world/markers/<name>``: extra points from `RunRecorder.log_markers`.
@@ -157,7 +160,11 @@ def default_blueprint(runs: Sequence[str] = ("",)) -> rrb.Blueprint:
             ),
             rrb.Vertical(
                 rrb.TimeSeriesView(name="behaviors", origin=origin, contents=contents("behaviors")),
-                rrb.TimeSeriesView(name="levels", origin=origin, contents=contents("levels")),
+                rrb.TimeSeriesView(
+                    name="levels and supports",
+                    origin=origin,
+                    contents=contents("levels", "supports"),
+                ),
                 rrb.TimeSeriesView(
                     name="torques", origin=origin, contents=contents("torques", "saturation")
                 ),
@@ -385,6 +392,10 @@ class RunRecorder:
         self._reference = np.full((capacity, offset), np.nan)
         self._potential = np.full((capacity, len(self.tasks)), np.nan)
         self._level_values = np.full((capacity, len(self.levels), 3), np.nan)
+        # The controller's expected support wrenches: per support its normal force [N], friction
+        # cone ratio and whether it pulls on the floor; allocated at the first floating tick.
+        self._support_names: tuple[str, ...] = ()
+        self._support_values: np.ndarray | None = None
         self._wrench = np.zeros(6)
         self._contacts_shown = False
         self._contact_times: list[float] = []
@@ -526,6 +537,20 @@ class RunRecorder:
             j = index.get(level.priority)
             if j is not None:
                 values[j] = (level.rank, level.dropped, level.min_singular_value)
+        supports = output.supports
+        if supports is not None:
+            if self._support_values is None:
+                self._support_names = tuple(
+                    name.removeprefix("support/") for name in supports.names
+                ) or tuple(f"support{k}" for k in range(len(supports.friction_ratio)))
+                shape = (self._capacity, len(self._support_names), 3)
+                self._support_values = np.full(shape, np.nan)
+            row = self._support_values[i]
+            row[:, 0] = supports.wrenches[:, 2]
+            # A support that pulls has no finite cone ratio: its flag says so instead.
+            ratio = supports.friction_ratio
+            row[:, 1] = np.where(np.isfinite(ratio), ratio, np.nan)
+            row[:, 2] = supports.unilateral_violation
         if self._step % CONTACT_EVERY == 0:
             if data.ncon or self._contacts_shown:
                 self._sample_contacts(time, data)
@@ -606,6 +631,8 @@ class RunRecorder:
             self._reference[:n] = np.nan
             self._potential[:n] = np.nan
             self._level_values[:n] = np.nan
+            if self._support_values is not None:
+                self._support_values[:n] = np.nan
             self._count = 0
         if self._contact_times:
             self._send_batches(
@@ -760,6 +787,13 @@ class RunRecorder:
             base = f"{root}/levels/{_part(str(priority))}"
             for q, quantity in enumerate(("rank", "dropped", "min_singular_value")):
                 scalars(f"{base}/{quantity}", values[:, j, q])
+
+        if self._support_values is not None:
+            supports = self._support_values[:n]
+            for j, name in enumerate(self._support_names):
+                base = f"{root}/supports/{_part(name)}"
+                for q, quantity in enumerate(("normal_force", "friction_ratio", "pulling")):
+                    scalars(f"{base}/{quantity}", supports[:, j, q])
 
 
 # --- geometry -------------------------------------------------------------------------------
