@@ -8,7 +8,10 @@ saturates.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
+import pinocchio as pin
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -732,3 +735,110 @@ def test_entering_hand_moves_during_the_blend_without_a_torque_step(humanoid_fix
     assert blend_end > 0.05, report
     assert abs(held - 0.10) < 0.01, report
     assert steps.max() < 1.0, report
+
+
+# --- scale, continuity and saturation ---------------------------------------------------------
+
+
+def scaled_robot(robot, factor: float):
+    """The same robot with every mass, inertia and armature multiplied by ``factor``."""
+    model = pin.Model(robot.model)
+    for index in range(model.njoints):
+        inertia = model.inertias[index]
+        model.inertias[index] = pin.Inertia(
+            factor * inertia.mass, inertia.lever, factor * inertia.inertia
+        )
+    model.armature = factor * model.armature
+    return dataclasses.replace(robot, model=model, joint_damping=factor * robot.joint_damping)
+
+
+@pytest.mark.parametrize("factor", [1e-3, 50.0])
+def test_rank_decisions_do_not_depend_on_the_inertia_scale(helpers, factor):
+    """A robot k times heavier: A and h scale by k, the normalized spectra and the rank
+    decisions do not change, and the torque scales by k."""
+    robot = humanoid(helpers)
+    heavy = scaled_robot(robot, factor)
+    rng = np.random.default_rng(3)
+    q, v = helpers.near_keyframe(robot, rng, spread=0.1, speed=0.5)
+    outputs = []
+    for model_robot in (robot, heavy):
+        controller = four_level_stack(model_robot, helpers)
+        state = RobotState(model_robot)
+        state.update(q, v, 0.01)
+        outputs.append(controller.compute(state))
+    light, scaled = outputs
+    for before, after in zip(light.levels, scaled.levels, strict=True):
+        assert (before.rank, before.dropped) == (after.rank, after.dropped)
+        assert after.min_singular_value == pytest.approx(before.min_singular_value, rel=1e-9)
+    np.testing.assert_allclose(
+        scaled.commanded,
+        factor * light.commanded,
+        atol=1e-9 * factor * np.abs(light.commanded).max(),
+    )
+
+
+def test_torque_is_continuous_through_a_rank_change(helpers):
+    """The left hand driven by its shoulder pitch and elbow alone (every other joint held by a
+    higher posture level) loses a direction where the elbow is straight: sweeping the elbow
+    through it, the largest torque step shrinks with the sweep's step, as for a continuous
+    function, and the hand's rank goes from 2 to 1 and back."""
+    robot = humanoid(helpers)
+    arm = ["left_shoulder_pitch", "left_elbow"]
+    others = [joint.name for joint in robot.joints if joint.name not in arm]
+    q_indices, v_indices = helpers.joint_indices(robot, others)
+    hold = PostureTask(
+        "hold", q_indices, v_indices, robot.nv, stiffness=100.0, damping=20.0, target=Hold()
+    )
+    hand = PointTask(
+        "hand",
+        robot.frame_id("left_hand"),
+        stiffness=400.0,
+        damping=40.0,
+        target=Constant([0.0, 0.0, 0.0], relative=True),
+    )
+    controller = PrioritizedController(robot, [Level(0, [hold]), Level(1, [hand])])
+    q, v = robot.keyframe("stand")
+    elbow = robot.joint("left_elbow").q_index
+    state = RobotState(robot)
+    q[elbow] = -0.3
+    state.update(q, v, 0.0)
+    controller.compute(state)  # binds the targets at a bent elbow
+
+    def sweep(count: int) -> tuple[float, set[int]]:
+        largest, ranks, previous = 0.0, set(), None
+        for angle in np.linspace(-0.02, 0.02, count):
+            q[elbow] = angle
+            state.update(q, v, 0.01)
+            output = controller.compute(state)
+            ranks.add(output.levels[1].rank)
+            if previous is not None:
+                largest = max(largest, float(np.abs(output.commanded - previous).max()))
+            previous = output.commanded.copy()
+        return largest, ranks
+
+    coarse, ranks = sweep(41)
+    fine, _ = sweep(401)
+    assert ranks == {1, 2}, ranks
+    assert fine < 0.2 * coarse, (coarse, fine)
+
+
+def test_saturated_torques_are_clipped_and_reported(helpers):
+    """A hand sent 1 m away with a stiff gain asks for more than the actuators give: the torque
+    is the command clipped to the limits, and exactly the clipped joints are reported."""
+    robot = humanoid(helpers)
+    hand = PointTask(
+        "hand",
+        robot.frame_id("left_hand"),
+        stiffness=1e4,
+        damping=200.0,
+        target=Constant([1.0, 0.0, 0.0], relative=True),
+    )
+    controller = PrioritizedController(robot, [Level(0, [hand])])
+    state = RobotState(robot)
+    state.update(*robot.keyframe("stand"), 0.0)
+    output = controller.compute(state)
+    limits = robot.torque_limits
+    over = np.abs(output.commanded) > limits
+    assert over.any()
+    np.testing.assert_array_equal(output.saturated, over)
+    np.testing.assert_allclose(output.torque, np.clip(output.commanded, -limits, limits))
