@@ -801,3 +801,44 @@ def test_schedule_defaults():
     assert sharp.activation(0.999) == 0.0
     assert sharp.activation(1.0) == 1.0
     assert sharp.activation(2.0) == 0.0
+
+
+# --- potentials ------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("kind", [*DRIFT_TASKS, "posture", "limits"])
+def test_potential_decreases_along_the_error(humanoid, helpers, kind):
+    """The command follows the potential's negative gradient: along any motion,
+    dU/dt = −K_p eᵀ J v for U = ½ K_p ‖e‖² (exact for rotation vectors too, whose log map
+    leaves the rotation axis invariant), compared with a central difference of U."""
+    robot = humanoid
+    if kind == "limits":
+        names = ["left_elbow", "right_knee", "waist_yaw"]
+        q_indices, v_indices = helpers.joint_indices(robot, names)
+        lower, upper = robot.joint_limit_arrays()
+        rows = [robot.joint_names.index(name) for name in names]
+        # A margin just under half the narrowest range: most random states put a joint inside
+        # one of its two zones, none inside both.
+        margin = 0.45 * float(np.min(upper[rows] - lower[rows]))
+        task = JointLimitTask(
+            "limits", q_indices, v_indices, lower[rows], upper[rows], margin, robot.nv, **GAINS
+        )
+    else:
+        task = make_tasks(robot, helpers)[kind]
+    state = RobotState(robot)
+    rates = []
+    for seed, (q, v) in enumerate(task_states(robot, helpers, seed=30, count=4)):
+        state.update(q, v)
+        reference = None if kind == "limits" else fixed_reference(task, state) + 0.01 * seed
+        if kind in ("orientation", "pose"):
+            task.start_value(state)  # the rotation the rotation-vector target is applied to
+
+        def potential(s, reference=reference):
+            return task.compute_potential(task.compute_error(s, reference))
+
+        error = task.compute_error(state, reference)
+        expected = -task.stiffness * error @ (task.compute_jacobian(state) @ v)
+        measured = float(numeric_rate(state, q, v, potential))
+        assert measured == pytest.approx(expected, rel=1e-5, abs=1e-8 * task.stiffness), kind
+        rates.append(abs(expected))
+    assert max(rates) > 1e-3 * task.stiffness, "no state moved the potential"
