@@ -83,6 +83,28 @@ class Helpers:
         v = speed * rng.normal(size=robot.nv)
         return q, v
 
+    @classmethod
+    def hands_com_posture_levels(cls, robot: Robot) -> list:
+        """The benchmark's four levels: left hand, right hand, CoM, posture over all joints."""
+        from wbcspec.controller import Level
+        from wbcspec.tasks import ComTask, PointTask, PostureTask
+        from wbcspec.trajectories import Hold
+
+        q_indices, v_indices = cls.joint_indices(robot)
+        hand = {"stiffness": 400.0, "damping": 40.0}
+        body = {"stiffness": 100.0, "damping": 20.0}
+        return [
+            Level(0, [PointTask("left_hand", robot.frame_id("left_hand"), target=Hold(), **hand)]),
+            Level(
+                1, [PointTask("right_hand", robot.frame_id("right_hand"), target=Hold(), **hand)]
+            ),
+            Level(2, [ComTask("com", target=Hold(), **body)]),
+            Level(
+                3,
+                [PostureTask("posture", q_indices, v_indices, robot.nv, target=Hold(), **body)],
+            ),
+        ]
+
     @staticmethod
     def near_keyframe(
         robot: Robot,

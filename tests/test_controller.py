@@ -55,31 +55,7 @@ def humanoid(helpers):
 
 def four_level_stack(robot, helpers, controller=DC, zero_weight_extra=False):
     """Left hand, right hand, CoM, posture over all joints: one behavior per level."""
-    q_indices, v_indices = helpers.joint_indices(robot)
-    hand_gains = {"stiffness": 400.0, "damping": 40.0}
-    levels = [
-        Level(
-            0, [PointTask("left_hand", robot.frame_id("left_hand"), target=Hold(), **hand_gains)]
-        ),
-        Level(
-            1, [PointTask("right_hand", robot.frame_id("right_hand"), target=Hold(), **hand_gains)]
-        ),
-        Level(2, [ComTask("com", stiffness=100.0, damping=20.0, target=Hold())]),
-        Level(
-            3,
-            [
-                PostureTask(
-                    "posture",
-                    q_indices,
-                    v_indices,
-                    robot.nv,
-                    stiffness=100.0,
-                    damping=20.0,
-                    target=Hold(),
-                )
-            ],
-        ),
-    ]
+    levels = helpers.hands_com_posture_levels(robot)
     if zero_weight_extra:
         levels[2].tasks.append(
             PointTask(

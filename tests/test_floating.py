@@ -22,7 +22,7 @@ from wbcspec.recording import Recording, controller_metadata, convex_hull_2d
 from wbcspec.runner import run_behavior
 from wbcspec.spec.compiler import compile_behavior
 from wbcspec.state import RobotState
-from wbcspec.tasks import ComTask, PointTask, PoseTask, PostureTask
+from wbcspec.tasks import ComTask, PoseTask
 from wbcspec.trajectories import Hold
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -44,30 +44,8 @@ def supports(robot):
 
 def standing_stack(robot, helpers, controller=DC, support_tasks=None, levels=None):
     """Feet as supports; left hand, right hand, CoM and posture below them, one per level."""
-    q_indices, v_indices = helpers.joint_indices(robot)
-    hand = {"stiffness": 400.0, "damping": 40.0}
     if levels is None:
-        levels = [
-            Level(0, [PointTask("left_hand", robot.frame_id("left_hand"), target=Hold(), **hand)]),
-            Level(
-                1, [PointTask("right_hand", robot.frame_id("right_hand"), target=Hold(), **hand)]
-            ),
-            Level(2, [ComTask("com", stiffness=100.0, damping=20.0, target=Hold())]),
-            Level(
-                3,
-                [
-                    PostureTask(
-                        "posture",
-                        q_indices,
-                        v_indices,
-                        robot.nv,
-                        stiffness=100.0,
-                        damping=20.0,
-                        target=Hold(),
-                    )
-                ],
-            ),
-        ]
+        levels = helpers.hands_com_posture_levels(robot)
     return PrioritizedController(
         robot, levels, controller, supports=support_tasks or supports(robot)
     )
