@@ -353,3 +353,10 @@ def test_initial_joint_outside_its_limits_is_refused(tmp_path) -> None:
         f"{at(path, lines, 4, '0.3')}: initial.joints.left_elbow: 0.300 is outside the joint's "
         "limits [-2.600, 0.050]"
     ]
+
+
+def test_every_behavior_type_has_a_builder() -> None:
+    from wbcspec.spec.compiler import TASK_BUILDERS
+    from wbcspec.spec.schema import BEHAVIOR_TYPES
+
+    assert tuple(TASK_BUILDERS) == BEHAVIOR_TYPES

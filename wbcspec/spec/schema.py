@@ -17,6 +17,7 @@ import functools
 import json
 import math
 import operator
+import typing
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -94,16 +95,6 @@ __all__ = [
 JSON_SCHEMA_DIALECT = "https://json-schema.org/draft/2020-12/schema"
 JSON_SCHEMA_TITLE = "wbcspec behavior file"
 
-BEHAVIOR_TYPES = (
-    "position",
-    "orientation",
-    "pose",
-    "com",
-    "posture",
-    "joint_limits",
-    "obstacle",
-    "effort",
-)
 AXES_CHOICES = ("x", "y", "z", "xy", "xz", "yz", "xyz")
 _NAME_PATTERN = r"^[A-Za-z_][A-Za-z0-9_\-]*$"
 
@@ -967,16 +958,13 @@ class EffortBehavior(BehaviorBase):
     gains: AnyGains | None = Field(default=None, description="Ignored: effort has no feedback.")
 
 
+# Every behavior type is a subclass of BehaviorBase, keyed by its `type` literal, in the order the
+# classes are defined: a new type needs its class here and its builder in the compiler.
 _BEHAVIOR_MODELS: dict[str, type[BehaviorBase]] = {
-    "position": PositionBehavior,
-    "orientation": OrientationBehavior,
-    "pose": PoseBehavior,
-    "com": ComBehavior,
-    "posture": PostureBehavior,
-    "joint_limits": JointLimitsBehavior,
-    "obstacle": ObstacleBehavior,
-    "effort": EffortBehavior,
+    typing.get_args(model.model_fields["type"].annotation)[0]: model
+    for model in BehaviorBase.__subclasses__()
 }
+BEHAVIOR_TYPES = tuple(_BEHAVIOR_MODELS)
 
 
 def _behavior_type(value: Any) -> str | None:
