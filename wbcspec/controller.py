@@ -294,6 +294,8 @@ class PrioritizedController:
         self._eigenvalue_midpoint = 10.0 * threshold**2
         self._eigenvalue_floor = self.settings.singular_floor**2
         self._support_names = tuple(task.name for task in self.supports)
+        self._identity = np.eye(robot.nv)
+        self._identity.setflags(write=False)
         arm = self.settings.support_moment_arm
         self._support_metric = np.concatenate(
             [np.array([1.0, 1.0, 1.0, arm, arm, arm])[: task.dim] for task in self.supports]
@@ -460,9 +462,12 @@ class PrioritizedController:
                 # The acceleration the levels above and the bias already produce in this level.
                 induced = whitened_jacobian @ (whitened_force - bias_whitened) + stacked.drift
                 # Along each direction: c_i σ_i / max(σ_i², floor²) times its residual.
-                gain = sigma / np.maximum(eigenvalues_kept, self._eigenvalue_floor)
-                if not fully_controlled:
-                    gain *= controlled
+                if fully_controlled and eigenvalues_kept[0] >= self._eigenvalue_floor:
+                    gain = 1.0 / sigma
+                else:
+                    gain = sigma / np.maximum(eigenvalues_kept, self._eigenvalue_floor)
+                    if not fully_controlled:
+                        gain *= controlled
                 level_force = basis @ (gain * (vectors.T @ (scale * (stacked.command - induced))))
             else:
                 level_force = self._eq28_force(
@@ -476,7 +481,7 @@ class PrioritizedController:
             else:
                 shrunk = basis * (1.0 - np.sqrt(np.maximum(1.0 - controlled, 0.0)))
             taken = shrunk if free is None else free @ shrunk
-            free = (np.eye(len(whitened_force)) if free is None else free) - taken @ basis.T
+            free = (self._identity if free is None else free) - taken @ basis.T
             # A new array: a blend evaluates the levels below twice from the same force above.
             whitened_force = whitened_force + level_force
             level_forces[:, index] = level_force
