@@ -585,15 +585,17 @@ class PrioritizedController:
             if scheduled <= 0.0:
                 continue
             name = task.name
-            # A partial schedule decided fully active: only a barrier's row activations remain.
-            fully_scheduled = False
+            # A partial schedule is blended (decided absent or fully active in `choices`), or,
+            # beyond `MAX_BLENDS`, enters by soft removal at its activation.
+            soft_schedule = 1.0
             if scheduled < 1.0:
                 choice = choices.get(name)
                 if choice is None and len(choices) < MAX_BLENDS:
                     return None, (name, scheduled)
                 if choice is False:
                     continue
-                fully_scheduled = choice is True
+                if choice is None:
+                    soft_schedule = scheduled
             evaluation = evaluations.get(name)
             if evaluation is None:
                 evaluation = task.evaluate(state)
@@ -601,15 +603,13 @@ class PrioritizedController:
             jacobian, drift, command = evaluation.jacobian, evaluation.drift, evaluation.command
             activation = evaluation.activation
             if activation is not None:
-                if fully_scheduled:
-                    activation = np.minimum(np.asarray(activation) / scheduled, 1.0)
-                if np.ndim(activation) == 0:
-                    whole = float(activation)
-                    activation = None if whole >= 1.0 else np.full(len(command), whole)
-                else:
-                    activation, blending = self._decide_rows(name, activation, choices)
-                    if blending is not None:
-                        return None, blending
+                activation, blending = self._decide_rows(name, activation, choices)
+                if blending is not None:
+                    return None, blending
+            if soft_schedule < 1.0:
+                activation = soft_schedule * (
+                    np.ones(len(command)) if activation is None else activation
+                )
             if activation is not None:
                 acting = activation > 0.0
                 if not acting.any():

@@ -43,8 +43,9 @@ class TaskEvaluation:
         velocity: ẋ = J v (m).
         command: F*, the desired task acceleration (m).
         potential: value of the task's energy potential.
-        activation: activation in [0, 1] (schedule blend times any per-row barrier activation),
-            a scalar or per row; None when the task is fully active.
+        activation: per row, the activation in [0, 1] of a potential that acts only in a region
+            (a barrier's zone); None for a behavior whose rows are always active. The schedule
+            (`Task.activation`) is the controller's to apply.
         reference: the reference value x_ref at this tick, or None when the task has no target.
     """
 
@@ -54,7 +55,7 @@ class TaskEvaluation:
     velocity: np.ndarray
     command: np.ndarray
     potential: float
-    activation: np.ndarray | float | None
+    activation: np.ndarray | None
     reference: np.ndarray | None
 
 
@@ -161,12 +162,6 @@ class Task(ABC):
                 xd_ref, xdd_ref = self.reference_derivatives(xd_ref, xdd_ref)
         error = self.compute_error(state, reference)
         command = self.command(state, jacobian, drift, error, velocity, xd_ref, xdd_ref)
-        activation = self.activation(state.time)
-        row_activation = self.compute_row_activation(state)
-        if row_activation is not None:
-            activation = activation * row_activation
-        elif activation == 1.0:
-            activation = None
         return TaskEvaluation(
             jacobian=jacobian,
             drift=drift,
@@ -174,7 +169,7 @@ class Task(ABC):
             velocity=velocity,
             command=command,
             potential=self.compute_potential(error),
-            activation=activation,
+            activation=self.compute_row_activation(state),
             reference=reference,
         )
 
