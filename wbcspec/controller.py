@@ -394,7 +394,6 @@ class PrioritizedController:
             outcomes: per level what `_diagnostics` needs, written from `start` on.
         """
         consistent = self.controller == "dynamically_consistent"
-        low, high = self._eigenvalue_band
         whitening, bias_whitened = tick.whitening, tick.bias_whitened
         for index in range(start, len(self._all_levels)):
             level = self._all_levels[index]
@@ -443,17 +442,12 @@ class PrioritizedController:
             )
             projected = scaled_jacobian if free is None else scaled_jacobian @ free
             eigenvalues, eigenvectors = symmetric_eigen(projected @ projected.T)
-            # Ascending eigenvalues: the dropped directions come first.
-            first_kept = (
-                0 if eigenvalues[0] > low else int(np.searchsorted(eigenvalues, low, "right"))
-            )
-            if first_kept == len(eigenvalues):
+            kept = self._kept_directions(eigenvalues, eigenvectors, stacked)
+            if kept is None:
                 outcomes[index] = (level, stacked, eigenvalues, np.zeros(0))
                 level_forces[:, index] = 0.0
                 continue
-            eigenvalues_kept = eigenvalues[first_kept:]
-            vectors = eigenvectors[:, first_kept:]
-            controlled = self._controlled_fraction(eigenvalues_kept, high, vectors, stacked)
+            eigenvalues_kept, vectors, controlled, inverse = kept
             fully_controlled = controlled is None
             # Orthonormal directions of the level in the free space: B̂ᵀ u_i / σ_i.
             sigma = np.sqrt(eigenvalues_kept)
@@ -462,13 +456,8 @@ class PrioritizedController:
                 # The acceleration the levels above and the bias already produce in this level.
                 induced = whitened_jacobian @ (whitened_force - bias_whitened) + stacked.drift
                 # Along each direction: c_i σ_i / max(σ_i², floor²) times its residual.
-                if fully_controlled and eigenvalues_kept[0] >= self._eigenvalue_floor:
-                    gain = 1.0 / sigma
-                else:
-                    gain = sigma / np.maximum(eigenvalues_kept, self._eigenvalue_floor)
-                    if not fully_controlled:
-                        gain *= controlled
-                level_force = basis @ (gain * (vectors.T @ (scale * (stacked.command - induced))))
+                residual = vectors.T @ (scale * (stacked.command - induced))
+                level_force = basis @ ((sigma * inverse) * residual)
             else:
                 level_force = self._eq28_force(
                     stacked, scale, scaled_jacobian, projected, whitened_jacobian, bias_whitened
@@ -513,6 +502,32 @@ class PrioritizedController:
             if sqrt_weight > 0.0 and mean > 1e-24:
                 scale[start:stop] = sqrt_weight / largest / math.sqrt(mean)
         return scale
+
+    def _kept_directions(
+        self, eigenvalues: np.ndarray, eigenvectors: np.ndarray, stacked: _StackedLevel
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | float] | None:
+        """A level's directions above the rank band's low end, and how much of each to invert.
+
+        Args:
+            eigenvalues, eigenvectors: of the level's normalized Gram matrix, ascending.
+
+        Returns:
+            None when no direction is kept; else the kept eigenvalues λ and eigenvectors, their
+            controlled fractions c (None: all fully controlled) and c / max(λ, floor²), the
+            blended, floored inverse of each.
+        """
+        low, high = self._eigenvalue_band
+        # Ascending eigenvalues: the dropped directions come first.
+        first = 0 if eigenvalues[0] > low else int(np.searchsorted(eigenvalues, low, "right"))
+        if first == len(eigenvalues):
+            return None
+        kept, vectors = eigenvalues[first:], eigenvectors[:, first:]
+        controlled = self._controlled_fraction(kept, high, vectors, stacked)
+        floor = self._eigenvalue_floor
+        if controlled is None and kept[0] >= floor:
+            return kept, vectors, None, 1.0 / kept
+        inverse = 1.0 / np.maximum(kept, floor)
+        return kept, vectors, controlled, inverse if controlled is None else controlled * inverse
 
     @staticmethod
     def _controlled_fraction(
@@ -679,19 +694,12 @@ class PrioritizedController:
         In whitened coordinates Λ_k (F* + J A⁻¹ h − J̇ v) becomes S (Ĵ Ĵᵀ)⁺ S (…) with the
         unprojected scaled Jacobian Ĵ, and J_{k|<k}ᵀ = A W Z B̂ᵀ S⁻¹.
         """
-        low, high = self._eigenvalue_band
-        eigenvalues, eigenvectors = symmetric_eigen(scaled_jacobian @ scaled_jacobian.T)
-        first_kept = int(np.searchsorted(eigenvalues, low, side="right"))
-        if first_kept == len(eigenvalues):
+        kept = self._kept_directions(*symmetric_eigen(scaled_jacobian @ scaled_jacobian.T), stacked)
+        if kept is None:
             return np.zeros(projected.shape[1])
-        eigenvalues, vectors = eigenvalues[first_kept:], eigenvectors[:, first_kept:]
-        controlled = self._controlled_fraction(eigenvalues, high, vectors, stacked)
+        _, vectors, _, inverse = kept
         own = scale * (stacked.command + whitened_jacobian @ bias_whitened - stacked.drift)
-        gain = (1.0 if controlled is None else controlled) / np.maximum(
-            eigenvalues, self._eigenvalue_floor
-        )
-        coefficients = (vectors.T @ own) * gain
-        return projected.T @ (vectors @ coefficients)
+        return projected.T @ (vectors @ (inverse * (vectors.T @ own)))
 
     def _realize_with_supports(
         self, support_jacobian: np.ndarray, generalized: np.ndarray
