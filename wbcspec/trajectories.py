@@ -15,24 +15,13 @@ import numpy as np
 
 Sample = tuple[np.ndarray, np.ndarray, np.ndarray]
 
-_READ_ONLY_ZEROS: dict[int, np.ndarray] = {}
-
-
-def _zeros(size: int) -> np.ndarray:
-    """A shared read-only zero vector: the derivatives of a constant reference, every tick."""
-    zeros = _READ_ONLY_ZEROS.get(size)
-    if zeros is None:
-        zeros = np.zeros(size)
-        zeros.setflags(write=False)
-        _READ_ONLY_ZEROS[size] = zeros
-    return zeros
-
 
 class Trajectory(ABC):
     """A reference x(τ) of fixed dimension.
 
     Attributes:
-        constant: the reference does not move (ẋ = ẍ = 0 at every τ).
+        constant: the reference does not move (ẋ = ẍ = 0 at every τ): a task then skips the
+            feed-forward terms instead of sampling them.
     """
 
     constant = False
@@ -61,7 +50,7 @@ class Hold(Trajectory):
 
     def sample(self, tau: float) -> Sample:
         origin = self._origin()
-        zero = _zeros(len(origin))
+        zero = np.zeros_like(origin)
         return origin, zero, zero
 
 
@@ -77,7 +66,7 @@ class Constant(Trajectory):
 
     def sample(self, tau: float) -> Sample:
         value = self._origin() + self.value if self.relative else self.value
-        zero = _zeros(len(value))
+        zero = np.zeros_like(value)
         return value, zero, zero
 
 
