@@ -51,6 +51,7 @@ import rerun.blueprint as rrb
 
 from wbcspec.controller import ControlOutput, PrioritizedController
 from wbcspec.robot import Robot
+from wbcspec.simulator import contact_forces
 
 TIMELINE = "sim_time"
 FLUSH_EVERY = 500
@@ -396,7 +397,6 @@ class RunRecorder:
         # cone ratio and whether it pulls on the floor; allocated at the first floating tick.
         self._support_names: tuple[str, ...] = ()
         self._support_values: np.ndarray | None = None
-        self._wrench = np.zeros(6)
         self._contacts_shown = False
         self._contact_times: list[float] = []
         self._contact_origins: list[np.ndarray] = []
@@ -564,19 +564,11 @@ class RunRecorder:
             self.flush()
 
     def _sample_contacts(self, time: float, data: mujoco.MjData) -> None:
-        count = data.ncon
-        origins = np.array(data.contact.pos[:count], dtype=float).reshape(count, 3)
-        frames = np.array(data.contact.frame[:count], dtype=float).reshape(count, 3, 3)
-        vectors = np.empty((count, 3))
-        wrench = self._wrench
-        for k in range(count):
-            mujoco.mj_contactForce(self.model, data, k, wrench)
-            # Contact-frame force (normal first) to world axes: the force on the second geom.
-            vectors[k] = frames[k].T @ wrench[:3]
+        origins, forces = contact_forces(self.model, data)
         self._contact_times.append(time)
         self._contact_origins.append(origins)
-        self._contact_vectors.append(vectors * CONTACT_FORCE_SCALE)
-        self._contacts_shown = count > 0
+        self._contact_vectors.append(forces * CONTACT_FORCE_SCALE)
+        self._contacts_shown = len(origins) > 0
 
     def _sample_support(self, time: float, data: mujoco.MjData) -> None:
         """Support polygon: hull of the ground contacts; CoM: its projection on the ground."""

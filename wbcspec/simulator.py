@@ -2,20 +2,27 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import mujoco
 import numpy as np
 
 from wbcspec.robot import Robot
 
 
-@dataclass
-class Contact:
-    """One active contact: position [m], normal force [N] along the contact normal."""
+def contact_forces(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+    """Active contacts: their world positions [m] and forces [N, world axes] (count x 3 each).
 
-    position: np.ndarray
-    force: np.ndarray
+    MuJoCo gives each force in its contact's frame, normal first; the force is the one the first
+    geom exerts on the second.
+    """
+    count = data.ncon
+    positions = np.array(data.contact.pos[:count], dtype=float).reshape(count, 3)
+    frames = np.array(data.contact.frame[:count], dtype=float).reshape(count, 3, 3)
+    forces = np.empty((count, 3))
+    wrench = np.zeros(6)
+    for index in range(count):
+        mujoco.mj_contactForce(model, data, index, wrench)
+        forces[index] = frames[index].T @ wrench[:3]
+    return positions, forces
 
 
 class Simulator:
@@ -66,17 +73,6 @@ class Simulator:
         for _ in range(self.substeps):
             mujoco.mj_step(self.model, self.data)
 
-    def apply_wrench(self, body: str, force: np.ndarray, torque: np.ndarray | None = None) -> None:
-        """Apply an external wrench at the body's centre of mass, world axes [N, N m].
-
-        It stays applied until replaced or cleared with `clear_wrenches`.
-        """
-        body_id = self.robot.mj_body_id(body)
-        if body_id < 0:
-            raise KeyError(body)
-        self.data.xfrc_applied[body_id, :3] = force
-        self.data.xfrc_applied[body_id, 3:] = 0.0 if torque is None else torque
-
     def add_force(self, body: str, force: np.ndarray, point: np.ndarray | None = None) -> None:
         """Add a force [N, world axes] at a point of the body (its frame, [m]) to what it bears.
 
@@ -96,18 +92,6 @@ class Simulator:
 
     def clear_wrenches(self) -> None:
         self.data.xfrc_applied[:] = 0.0
-
-    def contacts(self) -> list[Contact]:
-        """Active contacts with their world positions and contact-frame forces."""
-        contacts = []
-        wrench = np.zeros(6)
-        for index in range(self.data.ncon):
-            contact = self.data.contact[index]
-            mujoco.mj_contactForce(self.model, self.data, index, wrench)
-            frame = np.asarray(contact.frame).reshape(3, 3)
-            # mj_contactForce gives the force in the contact frame (normal first).
-            contacts.append(Contact(np.array(contact.pos), frame.T @ wrench[:3]))
-        return contacts
 
     def warnings(self) -> dict[str, int]:
         """MuJoCo warnings raised so far, by name."""
