@@ -165,7 +165,8 @@ class SupportForces:
 
     Attributes:
         wrenches: per support [force; torque] in world axes at the support frame [N, N m].
-        friction_ratio: per support ‖f_tangential‖ / (μ f_normal) (> 1 leaves the cone).
+        friction_ratio: per support ‖f_tangential‖ / (μ f_normal) (> 1 leaves the cone); NaN
+            for a support that does not push on the floor (its violation flag says so).
         unilateral_violation: per support, the normal force pulls on the floor.
         names: the supports' names, in the order of the rows above.
     """
@@ -173,7 +174,7 @@ class SupportForces:
     wrenches: np.ndarray
     friction_ratio: np.ndarray
     unilateral_violation: np.ndarray
-    names: tuple[str, ...] = ()
+    names: tuple[str, ...]
 
 
 @dataclass
@@ -733,7 +734,7 @@ class PrioritizedController:
         tangential = np.hypot(wrenches[:, 0], wrenches[:, 1])
         friction = self.settings.friction
         pushing = normal > 0.0
-        ratio = np.full(len(normal), math.inf)
+        ratio = np.full(len(normal), math.nan)
         ratio[pushing] = tangential[pushing] / (friction * normal[pushing])
         return torque, SupportForces(
             wrenches=wrenches,

@@ -542,14 +542,12 @@ class RunRecorder:
             if self._support_values is None:
                 self._support_names = tuple(
                     name.removeprefix("support/") for name in supports.names
-                ) or tuple(f"support{k}" for k in range(len(supports.friction_ratio)))
+                )
                 shape = (self._capacity, len(self._support_names), 3)
                 self._support_values = np.full(shape, np.nan)
             row = self._support_values[i]
             row[:, 0] = supports.wrenches[:, 2]
-            # A support that pulls has no finite cone ratio: its flag says so instead.
-            ratio = supports.friction_ratio
-            row[:, 1] = np.where(np.isfinite(ratio), ratio, np.nan)
+            row[:, 1] = supports.friction_ratio
             row[:, 2] = supports.unilateral_violation
         if self._step % CONTACT_EVERY == 0:
             if data.ncon or self._contacts_shown:

@@ -116,7 +116,9 @@ def run_behavior(
             if output.saturated.any():
                 saturated_ticks += 1
             if output.supports is not None:
-                worst_friction = max(worst_friction, float(np.max(output.supports.friction_ratio)))
+                ratios = output.supports.friction_ratio
+                if not np.isnan(ratios).all():
+                    worst_friction = max(worst_friction, float(np.nanmax(ratios)))
                 unilateral_ticks += int(output.supports.unilateral_violation.any())
                 for index, task in enumerate(supports):
                     # The support's error is its displacement from where it stood at the start.
