@@ -211,13 +211,7 @@ def _compile_or_exit(path: Path, quiet: bool):
 
 def _print_warnings(compiled) -> None:
     for warning in compiled.warnings:
-        _say_error(f"{_where(compiled.path, warning)}warning: {warning.message}")
-
-
-def _where(path: Path, diagnostic) -> str:
-    location = diagnostic.location
-    prefix = f"{location}: " if location else f"{path}: "
-    return f"{prefix}{diagnostic.field}: " if diagnostic.field else prefix
+        _say_error(warning.format(str(compiled.path)))
 
 
 @app.command()
@@ -325,21 +319,12 @@ def _recording_path(behavior: Path, output: Path | None, overwrite: bool, suffix
 
 
 def _properties(compiled, controllers: list[str]) -> dict[str, str]:
-    from importlib.metadata import version
-
-    packages = {}
-    for package in ("pin", "mujoco", "rerun-sdk", "numpy"):
-        try:
-            packages[package] = version(package)
-        except Exception:
-            packages[package] = "unknown"
+    """The behavior file and the controllers; the `Recording` adds the package versions."""
     return {
         "behavior_file": str(compiled.path),
         "behavior_text": compiled.text,
         "behavior_sha256": hashlib.sha256(compiled.text.encode("utf-8")).hexdigest(),
         "controllers": ", ".join(controllers),
-        "wbcspec": __version__,
-        **{f"version_{name}": value for name, value in packages.items()},
     }
 
 
