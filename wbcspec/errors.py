@@ -106,6 +106,16 @@ class Diagnostic:
         return _single_line(": ".join(parts))
 
 
+def in_file_order(diagnostics: Iterable[Diagnostic]) -> list[Diagnostic]:
+    """The diagnostics by line and column; those without a position last (stable)."""
+
+    def key(diagnostic: Diagnostic) -> tuple[int, int, int]:
+        location = diagnostic.location
+        return (0, location.line, location.column) if location is not None else (1, 0, 0)
+
+    return sorted(diagnostics, key=key)
+
+
 class SpecError(WbcError):
     """A behavior file (or its YAML) is invalid.
 

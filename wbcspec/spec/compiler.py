@@ -24,7 +24,7 @@ from wbcspec.controller import (
     Level,
     PrioritizedController,
 )
-from wbcspec.errors import Diagnostic, SpecError, unknown_name_message
+from wbcspec.errors import Diagnostic, SpecError, in_file_order, unknown_name_message
 from wbcspec.robot import ObstacleGeometry, Robot, RobotError, load_robot
 from wbcspec.spec.schema import BehaviorFile, load_behavior_spec
 from wbcspec.spec.yaml_source import YamlDocument
@@ -812,7 +812,7 @@ def compile_behavior(path: Path | str) -> CompiledBehavior:
         errors.extend(error.diagnostics)
         levels, supports = [], []
     if errors:
-        raise SpecError(str(path), _sorted(errors))
+        raise SpecError(str(path), in_file_order(errors))
     rate = float(spec.rate)
     timestep = float(robot.mj_model.opt.timestep)
     substeps = round(1.0 / (rate * timestep))
@@ -853,14 +853,6 @@ def compile_behavior(path: Path | str) -> CompiledBehavior:
     compiled.summary, shadow_warnings = _summarize(controller, compiled)
     compiled.warnings.extend(shadow_warnings)
     return compiled
-
-
-def _sorted(diagnostics: list[Diagnostic]) -> list[Diagnostic]:
-    def key(diagnostic: Diagnostic):
-        location = diagnostic.location
-        return (0, location.line, location.column) if location else (1, 0, 0)
-
-    return sorted(diagnostics, key=key)
 
 
 def _own_rank(level: Level, state: RobotState, threshold: float) -> int:

@@ -44,6 +44,7 @@ from wbcspec.errors import (
     Diagnostic,
     SpecError,
     format_name_list,
+    in_file_order,
     nearest_names,
     quoted,
     unknown_name_message,
@@ -1095,17 +1096,8 @@ def load_behavior_spec(path: Path) -> tuple[BehaviorFile, YamlDocument]:
         spec = BehaviorFile.model_validate(document.data)
     except ValidationError as error:
         diagnostics = [_diagnostic(details, document) for details in error.errors()]
-        raise SpecError(document.file, _in_file_order(diagnostics)) from None
+        raise SpecError(document.file, in_file_order(diagnostics)) from None
     return spec, document
-
-
-def _in_file_order(diagnostics: list[Diagnostic]) -> list[Diagnostic]:
-    def key(diagnostic: Diagnostic) -> tuple[int, int]:
-        location = diagnostic.location
-        return (location.line, location.column) if location is not None else (0, 0)
-
-    # Stable: problems at the same place keep pydantic's order.
-    return sorted(diagnostics, key=key)
 
 
 def _diagnostic(details: ErrorDetails, document: YamlDocument) -> Diagnostic:

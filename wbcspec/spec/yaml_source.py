@@ -21,7 +21,7 @@ import yaml
 from yaml.events import AliasEvent
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
-from wbcspec.errors import Diagnostic, SourceLocation, SpecError, quoted
+from wbcspec.errors import Diagnostic, SourceLocation, SpecError, in_file_order, quoted
 
 __all__ = [
     "MAX_FILE_SIZE",
@@ -458,7 +458,7 @@ def load_yaml_source(path: Path) -> YamlDocument:
     if loader.problems_dropped:
         loader.report(None, (), f"{loader.problems_dropped} more problems not shown")
     if loader.problems:
-        raise SpecError(file, _sorted(loader.problems))
+        raise SpecError(file, in_file_order(loader.problems))
     if isinstance(data, dict):
         return YamlDocument(
             path=path,
@@ -500,12 +500,3 @@ def _compose(loader: _SpecLoader) -> Node | None:
     except RecursionError:
         loader.report(None, (), "the file is nested too deeply")
     return None
-
-
-def _sorted(problems: list[Diagnostic]) -> list[Diagnostic]:
-    def key(diagnostic: Diagnostic) -> tuple[int, int, int]:
-        if diagnostic.location is None:
-            return (1, 0, 0)  # positionless summaries go last
-        return (0, diagnostic.location.line, diagnostic.location.column)
-
-    return sorted(problems, key=key)
