@@ -7,6 +7,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from wbcspec.errors import SpecError
@@ -360,3 +361,32 @@ def test_every_behavior_type_has_a_builder() -> None:
     from wbcspec.spec.schema import BEHAVIOR_TYPES
 
     assert tuple(TASK_BUILDERS) == BEHAVIOR_TYPES
+
+
+def test_posture_of_all_joints_checks_its_values_against_the_robot(tmp_path) -> None:
+    # joints: all is resolved against the robot: a wrong count or name is located like the
+    # schema's errors for listed joints (it used to end in a TypeError).
+    path, lines, messages = refused(
+        tmp_path,
+        "  - {name: few, type: posture, priority: 0, target: {value: [0.3]}}\n"
+        "  - {name: typo, type: posture, priority: 1, target: {offset: {left_kne: 0.1}}}\n",
+    )
+    assert messages == [
+        f"{at(path, lines, 4, '[0.3]')}: behaviors.0.target.value: expected 29 values (one per "
+        "joint), got 1",
+        f"{at(path, lines, 5, '0.1}')}: behaviors.1.target.offset.left_kne: unknown joint "
+        "'left_kne' (did you mean 'left_knee', 'left_elbow' or 'left_ankle_roll'?)",
+    ]
+
+
+def test_sine_frequencies_per_named_joint(tmp_path) -> None:
+    # One frequency per amplitude entry, in the mapping's order (it used to fail to broadcast).
+    result = compiled(
+        tmp_path,
+        "  - {name: knees, type: posture, joints: [left_knee, right_knee, waist_yaw],\n"
+        "     priority: 0, target: {sine: {amplitude: {right_knee: 0.1, left_knee: 0.2},\n"
+        "     frequency: [1.0, 2.0], phase: [0.5, 0.0]}}}\n",
+    )
+    sine = result.build_controller().levels[0].tasks[0].target
+    np.testing.assert_allclose(sine.angular_frequency, 2 * np.pi * np.array([2.0, 1.0, 0.0]))
+    np.testing.assert_allclose(sine.phase, [0.0, 0.5, 0.0])

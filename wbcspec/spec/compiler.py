@@ -26,7 +26,7 @@ from wbcspec.controller import (
 )
 from wbcspec.errors import Diagnostic, SpecError, in_file_order, unknown_name_message
 from wbcspec.robot import ObstacleGeometry, Robot, RobotError, load_robot
-from wbcspec.spec.schema import BehaviorFile, load_behavior_spec
+from wbcspec.spec.schema import BehaviorFile, load_behavior_spec, posture_value_problems
 from wbcspec.spec.yaml_source import YamlDocument
 from wbcspec.state import RobotState
 from wbcspec.tasks import (
@@ -324,24 +324,27 @@ def _joints(behavior, context: _Context) -> list | None:
     return joints if len(joints) == len(behavior.joints) else None
 
 
-def _joint_vector(values, joints: list, context: _Context, what: str, fill: float | None):
-    """A posture vector from a list (in the joints' order) or a joint-name mapping."""
-    if isinstance(values, dict):
-        names = [joint.name for joint in joints]
-        vector = np.full(len(joints), np.nan if fill is None else fill)
-        for name, value in values.items():
-            if name not in names:
-                context.error("target", unknown_name_message("joint", name, names))
-                return None
-            vector[names.index(name)] = value
-        return vector
-    vector = np.asarray(values, dtype=float)
-    if vector.size == 1 and len(joints) > 1:
-        return np.full(len(joints), float(vector))
-    if vector.shape != (len(joints),):
-        context.error("target", f"{what} needs {len(joints)} numbers (one per joint)")
-        return None
+def _joint_vector(values, joints: list, fill: float | None) -> np.ndarray:
+    """A posture vector from a list (in the joints' order) or a joint-name mapping, whose sizes
+    and names `posture_value_problems` has checked; joints a mapping leaves out get ``fill``
+    (None: NaN, held at their start value)."""
+    if not isinstance(values, dict):
+        return np.asarray(values, dtype=float)
+    names = [joint.name for joint in joints]
+    vector = np.full(len(joints), np.nan if fill is None else fill)
+    for name, value in values.items():
+        vector[names.index(name)] = value
     return vector
+
+
+def _per_joint(values, amplitude, joints: list) -> np.ndarray:
+    """A sine's frequency or phase for every joint: one number for all, or one per amplitude
+    value, in the amplitude's order (its joint names when it is a mapping)."""
+    if not isinstance(values, list):
+        return np.full(len(joints), float(values))
+    if isinstance(amplitude, dict):
+        return _joint_vector(dict(zip(amplitude, values, strict=True)), joints, 0.0)
+    return np.asarray(values, dtype=float)
 
 
 class _PartialConstant(Constant):
@@ -359,8 +362,17 @@ def build_posture(behavior, context: _Context) -> Task | None:
         return None
     robot = context.robot
     target = behavior.target
+    if behavior.joints == "all":
+        # The schema checks the values of listed joints; here, all of the robot's.
+        problems = posture_value_problems(target, robot.joint_names)
+        for loc, message in problems:
+            context.errors.append(
+                _error(context.document, ("behaviors", context.index, *loc), message)
+            )
+        if problems:
+            return None
     kind = _target_kind(target)
-    trajectory: Trajectory | None
+    trajectory: Trajectory
     if kind == "keyframe":
         if target.keyframe not in robot.keyframe_names:
             context.errors.append(
@@ -374,36 +386,26 @@ def build_posture(behavior, context: _Context) -> Task | None:
         q, _ = robot.keyframe(target.keyframe)
         trajectory = Constant(q[[joint.q_index for joint in joints]])
     elif kind == "value":
-        value = _joint_vector(target.value, joints, context, "value", None)
-        if value is None:
-            return None
+        value = _joint_vector(target.value, joints, None)
         trajectory = _PartialConstant(value)
         _check_limits(value, joints, context, ("target", "value"), target.value)
     elif kind == "offset":
-        offset = _joint_vector(target.offset, joints, context, "offset", 0.0)
-        trajectory = None if offset is None else Constant(offset, relative=True)
+        trajectory = Constant(_joint_vector(target.offset, joints, 0.0), relative=True)
     elif kind == "sine":
         sine = target.sine
-        dim = len(joints)
-        amplitude = _joint_vector(sine.amplitude, joints, context, "amplitude", 0.0)
-        offset_values = getattr(target, "offset", None)
         offset = (
-            np.zeros(dim)
-            if offset_values is None
-            else _joint_vector(offset_values, joints, context, "offset", 0.0)
+            np.zeros(len(joints))
+            if target.offset is None
+            else _joint_vector(target.offset, joints, 0.0)
         )
-        frequency = np.broadcast_to(np.asarray(sine.frequency, dtype=float), (dim,))
-        phase = np.broadcast_to(np.asarray(sine.phase, dtype=float), (dim,))
-        if amplitude is None or offset is None:
-            return None
-        trajectory = Sine(amplitude, frequency, phase, offset)
+        trajectory = Sine(
+            _joint_vector(sine.amplitude, joints, 0.0),
+            _per_joint(sine.frequency, sine.amplitude, joints),
+            _per_joint(sine.phase, sine.amplitude, joints),
+            offset,
+        )
     elif kind == "waypoints":
-        values = [
-            _joint_vector(point.value, joints, context, "waypoint value", 0.0)
-            for point in target.waypoints
-        ]
-        if any(value is None for value in values):
-            return None
+        values = [_joint_vector(point.value, joints, 0.0) for point in target.waypoints]
         if not target.relative:
             for number, (value, point) in enumerate(zip(values, target.waypoints, strict=True)):
                 loc = ("target", "waypoints", number, "value")
@@ -413,8 +415,6 @@ def build_posture(behavior, context: _Context) -> Task | None:
         )
     else:
         trajectory = Hold()
-    if trajectory is None:
-        return None
     return PostureTask(
         behavior.name,
         [joint.q_index for joint in joints],
@@ -431,22 +431,17 @@ def _check_limits(values: np.ndarray, joints: list, context: _Context, loc: tupl
     Args:
         values: the target, one value per joint (NaN: not given).
         loc: location of the target's value node, below the behavior.
-        written: the value as written (a list, one number for all joints, or a name mapping),
-            to point at the offending entry.
+        written: the value as written (a list or a name mapping), to point at the offending
+            entry.
     """
     for position, (value, joint) in enumerate(zip(values, joints, strict=True)):
         if np.isnan(value) or joint.lower <= value <= joint.upper:
             continue
-        if isinstance(written, dict):
-            entry: tuple = (joint.name,)
-        elif isinstance(written, list) and len(written) == len(joints):
-            entry = (position,)
-        else:
-            entry = ()
+        entry = joint.name if isinstance(written, dict) else position
         context.errors.append(
             _error(
                 context.document,
-                ("behaviors", context.index, *loc, *entry),
+                ("behaviors", context.index, *loc, entry),
                 f"target {value:.3f} of joint '{joint.name}' is outside its limits "
                 f"[{joint.lower:.3f}, {joint.upper:.3f}]",
             )

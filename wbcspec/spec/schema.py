@@ -470,7 +470,8 @@ class _SineBase(_Model):
     )
 
     def _amplitude_size(self) -> int:
-        raise NotImplementedError
+        # Every subclass declares an `amplitude` list or mapping.
+        return len(self.amplitude)  # type: ignore[attr-defined]
 
     def _problems(self) -> list[Problem]:
         problems: list[Problem] = []
@@ -487,9 +488,6 @@ class VectorSine(_SineBase):
     """A sinusoid: amplitude * sin(2 pi frequency t + phase)."""
 
     amplitude: Vector = Field(description="Amplitude of each component.")
-
-    def _amplitude_size(self) -> int:
-        return len(self.amplitude)
 
 
 class VectorSineTarget(_Target):
@@ -560,9 +558,6 @@ class JointSine(_SineBase):
     amplitude: JointValues = Field(
         description="Amplitude [rad]: a list (one per joint) or joint name -> amplitude."
     )
-
-    def _amplitude_size(self) -> int:
-        return len(self.amplitude)
 
 
 class JointSineTarget(_Target):
@@ -872,6 +867,25 @@ def _joint_values_of(target: Any) -> list[tuple[YamlPath, Any]]:
     return []
 
 
+def posture_value_problems(target: Any, joint_names: Sequence[str]) -> list[Problem]:
+    """Sizes and joint names of a posture target's values, for the joints it controls.
+
+    The schema checks a behavior that lists its joints; the compiler checks ``joints: all``
+    against the robot's joints, with the same messages at the same places.
+    """
+    problems: list[Problem] = []
+    for loc, values in _joint_values_of(target):
+        if isinstance(values, list):
+            problems += _size_problem(loc, values, len(joint_names), "one per joint")
+            continue
+        problems += [
+            ((*loc, joint), unknown_name_message("joint", joint, joint_names))
+            for joint in values
+            if joint not in joint_names
+        ]
+    return problems
+
+
 class PostureBehavior(BehaviorBase):
     """Move joints to a target configuration."""
 
@@ -891,16 +905,7 @@ class PostureBehavior(BehaviorBase):
         if self.joints == "all":
             return problems  # the joint count is known only with the robot
         problems += _duplicates(self.joints, ("joints",), "joint")
-        for loc, values in _joint_values_of(self.target):
-            if isinstance(values, list):
-                problems += _size_problem(loc, values, len(self.joints), "one per joint")
-                continue
-            problems += [
-                ((*loc, joint), unknown_name_message("joint", joint, self.joints))
-                for joint in values
-                if joint not in self.joints
-            ]
-        return problems
+        return problems + posture_value_problems(self.target, self.joints)
 
 
 class JointLimitsBehavior(BehaviorBase):
