@@ -174,44 +174,27 @@ def _common(behavior) -> dict:
     return {"weight": behavior.weight, "schedule": schedule, **_gains(behavior)}
 
 
-def _vector_trajectory(target, dim: int, context: _Context) -> Trajectory | None:
-    """Trajectory of a vector target; None (after recording an error) when malformed."""
-    if target is None or target == "hold":
-        return Hold()
+def _vector_trajectory(target, dim: int) -> Trajectory:
+    """Trajectory of a vector target, whose sizes the schema has checked (a frequency or phase
+    may be one number for all components)."""
 
-    def vector(values, what: str) -> np.ndarray | None:
-        array = np.atleast_1d(np.asarray(values, dtype=float))
-        if array.size == 1 and dim > 1:
-            array = np.full(dim, float(array[0]))
-        if array.shape != (dim,):
-            context.error("target", f"{what} needs {dim} numbers, got {array.size}")
-            return None
-        return array
+    def vector(values) -> np.ndarray:
+        return np.broadcast_to(np.asarray(values, dtype=float), (dim,)).copy()
 
     kind = _target_kind(target)
     if kind == "value":
-        value = vector(target.value, "value")
-        return None if value is None else Constant(value)
+        return Constant(vector(target.value))
     if kind == "offset":
-        offset = vector(target.offset, "offset")
-        return None if offset is None else Constant(offset, relative=True)
+        return Constant(vector(target.offset), relative=True)
     if kind == "sine":
         sine = target.sine
-        amplitude = vector(sine.amplitude, "amplitude")
-        frequency = vector(sine.frequency, "frequency")
-        phase = vector(sine.phase, "phase")
-        offset = vector(getattr(target, "offset", None) or np.zeros(dim), "offset")
-        if amplitude is None or frequency is None or phase is None or offset is None:
-            return None
-        return Sine(amplitude, frequency, phase, offset)
+        offset = np.zeros(dim) if target.offset is None else vector(target.offset)
+        return Sine(vector(sine.amplitude), vector(sine.frequency), vector(sine.phase), offset)
     if kind == "waypoints":
-        values = [vector(point.value, "waypoint value") for point in target.waypoints]
-        if any(value is None for value in values):
-            return None
+        values = [vector(point.value) for point in target.waypoints]
         times = [point.time for point in target.waypoints]
         return MinimumJerk(times, values, relative=target.relative)
-    context.error("target", f"this behavior type takes no '{kind}' target")
-    return None
+    return Hold()
 
 
 def _target_kind(target) -> str:
@@ -230,25 +213,30 @@ def _frame(behavior, context: _Context) -> int | None:
         return None
 
 
-def _absolute_rotation(target) -> np.ndarray | None:
-    """Absolute orientation of a `value` target given as a w, x, y, z quaternion."""
-    w, x, y, z = (float(number) for number in target)
-    quaternion = pin.Quaternion(w, x, y, z)
-    quaternion.normalize()
-    return quaternion.matrix()
+def _rotation_target(behavior, dim: int) -> tuple[Trajectory, np.ndarray | None]:
+    """The trajectory of an orientation (dim 3) or pose (dim 6) behavior, and the absolute
+    orientation of a `value` target, whose last four numbers are a w, x, y, z quaternion (the
+    schema has checked and normalised it); a pose's position part is the trajectory's."""
+    target = behavior.target
+    if _target_kind(target) != "value":
+        return _vector_trajectory(target, dim), None
+    *position, w, x, y, z = (float(number) for number in target.value)
+    absolute = pin.Quaternion(w, x, y, z).matrix()
+    if not position:
+        return Hold(), absolute
+    return Constant(np.concatenate((position, np.zeros(3)))), absolute
 
 
 def build_position(behavior, context: _Context) -> Task | None:
     frame_id = _frame(behavior, context)
-    target = _vector_trajectory(behavior.target, len(behavior.axes), context)
-    if frame_id is None or target is None:
+    if frame_id is None:
         return None
     return PointTask(
         behavior.name,
         frame_id,
         np.asarray(behavior.point, dtype=float),
         behavior.axes,
-        target=target,
+        target=_vector_trajectory(behavior.target, len(behavior.axes)),
         **_common(behavior),
     )
 
@@ -257,17 +245,7 @@ def build_orientation(behavior, context: _Context) -> Task | None:
     frame_id = _frame(behavior, context)
     if frame_id is None:
         return None
-    absolute = None
-    if _target_kind(behavior.target) == "value":
-        if len(behavior.target.value) != 4:
-            context.error("target", "value needs a quaternion [w, x, y, z]")
-            return None
-        absolute = _absolute_rotation(behavior.target.value)
-        target: Trajectory | None = Hold()
-    else:
-        target = _vector_trajectory(behavior.target, 3, context)
-    if target is None:
-        return None
+    target, absolute = _rotation_target(behavior, 3)
     return OrientationTask(
         behavior.name, frame_id, absolute=absolute, target=target, **_common(behavior)
     )
@@ -277,18 +255,7 @@ def build_pose(behavior, context: _Context) -> Task | None:
     frame_id = _frame(behavior, context)
     if frame_id is None:
         return None
-    absolute = None
-    if _target_kind(behavior.target) == "value":
-        value = list(behavior.target.value)
-        if len(value) != 7:
-            context.error("target", "value needs [x, y, z, w, qx, qy, qz]")
-            return None
-        absolute = _absolute_rotation(value[3:])
-        target: Trajectory | None = Constant(np.concatenate((value[:3], np.zeros(3))))
-    else:
-        target = _vector_trajectory(behavior.target, 6, context)
-    if target is None:
-        return None
+    target, absolute = _rotation_target(behavior, 6)
     return PoseTask(
         behavior.name,
         frame_id,
@@ -300,9 +267,7 @@ def build_pose(behavior, context: _Context) -> Task | None:
 
 
 def build_com(behavior, context: _Context) -> Task | None:
-    target = _vector_trajectory(behavior.target, len(behavior.axes), context)
-    if target is None:
-        return None
+    target = _vector_trajectory(behavior.target, len(behavior.axes))
     return ComTask(behavior.name, behavior.axes, target=target, **_common(behavior))
 
 
