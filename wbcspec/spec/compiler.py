@@ -170,8 +170,12 @@ def _gains(behavior) -> dict[str, float]:
 
 
 def _common(behavior) -> dict:
-    schedule = Schedule(behavior.start, behavior.stop, behavior.blend)
-    return {"weight": behavior.weight, "schedule": schedule, **_gains(behavior)}
+    """Weight and schedule of every behavior, and its gains unless it has none (effort)."""
+    common = {
+        "weight": behavior.weight,
+        "schedule": Schedule(behavior.start, behavior.stop, behavior.blend),
+    }
+    return common if behavior.gains is None else {**common, **_gains(behavior)}
 
 
 def _vector_trajectory(target, dim: int) -> Trajectory:
@@ -439,18 +443,7 @@ def build_obstacle(behavior, context: _Context) -> Task | None:
             context.errors.append(
                 _error(context.document, loc, unknown_name_message("body", body, robot.body_names))
             )
-    obstacle_names = [obstacle.name for obstacle in robot.obstacles]
-    for position, obstacle in enumerate(behavior.obstacles):
-        if obstacle not in obstacle_names:
-            ok = False
-            loc = ("behaviors", context.index, "obstacles", position)
-            context.errors.append(
-                _error(
-                    context.document,
-                    loc,
-                    unknown_name_message("obstacle", obstacle, obstacle_names),
-                )
-            )
+    # Obstacle names are the file's own: the schema has checked them.
     if not ok:
         return None
     return ObstacleTask(
@@ -464,14 +457,9 @@ def build_obstacle(behavior, context: _Context) -> Task | None:
 
 
 def build_effort(behavior, context: _Context) -> Task | None:
-    schedule = Schedule(behavior.start, behavior.stop, behavior.blend)
+    # Effort has no feedback: gains given in the file are ignored.
     return EffortTask(
-        behavior.name,
-        context.robot.nv,
-        stiffness=0.0,
-        damping=0.0,
-        weight=behavior.weight,
-        schedule=schedule,
+        behavior.name, context.robot.nv, **{**_common(behavior), "stiffness": 0.0, "damping": 0.0}
     )
 
 
