@@ -65,6 +65,7 @@ def test_joint_limit_row_enters_without_a_torque_step(tmp_path, joints):
     the torque changes little from tick to tick and the elbow stops near the margin's edge, also
     when the barrier guards every joint and its other rows are idle."""
     text = (BEHAVIORS / "examples/elbow_at_limit.yaml").read_text()
+    assert text.count("joints: [left_elbow]") == 1, "the example no longer guards the elbow alone"
     text = text.replace("joints: [left_elbow]", f"joints: {joints}".replace("'", ""))
     path = tmp_path / "elbow_at_limit.yaml"
     path.write_text(text.replace("../../schema", str(BEHAVIORS.parent / "schema")))

@@ -16,5 +16,7 @@ def test_python_examples_run(monkeypatch, capsys) -> None:
     for block in blocks:
         exec(compile(block, "README.md", "exec"), {})
     # The example prints the held hand's error (a few µm) and the hand level's rank.
-    printed = capsys.readouterr().out.split()
+    printed = capsys.readouterr().out.replace("[", " ").replace("]", " ").split()
     assert printed[-1] == "3"
+    error = [float(number) for number in printed[-4:-1]]
+    assert 0.0 < max(abs(number) for number in error) < 1e-4, error

@@ -315,8 +315,21 @@ def test_markers_and_metadata(robot: Robot, tmp_path: Path) -> None:
     assert levels == [0, 1]
 
 
+def views(container) -> list:
+    """The views of a blueprint container, depth first."""
+    found = []
+    for item in container.contents:
+        found += views(item) if hasattr(item, "kind") else [item]
+    return found
+
+
 def test_blueprint_and_arguments(tmp_path: Path) -> None:
-    assert default_blueprint(["a", "b"]) is not None
+    # Every view of a two-run blueprint shows both runs.
+    shown = views(default_blueprint(["a", "b"]).root_container)
+    assert [view.name for view in shown] == ["world", "behaviors", "levels and supports", "torques"]
+    for view in shown:
+        roots = {expression.split("/")[1] for expression in view.contents}
+        assert roots == {"a", "b"}, (view.name, view.contents)
     with pytest.raises(ValueError):
         Recording(None)
 

@@ -9,6 +9,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+import jsonschema
 import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings
@@ -434,7 +435,6 @@ def test_every_field_is_described() -> None:
 
 @pytest.mark.parametrize("path", GOOD_FILES, ids=lambda path: path.name)
 def test_json_schema_accepts_good_files(path: Path) -> None:
-    jsonschema = pytest.importorskip("jsonschema")
     # Read as YAML 1.2, like editors do (plain PyYAML would read `1e3` as a string).
     data = load_yaml_source(path).data
     jsonschema.validate(data, behavior_json_schema())
@@ -457,7 +457,6 @@ SCHEMA_DETECTABLE = [
 
 @pytest.mark.parametrize("name", SCHEMA_DETECTABLE)
 def test_json_schema_rejects_bad_files(name: str) -> None:
-    jsonschema = pytest.importorskip("jsonschema")
     data = load_yaml_source(BAD / name).data
     with pytest.raises(jsonschema.ValidationError):
         jsonschema.validate(data, behavior_json_schema())
