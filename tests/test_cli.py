@@ -6,6 +6,7 @@ Every test runs with its own temporary folder as working directory, so the defau
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 from pathlib import Path
@@ -15,7 +16,7 @@ import yaml
 from rerun.chunk import RrdReader
 from typer.testing import CliRunner
 
-from wbcspec import cli
+from wbcspec import __version__, cli
 from wbcspec import recording as recording_module
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -497,3 +498,33 @@ def test_a_standing_run_reports_its_support_wrenches(in_tmp_dir: Path) -> None:
     line = next(line for line in result.stdout.splitlines() if "friction-cone ratio" in line)
     assert f"{supports['max_friction_ratio']:.3g}" in line
     assert f"ticks pulling on the floor {supports['unilateral_violation_ticks']}" in line
+
+
+def test_a_recording_carries_the_file_and_the_versions(in_tmp_dir: Path) -> None:
+    result = wbc("run", ELBOW, "--duration", "0.01", "-o", "p.rrd", "--quiet")
+    assert result.exit_code == 0, result.output
+    (batch,) = [
+        chunk.to_record_batch()
+        for chunk in RrdReader(in_tmp_dir / "p.rrd").stream().to_chunks()
+        if chunk.entity_path == "/__properties/wbcspec"
+    ]
+    properties = {name: batch.column(name).to_pylist()[0][0] for name in batch.schema.names[1:]}
+    text = ELBOW.read_text(encoding="utf-8")
+    assert properties["behavior_text"] == text
+    assert properties["behavior_sha256"] == hashlib.sha256(text.encode("utf-8")).hexdigest()
+    assert properties["controllers"] == "dynamically_consistent"
+    assert properties["version.wbcspec"] == __version__
+    assert {"version.pin", "version.mujoco", "version.rerun-sdk"} <= set(properties)
+
+
+def test_compare_controllers_on_a_standing_robot(in_tmp_dir: Path) -> None:
+    balance = str(ROOT / "behaviors" / "standing" / "balance.yaml")
+    result = wbc(
+        "compare", "controllers", balance, "--duration", "0.05", "--no-record", "--json", "c.json"
+    )
+    assert result.exit_code == 0, result.output
+    runs = json.loads((in_tmp_dir / "c.json").read_text())["controllers"]
+    assert list(runs) == list(CONTROLLERS)
+    for metrics in runs.values():
+        assert metrics["base"] == "floating" and not metrics["fell"]
+        assert metrics["supports"]["unilateral_violation_ticks"] == 0

@@ -376,3 +376,18 @@ def test_a_force_off_the_centre_of_mass_comes_with_its_moment(humanoid_floating)
     assert np.linalg.norm(data.xfrc_applied[body, 3:]) > 1.0
     simulator.clear_wrenches()
     assert not data.xfrc_applied.any()
+
+
+def test_the_same_push_tips_over_the_narrow_stance(tmp_path):
+    """From the `stand` keyframe's 18 cm stance the push of push.yaml is too much: the run says
+    the robot fell, after the push began (so `fell` can be true, and the wide stance matters)."""
+    text = (STANDING / "push.yaml").read_text()
+    stance = text[text.index("  base_position:") : text.index("pushes:")]
+    assert "left_hip_roll: 0.15" in stance
+    path = tmp_path / "push_narrow.yaml"
+    path.write_text(text.replace(stance, "").replace("../../schema", str(ROOT / "schema")))
+    compiled = compile_behavior(path)
+    (push,) = compiled.pushes
+    metrics = run_behavior(compiled).metrics
+    assert metrics["fell"] is True
+    assert metrics["fell_at_s"] > push.start

@@ -390,3 +390,17 @@ def test_sine_frequencies_per_named_joint(tmp_path) -> None:
     sine = result.build_controller().levels[0].tasks[0].target
     np.testing.assert_allclose(sine.angular_frequency, 2 * np.pi * np.array([2.0, 1.0, 0.0]))
     np.testing.assert_allclose(sine.phase, [0.0, 0.5, 0.0])
+
+
+def test_a_robot_file_that_does_not_exist_is_refused_at_its_line(tmp_path) -> None:
+    path = tmp_path / "case.yaml"
+    path.write_text(
+        "name: case\nduration: 1\nrobot: models/missing.xml\nbehaviors:\n"
+        "  - {name: hand, type: position, frame: left_hand, priority: 0}\n",
+        encoding="utf-8",
+    )
+    with pytest.raises(SpecError) as caught:
+        compile_behavior(path)
+    assert str(caught.value).splitlines() == [
+        f"{path}:3:8: robot: robot file not found: models/missing.xml"
+    ]
