@@ -402,5 +402,5 @@ def test_a_robot_file_that_does_not_exist_is_refused_at_its_line(tmp_path) -> No
     with pytest.raises(SpecError) as caught:
         compile_behavior(path)
     assert str(caught.value).splitlines() == [
-        f"{path}:3:8: robot: robot file not found: models/missing.xml"
+        f"{path}:3:8: robot: robot file not found: {tmp_path / 'models' / 'missing.xml'}"
     ]
