@@ -724,10 +724,19 @@ class BehaviorBase(_Model):
         default=0.2, description="Duration of the smooth fade in (and out) [s]."
     )
 
+    # Where a `value` target of the type holds a w, x, y, z quaternion (None: it holds none).
+    QUATERNION_AT: ClassVar[int | None] = None
+
     @property
     def unit(self) -> str:
         """Unit of the behavior's task quantity, for plots and messages."""
         return self.UNIT
+
+    def _target_layout(self) -> tuple[int, str, int, str] | None:
+        """A vector target's sizes and their meanings: (value, value meaning, motion, motion
+        meaning), the motion being offsets, sine amplitudes and waypoints; None: no vector
+        target."""
+        return None
 
     def _problems(self) -> list[Problem]:
         problems = super()._problems()
@@ -735,11 +744,26 @@ class BehaviorBase(_Model):
             problems.append(
                 (("stop",), f"must be after start ({self.start:g} s), got {self.stop:g} s")
             )
-        return problems
+        layout = self._target_layout()
+        if layout is None:
+            return problems
+        value_size, value_meaning, motion_size, motion_meaning = layout
+        problems += _vector_target_problems(
+            self.target,
+            value_size=value_size,
+            value_meaning=value_meaning,
+            motion_size=motion_size,
+            motion_meaning=motion_meaning,
+        )
+        if problems or self.QUATERNION_AT is None:
+            return problems
+        return _normalise_target_quaternion(self.target, first=self.QUATERNION_AT)
 
 
-def _axes_meaning(axes: str) -> str:
-    return "one per axis" if len(axes) == 1 else f"one per axis in {quoted(axes)}"
+def _axes_layout(axes: str) -> tuple[int, str, int, str]:
+    """Values and motions of selected world axes: one number per axis."""
+    meaning = "one per axis" if len(axes) == 1 else f"one per axis in {quoted(axes)}"
+    return len(axes), meaning, len(axes), meaning
 
 
 class PositionBehavior(BehaviorBase):
@@ -756,15 +780,8 @@ class PositionBehavior(BehaviorBase):
         default="hold", description="Target position [m] of the controlled axes."
     )
 
-    def _problems(self) -> list[Problem]:
-        meaning = _axes_meaning(self.axes)
-        return super()._problems() + _vector_target_problems(
-            self.target,
-            value_size=len(self.axes),
-            value_meaning=meaning,
-            motion_size=len(self.axes),
-            motion_meaning=meaning,
-        )
+    def _target_layout(self) -> tuple[int, str, int, str]:
+        return _axes_layout(self.axes)
 
 
 def _normalise_target_quaternion(target: Any, first: int) -> list[Problem]:
@@ -790,15 +807,10 @@ class OrientationBehavior(BehaviorBase):
         "amplitudes and waypoints are rotation vectors [rad] in world axes.",
     )
 
-    def _problems(self) -> list[Problem]:
-        problems = super()._problems() + _vector_target_problems(
-            self.target,
-            value_size=4,
-            value_meaning="a quaternion [w, x, y, z]",
-            motion_size=3,
-            motion_meaning="a rotation vector [rad]",
-        )
-        return problems or _normalise_target_quaternion(self.target, first=0)
+    QUATERNION_AT: ClassVar[int | None] = 0
+
+    def _target_layout(self) -> tuple[int, str, int, str]:
+        return 4, "a quaternion [w, x, y, z]", 3, "a rotation vector [rad]"
 
 
 class PoseBehavior(BehaviorBase):
@@ -816,15 +828,10 @@ class PoseBehavior(BehaviorBase):
         "and waypoints are 6-vectors: position [m] then rotation vector [rad].",
     )
 
-    def _problems(self) -> list[Problem]:
-        problems = super()._problems() + _vector_target_problems(
-            self.target,
-            value_size=7,
-            value_meaning="[x, y, z, w, qx, qy, qz]",
-            motion_size=6,
-            motion_meaning="position then rotation vector",
-        )
-        return problems or _normalise_target_quaternion(self.target, first=3)
+    QUATERNION_AT: ClassVar[int | None] = 3
+
+    def _target_layout(self) -> tuple[int, str, int, str]:
+        return 7, "[x, y, z, w, qx, qy, qz]", 6, "position then rotation vector"
 
 
 class ComBehavior(BehaviorBase):
@@ -837,15 +844,8 @@ class ComBehavior(BehaviorBase):
         default="hold", description="Target position [m] of the controlled axes."
     )
 
-    def _problems(self) -> list[Problem]:
-        meaning = _axes_meaning(self.axes)
-        return super()._problems() + _vector_target_problems(
-            self.target,
-            value_size=len(self.axes),
-            value_meaning=meaning,
-            motion_size=len(self.axes),
-            motion_meaning=meaning,
-        )
+    def _target_layout(self) -> tuple[int, str, int, str]:
+        return _axes_layout(self.axes)
 
 
 def _joint_values_of(target: Any) -> list[tuple[YamlPath, Any]]:
