@@ -444,71 +444,39 @@ class RunRecorder:
             path = f"{self._body_paths[int(m.geom_bodyid[geom])]}/{_part(name)}"
             pose = rr.Transform3D(translation=m.geom_pos[geom], quaternion=_xyzw(m.geom_quat[geom]))
             log(path, pose, shape, static=True)
-        # Series styles, once.
+        # Styles, once: a name per series, a colour and size per marker entity.
+        root, label = self.root, self._label
+
+        def series(path: str, name: str, visible: bool = True) -> None:
+            style = rr.SeriesLines(names=f"{label}{name}", visible_series=[visible])
+            log(path, style, static=True)
+
+        def markers(path: str, archetype, color, radius: float) -> None:
+            log(path, archetype.from_fields(colors=color, radii=radius), static=True)
+
         for slot in self.tasks:
-            base = f"{self.root}/behaviors/{_part(slot.meta.name)}"
-            unit = f" [{slot.meta.unit}]" if slot.meta.unit else ""
-            log(
-                f"{base}/error",
-                rr.SeriesLines(names=f"{self._label}{slot.meta.name} |e|{unit}"),
-                static=True,
-            )
-            log(
-                f"{base}/potential",
-                rr.SeriesLines(names=f"{self._label}{slot.meta.name} U", visible_series=[False]),
-                static=True,
-            )
-            if slot.meta.type_name in POINT_TYPES and slot.meta.dim >= 3:
-                log(
-                    f"{base}/target",
-                    rr.Points3D.from_fields(colors=_TARGET_COLOR, radii=0.015),
-                    static=True,
-                )
-                log(
-                    f"{base}/current",
-                    rr.Points3D.from_fields(colors=_CURRENT_COLOR, radii=0.012),
-                    static=True,
-                )
+            meta = slot.meta
+            base = f"{root}/behaviors/{_part(meta.name)}"
+            unit = f" [{meta.unit}]" if meta.unit else ""
+            series(f"{base}/error", f"{meta.name} |e|{unit}")
+            series(f"{base}/potential", f"{meta.name} U", visible=False)
+            if meta.type_name in POINT_TYPES and meta.dim >= 3:
+                markers(f"{base}/target", rr.Points3D, _TARGET_COLOR, 0.015)
+                markers(f"{base}/current", rr.Points3D, _CURRENT_COLOR, 0.012)
         for joint, _ in self._joints:
-            log(
-                f"{self.root}/torques/{_part(joint)}",
-                rr.SeriesLines(names=f"{self._label}{joint}"),
-                static=True,
-            )
-        log(
-            f"{self.root}/saturation",
-            rr.SeriesLines(names=f"{self._label}saturated joints"),
-            static=True,
-        )
+            series(f"{root}/torques/{_part(joint)}", joint)
+        series(f"{root}/saturation", "saturated joints")
         for priority in self.levels:
-            base = f"{self.root}/levels/{_part(str(priority))}"
             for quantity in ("rank", "dropped", "min_singular_value"):
-                log(
-                    f"{base}/{quantity}",
-                    rr.SeriesLines(names=f"{self._label}level {priority} {quantity}"),
-                    static=True,
+                series(
+                    f"{root}/levels/{_part(str(priority))}/{quantity}",
+                    f"level {priority} {quantity}",
                 )
-        log(
-            f"{self.root}/contacts",
-            rr.Arrows3D.from_fields(colors=_CONTACT_COLOR, radii=0.004),
-            static=True,
-        )
-        log(
-            f"{self.root}/pushes",
-            rr.Arrows3D.from_fields(colors=_PUSH_COLOR, radii=0.012),
-            static=True,
-        )
+        markers(f"{root}/contacts", rr.Arrows3D, _CONTACT_COLOR, 0.004)
+        markers(f"{root}/pushes", rr.Arrows3D, _PUSH_COLOR, 0.012)
         if self._floating:
-            log(
-                f"{self.root}/support/polygon",
-                rr.LineStrips3D.from_fields(colors=_SUPPORT_COLOR, radii=0.004),
-                static=True,
-            )
-            log(
-                f"{self.root}/support/com",
-                rr.Points3D.from_fields(colors=_SUPPORT_COLOR, radii=0.02),
-                static=True,
-            )
+            markers(f"{root}/support/polygon", rr.LineStrips3D, _SUPPORT_COLOR, 0.004)
+            markers(f"{root}/support/com", rr.Points3D, _SUPPORT_COLOR, 0.02)
 
     # --- per step ---------------------------------------------------------------------------
 
