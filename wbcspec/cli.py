@@ -25,6 +25,7 @@ from typer.core import TyperGroup
 
 from wbcspec import __version__
 from wbcspec.errors import SpecError, WbcError
+from wbcspec.units import display_scale, display_unit
 
 
 class _OneLineErrors(TyperGroup):
@@ -376,7 +377,7 @@ def _simulate(compiled, controller: str, duration, recording, prefix: str, quiet
 def _error_text(value: float | None, unit: str) -> str:
     if value is None:
         return "-"
-    return f"{value * 1000.0:.3g}" if unit == "m" else f"{value:.3g}"
+    return f"{value * display_scale(unit):.3g}"
 
 
 def _summary_table(results: dict) -> Table:
@@ -398,7 +399,7 @@ def _summary_table(results: dict) -> Table:
         column.justify = "right"
     first = results[names[0]].metrics["behaviors"]
     for index, behavior in enumerate(first):
-        unit = "mm" if behavior["unit"] == "m" else behavior["unit"]
+        unit = display_unit(behavior["unit"])
         for row, name in enumerate(names):
             entry = results[name].metrics["behaviors"][index]
             cells = [

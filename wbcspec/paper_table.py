@@ -19,6 +19,8 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from wbcspec.units import display_scale, display_unit
+
 BEGIN = "<!-- paper-table: written by `make figures` from docs/figures/*.json -->"
 END = "<!-- /paper-table -->"
 CONTROLLERS = ("dynamically_consistent", "non_dynamically_consistent")
@@ -73,7 +75,7 @@ ROWS = (
 
 def _number(value: float, unit: str) -> str:
     # Lengths in mm with three significant digits; angles in rad to the mrad.
-    return f"{value * 1000.0:.3g}" if unit == "m" else f"{value:.3f}"
+    return f"{value * display_scale(unit):.3g}" if unit == "m" else f"{value:.3f}"
 
 
 def _cell(metrics: dict, row: Row) -> str:
@@ -91,7 +93,7 @@ def _cell(metrics: dict, row: Row) -> str:
             )
         else:
             values.append(_number(behavior[f"{row.measure}_error"], unit))
-    return " / ".join(values) + (" mm" if unit == "m" else f" {unit}")
+    return " / ".join(values) + f" {display_unit(unit)}"
 
 
 def load_figures(folder: Path) -> dict[str, dict]:

@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+from wbcspec.units import display_scale, display_unit
+
 
 def plot_errors(compiled, results: dict, path: Path) -> None:
     """One panel per behavior, one curve per controller; written as a PNG.
@@ -30,8 +32,10 @@ def plot_errors(compiled, results: dict, path: Path) -> None:
         for name in names:
             result = results[name]
             series = result.behaviors[row]
-            axis.plot(result.times, np.array(series.errors) * _scale(series.unit), label=name)
-        axis.set_ylabel(f"{behavior.name}\nerror [{_display_unit(behavior.unit)}]")
+            axis.plot(
+                result.times, np.array(series.errors) * display_scale(series.unit), label=name
+            )
+        axis.set_ylabel(f"{behavior.name}\nerror [{display_unit(behavior.unit)}]")
         axis.grid(True, alpha=0.3)
     axes[0, 0].legend(loc="upper right")
     axes[-1, 0].set_xlabel("time [s]")
@@ -40,11 +44,3 @@ def plot_errors(compiled, results: dict, path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     figure.savefig(path, dpi=80)
     plt.close(figure)
-
-
-def _scale(unit: str) -> float:
-    return 1000.0 if unit == "m" else 1.0
-
-
-def _display_unit(unit: str) -> str:
-    return "mm" if unit == "m" else unit
