@@ -9,6 +9,7 @@ import pinocchio as pin
 
 from wbcspec.controller import Level, PrioritizedController
 from wbcspec.robot import BaseType, load_robot
+from wbcspec.spec.compiler import DEFAULT_CONTACTS
 from wbcspec.state import RobotState
 from wbcspec.tasks import ComTask, PointTask, PoseTask, PostureTask
 from wbcspec.trajectories import Hold
@@ -37,7 +38,7 @@ def benchmark_tick(base: BaseType = "fixed", ticks: int = 3000, seed: int = 0) -
     robot = load_robot("humanoid", base)
     rng = np.random.default_rng(seed)
     q, v = robot.keyframe("stand")
-    joints = [joint for joint in robot.joints]
+    joints = list(robot.joints)
     q_joint = [joint.q_index for joint in joints]
     q[q_joint] += rng.uniform(-0.1, 0.1, len(joints))
     v = rng.uniform(-0.5, 0.5, robot.nv)
@@ -68,7 +69,7 @@ def benchmark_tick(base: BaseType = "fixed", ticks: int = 3000, seed: int = 0) -
     if robot.floating:
         supports = [
             PoseTask(f"support/{foot}", robot.frame_id(foot), target=Hold(), **gains)
-            for foot in ("left_foot", "right_foot")
+            for foot in DEFAULT_CONTACTS
         ]
     controller = PrioritizedController(robot, levels, supports=supports)
     state = RobotState(robot)

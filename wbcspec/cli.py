@@ -239,7 +239,9 @@ def check(
         )
         table = Table("priority", "behaviors", "dim", "rank", "shadowed")
         if compiled.robot.floating:
-            supports = spec.contacts if spec.contacts is not None else ["left_foot", "right_foot"]
+            from wbcspec.spec.compiler import DEFAULT_CONTACTS
+
+            supports = spec.contacts if spec.contacts is not None else DEFAULT_CONTACTS
             table.add_row("supports", ", ".join(supports), str(6 * len(supports)), "-", "-")
         for row in compiled.summary:
             table.add_row(

@@ -463,6 +463,9 @@ def build_effort(behavior, context: _Context) -> Task | None:
     )
 
 
+# The supports of a floating base whose file names no `contacts`.
+DEFAULT_CONTACTS = ("left_foot", "right_foot")
+
 TASK_BUILDERS: dict[str, Callable[[object, _Context], Task | None]] = {
     "position": build_position,
     "orientation": build_orientation,
@@ -505,7 +508,7 @@ def _build_supports(
                 )
             )
         return []
-    names = spec.contacts if spec.contacts is not None else ["left_foot", "right_foot"]
+    names = spec.contacts if spec.contacts is not None else DEFAULT_CONTACTS
     supports = []
     for position, name in enumerate(names):
         try:
@@ -869,6 +872,7 @@ def _summarize(
 
 
 __all__ = [
+    "DEFAULT_CONTACTS",
     "TASK_BUILDERS",
     "CompiledBehavior",
     "LevelSummary",
