@@ -763,9 +763,11 @@ def convex_hull_2d(points: np.ndarray) -> np.ndarray:
     Repeated points and points within `HULL_TOLERANCE` of an edge are dropped; fewer than three
     distinct points come back as they are (a point or a segment).
     """
-    unique = np.unique(np.asarray(points, dtype=float).reshape(-1, 2), axis=0)
+    # Sorted distinct points as tuples: for the few contacts of a tick, a fraction of the cost of
+    # np.unique(axis=0), and what the chains below index.
+    unique = sorted(set(map(tuple, np.asarray(points, dtype=float).reshape(-1, 2).tolist())))
     if len(unique) < 3:
-        return unique
+        return np.array(unique, dtype=float).reshape(-1, 2)
 
     def keeps(o, corner, point) -> bool:
         # (corner − o) x (point − o) is the corner's distance to the right of o → point (outside
