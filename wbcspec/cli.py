@@ -358,17 +358,19 @@ def _simulate(compiled, controller: str, duration, recording, prefix: str, quiet
 
     observer = None
     recorder = None
+    # Built once: the recorder is set up for the very behaviors the run evaluates.
+    built = compiled.build_controller(controller)
     if recording is not None:
         from wbcspec.recording import controller_metadata
 
-        tasks, levels = controller_metadata(compiled.build_controller(controller))
+        tasks, levels = controller_metadata(built)
         recorder = recording.run(prefix, compiled.robot, tasks, levels)
 
         def observer(now: float, simulator, output) -> None:
             recorder.log_step(now, simulator.data, output)
 
     progress = None if quiet else _Progress(controller)
-    result = run_behavior(compiled, controller, duration, observer=observer, progress=progress)
+    result = run_behavior(compiled, built, duration, observer=observer, progress=progress)
     if recorder is not None:
         recorder.flush()
     if progress is not None:

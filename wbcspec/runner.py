@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from wbcspec.controller import ControllerName, ControlOutput, Stack
+from wbcspec.controller import ControllerName, ControlOutput, PrioritizedController, Stack
 from wbcspec.simulator import Simulator
 from wbcspec.spec.compiler import CompiledBehavior, Push, support_bodies
 
@@ -51,7 +51,7 @@ StepObserver = Callable[[float, Simulator, ControlOutput], None]
 
 def run_behavior(
     compiled: CompiledBehavior,
-    controller: ControllerName | None = None,
+    controller: ControllerName | PrioritizedController | None = None,
     duration: float | None = None,
     observer: StepObserver | None = None,
     progress: Callable[[float, float], None] | None = None,
@@ -60,7 +60,8 @@ def run_behavior(
 
     Args:
         compiled: the compiled behavior file.
-        controller: controller name, default the file's.
+        controller: controller name (default the file's), or a controller already built from
+            this file (one whose behaviors a recorder was set up for).
         duration: simulated time [s], default the file's.
         observer: called after every tick with (time, simulator, output), before stepping
             (the recorder).
@@ -71,8 +72,10 @@ def run_behavior(
         what it simulated.
     """
     robot = compiled.robot
-    controller_name = controller or compiled.spec.controller
-    stack = Stack(robot, compiled.build_controller(controller_name))
+    if not isinstance(controller, PrioritizedController):
+        controller = compiled.build_controller(controller or compiled.spec.controller)
+    controller_name = controller.controller
+    stack = Stack(robot, controller)
     substeps = round(compiled.control_dt / robot.mj_model.opt.timestep)
     simulator = Simulator(robot, substeps=substeps)
     simulator.reset(compiled.initial_q, compiled.initial_v)
