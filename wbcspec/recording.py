@@ -404,8 +404,7 @@ class RunRecorder:
         self._markers: dict[str, tuple[list[float], list[np.ndarray]]] = {}
         # Support polygon and CoM projection (floating base), sampled with the contacts.
         self._floating = robot.floating
-        static_geoms = m.body_weldid[m.geom_bodyid] == 0
-        self._static_geoms = static_geoms
+        self._static_geoms = robot.static_geoms
         self._support_times: list[float] = []
         self._support_polygons: list[np.ndarray] = []
         self._com_points: list[np.ndarray] = []

@@ -133,6 +133,12 @@ class Robot:
         return self.base == "floating"
 
     @property
+    def static_geoms(self) -> np.ndarray:
+        """Per MuJoCo geom, whether it is fixed to the world (floor, obstacles, a welded base)."""
+        model = self.mj_model
+        return model.body_weldid[model.geom_bodyid] == 0
+
+    @property
     def joint_names(self) -> list[str]:
         return [joint.name for joint in self.joints]
 

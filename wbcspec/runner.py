@@ -199,10 +199,8 @@ class _GroundContacts:
     """Detects a floating robot touching the ground with anything but its supports."""
 
     def __init__(self, robot, support_body_ids: list[int]) -> None:
-        model = robot.mj_model
-        body_of_geom = model.geom_bodyid
-        static = model.body_weldid[body_of_geom] == 0
-        on_support = np.isin(body_of_geom, support_body_ids)
+        static = robot.static_geoms
+        on_support = np.isin(robot.mj_model.geom_bodyid, support_body_ids)
         self._static = static
         self._other_robot_geom = ~static & ~on_support
 

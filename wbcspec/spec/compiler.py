@@ -547,12 +547,8 @@ def _colliding_geoms(model, body: int) -> list[int]:
 def _has_ground(robot: Robot) -> bool:
     """Whether some geom fixed to the world can collide with some geom of the robot."""
     model = robot.mj_model
-    static = [
-        geom for geom in range(model.ngeom) if model.body_weldid[model.geom_bodyid[geom]] == 0
-    ]
-    moving = [
-        geom for geom in range(model.ngeom) if model.body_weldid[model.geom_bodyid[geom]] != 0
-    ]
+    static = np.flatnonzero(robot.static_geoms).tolist()
+    moving = np.flatnonzero(~robot.static_geoms).tolist()
     return any(
         (model.geom_contype[a] & model.geom_conaffinity[b])
         or (model.geom_contype[b] & model.geom_conaffinity[a])
