@@ -155,7 +155,6 @@ def _error(document: YamlDocument, loc: tuple, message: str) -> Diagnostic:
 class _Context:
     robot: Robot
     document: YamlDocument
-    path: Path
     index: int
     errors: list[Diagnostic]
 
@@ -484,7 +483,7 @@ def _build_stack(
     errors: list[Diagnostic] = []
     by_priority: dict[int, list[Task]] = {}
     for index, behavior in enumerate(spec.behaviors):
-        context = _Context(robot, document, path, index, errors)
+        context = _Context(robot, document, index, errors)
         task = TASK_BUILDERS[behavior.type](behavior, context)
         if task is not None:
             by_priority.setdefault(behavior.priority, []).append(task)
