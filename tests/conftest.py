@@ -83,6 +83,20 @@ class Helpers:
         v = speed * rng.normal(size=robot.nv)
         return q, v
 
+    @staticmethod
+    def left_hand(robot: Robot, target=None, stiffness: float = 400.0, damping: float = 40.0):
+        """The tests' usual task: a position task named "hand" on the left hand site."""
+        from wbcspec.tasks import PointTask
+        from wbcspec.trajectories import Hold
+
+        return PointTask(
+            "hand",
+            robot.frame_id("left_hand"),
+            stiffness=stiffness,
+            damping=damping,
+            target=Hold() if target is None else target,
+        )
+
     @classmethod
     def hands_com_posture_levels(cls, robot: Robot) -> list:
         """The benchmark's four levels: left hand, right hand, CoM, posture over all joints."""

@@ -381,9 +381,7 @@ def test_random_stacks_stay_finite_and_slow(humanoid_fixed, helpers, seed):
 def run_elbow_oscillation(robot, helpers, controller, seconds=4.0):
     """Level 0 hand held, level 1 elbow oscillating along y, level 2 posture held."""
     q_indices, v_indices = helpers.joint_indices(robot)
-    hand = PointTask(
-        "hand", robot.frame_id("left_hand"), stiffness=400.0, damping=40.0, target=Hold()
-    )
+    hand = helpers.left_hand(robot)
     elbow = PointTask(
         "elbow",
         robot.frame_id("left_elbow"),
@@ -439,9 +437,7 @@ def run_conflicting_posture(robot, helpers, controller, seconds=3.0):
         # +0.4 rad on every left-arm joint, except the elbow (0.05 rad from its upper limit).
         goal[joint.q_index] += -0.4 if name == "left_elbow" else 0.4
         assert joint.lower < goal[joint.q_index] < joint.upper
-    hand = PointTask(
-        "hand", robot.frame_id("left_hand"), stiffness=400.0, damping=40.0, target=Hold()
-    )
+    hand = helpers.left_hand(robot)
     posture = PostureTask(
         "posture",
         q_indices,
@@ -765,13 +761,7 @@ def test_torque_is_continuous_through_a_rank_change(helpers):
     hold = PostureTask(
         "hold", q_indices, v_indices, robot.nv, stiffness=100.0, damping=20.0, target=Hold()
     )
-    hand = PointTask(
-        "hand",
-        robot.frame_id("left_hand"),
-        stiffness=400.0,
-        damping=40.0,
-        target=Constant([0.0, 0.0, 0.0], relative=True),
-    )
+    hand = helpers.left_hand(robot, Constant([0.0, 0.0, 0.0], relative=True))
     controller = PrioritizedController(robot, [Level(0, [hold]), Level(1, [hand])])
     q, v = robot.keyframe("stand")
     elbow = robot.joint("left_elbow").q_index
@@ -802,12 +792,8 @@ def test_saturated_torques_are_clipped_and_reported(helpers):
     """A hand sent 1 m away with a stiff gain asks for more than the actuators give: the torque
     is the command clipped to the limits, and exactly the clipped joints are reported."""
     robot = humanoid(helpers)
-    hand = PointTask(
-        "hand",
-        robot.frame_id("left_hand"),
-        stiffness=1e4,
-        damping=200.0,
-        target=Constant([1.0, 0.0, 0.0], relative=True),
+    hand = helpers.left_hand(
+        robot, Constant([1.0, 0.0, 0.0], relative=True), stiffness=1e4, damping=200.0
     )
     controller = PrioritizedController(robot, [Level(0, [hand])])
     state = RobotState(robot)

@@ -271,9 +271,7 @@ def test_evaluation_assembles_the_command(humanoid_fixed, helpers):
     robot = humanoid_fixed
     rng = np.random.default_rng(17)
     target = Sine([0.02, 0.03, 0.0], [0.5, 1.0, 2.0], [0.1, 0.0, 0.3], [0.01, 0.0, -0.02])
-    task = PointTask(
-        "hand", robot.frame_id("left_hand"), stiffness=400.0, damping=40.0, target=target
-    )
+    task = helpers.left_hand(robot, target)
     state = RobotState(robot)
     q0, v0 = helpers.near_keyframe(robot, rng)
     state.update(q0, v0, 0.0)
@@ -676,13 +674,7 @@ def test_effort_level_gives_the_least_generalized_force(humanoid_fixed, helpers)
     for _ in range(3):
         state = RobotState(robot)
         state.update(*helpers.near_keyframe(robot, rng, spread=0.2, speed=0.5))
-        hand = PointTask(
-            "hand",
-            robot.frame_id("left_hand"),
-            stiffness=400.0,
-            damping=40.0,
-            target=Constant([0.02, 0.0, 0.01], relative=True),
-        )
+        hand = helpers.left_hand(robot, Constant([0.02, 0.0, 0.01], relative=True))
         effort = EffortTask("effort", robot.nv, stiffness=0.0, damping=0.0)
         controller = PrioritizedController(robot, [Level(0, [hand]), Level(1, [effort])])
         output = controller.compute(state)
