@@ -804,3 +804,121 @@ def test_saturated_torques_are_clipped_and_reported(helpers):
     assert over.any()
     np.testing.assert_array_equal(output.saturated, over)
     np.testing.assert_allclose(output.torque, np.clip(output.commanded, -limits, limits))
+
+
+# --- the shortcuts of full-rank levels -----------------------------------------------------
+
+
+def level_by_level(monkeypatch) -> None:
+    """Turn off the two shortcuts, so that `_descend` decomposes every level on its own."""
+    monkeypatch.setattr(
+        PrioritizedController,
+        "_exact_leading_levels",
+        lambda self, state, *args: (0, None, state.nv, np.zeros(state.nv)),
+    )
+    monkeypatch.setattr(PrioritizedController, "_fills_free_space", lambda self, *args: None)
+
+
+def standing_stack(robot, helpers):
+    feet = [
+        PoseTask(
+            f"support/{foot}", robot.frame_id(foot), target=Hold(), stiffness=100.0, damping=20.0
+        )
+        for foot in ("left_foot", "right_foot")
+    ]
+    return PrioritizedController(robot, helpers.hands_com_posture_levels(robot), supports=feet)
+
+
+def well_posed_stack(robot, helpers, rng):
+    """2-4 levels of hands, feet, head, elbows and CoM, 1-2 weighted behaviors a level, over a
+    posture of all or some joints: stacks the shortcuts take where the state allows."""
+    frames = ["left_hand", "right_hand", "left_foot", "right_foot", "head", "left_elbow"]
+    gains = {"stiffness": 200.0, "damping": 28.0}
+    levels = []
+    for priority in range(int(rng.integers(2, 5))):
+        tasks = []
+        for number in range(int(rng.integers(1, 3))):
+            name = f"l{priority}b{number}"
+            weight = float(rng.choice([0.1, 1.0, 10.0]))
+            target = Constant(rng.uniform(-0.02, 0.02, 3), relative=True)
+            if rng.random() < 0.2:
+                task = ComTask(name, target=target, weight=weight, **gains)
+            else:
+                frame = robot.frame_id(frames[int(rng.integers(len(frames)))])
+                task = PointTask(name, frame, target=target, weight=weight, **gains)
+            tasks.append(task)
+        levels.append(Level(priority, tasks))
+    names = None if rng.random() < 0.5 else ARM_JOINTS
+    q_indices, v_indices = helpers.joint_indices(robot, names)
+    posture = PostureTask("posture", q_indices, v_indices, robot.nv, target=Hold(), **gains)
+    levels.append(Level(len(levels), [posture]))
+    return PrioritizedController(robot, levels)
+
+
+CASES = ["four levels", "standing", *[f"random {i}" for i in range(8)]]
+CASES += [f"well-posed {i}" for i in range(8)]
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_shortcuts_give_the_level_by_level_torques(helpers, monkeypatch, case):
+    """Leading exact levels solved together, and a level that fills the free space solved by
+    one Cholesky factorization, give the torques and diagnostics of the level-by-level
+    eigendecompositions (to 1e-9 of the torque's scale) at states near `stand`. The four-level
+    and standing stacks take both shortcuts; the random stacks (zero weights, duplicates,
+    barriers) mostly show that the shortcuts step aside when they do not apply."""
+    rng = np.random.default_rng(CASES.index(case))
+    if case == "standing":
+        robot = helpers.robot("humanoid", "floating")
+        controller = standing_stack(robot, helpers)
+    else:
+        robot = humanoid(helpers)
+        number = int(case.split()[-1]) if case[-1].isdigit() else 0
+        if case == "four levels":
+            controller = four_level_stack(robot, helpers)
+        elif case.startswith("random"):
+            controller = random_stack(robot, helpers, np.random.default_rng(2000 + number))
+        else:
+            controller = well_posed_stack(robot, helpers, np.random.default_rng(3000 + number))
+    states = []
+    for time in (0.0, 0.01, 0.02):
+        q, v = helpers.near_keyframe(robot, rng, spread=0.1, speed=0.0 if time == 0.0 else 0.5)
+        state = RobotState(robot)
+        state.update(q, v, time)
+        states.append(state)
+    taken = {"leading": 0, "fill": 0}
+    leading, fill = (
+        PrioritizedController._exact_leading_levels,
+        PrioritizedController._fills_free_space,
+    )
+
+    def counted_leading(self, *args):
+        result = leading(self, *args)
+        taken["leading"] += result[0]
+        return result
+
+    def counted_fill(self, *args):
+        result = fill(self, *args)
+        taken["fill"] += result is not None
+        return result
+
+    with monkeypatch.context() as patch:
+        patch.setattr(PrioritizedController, "_exact_leading_levels", counted_leading)
+        patch.setattr(PrioritizedController, "_fills_free_space", counted_fill)
+        fast = [controller.compute(state) for state in states]
+    with monkeypatch.context() as patch:
+        level_by_level(patch)
+        slow = [controller.compute(state) for state in states]
+    if case in ("four levels", "standing"):
+        assert taken["leading"] >= 3 * len(states) and taken["fill"] == len(states), taken
+    for shortcut, reference in zip(fast, slow, strict=True):
+        scale = np.abs(reference.commanded).max() + 1.0
+        np.testing.assert_allclose(shortcut.commanded, reference.commanded, atol=1e-9 * scale)
+        for ours, theirs in zip(shortcut.levels, reference.levels, strict=True):
+            assert (ours.priority, ours.dim, ours.rank, ours.dropped) == (
+                theirs.priority,
+                theirs.dim,
+                theirs.rank,
+                theirs.dropped,
+            )
+            np.testing.assert_allclose(ours.torque, theirs.torque, atol=1e-9 * scale)
+            assert abs(ours.min_singular_value - theirs.min_singular_value) < 1e-6

@@ -297,6 +297,8 @@ class PrioritizedController:
         self._support_names = tuple(task.name for task in self.supports)
         self._identity = np.eye(robot.nv)
         self._identity.setflags(write=False)
+        self._floor_identity = self._eigenvalue_floor * self._identity
+        self._unit_minus_floor_identity = self._identity - self._floor_identity
         arm = self.settings.support_moment_arm
         self._support_metric = np.concatenate(
             [np.array([1.0, 1.0, 1.0, arm, arm, arm])[: task.dim] for task in self.supports]
@@ -327,17 +329,24 @@ class PrioritizedController:
             mass_whitening.T @ (-self.settings.null_space_damping * state.v) + bias_whitened
         )
         evaluations: dict[str, TaskEvaluation] = {}
-        # Per level (level, stacked rows, eigenvalues, controlled fractions) and its force, for
+        # Per level (priority, dim, rank, dropped, smallest singular value) and its force, for
         # the diagnostics and the torques, which one product gives at the end.
         # Every level's entry is written by the descent.
         outcomes: list = [None] * len(self._all_levels)
         level_forces = np.zeros((n, len(self._all_levels)))
+        tick = _Tick(whitening, bias_whitened, free_target)
+        start, free, free_rank, whitened_force = 0, None, n, np.zeros(n)
+        if self.controller == "dynamically_consistent":
+            start, free, free_rank, whitened_force = self._exact_leading_levels(
+                state, tick, evaluations, level_forces, outcomes
+            )
         free_force = self._descend(
             state,
-            _Tick(whitening, bias_whitened, free_target),
-            0,
-            None,
-            np.zeros(n),
+            tick,
+            start,
+            free,
+            free_rank,
+            whitened_force,
             {},
             evaluations,
             level_forces,
@@ -345,13 +354,16 @@ class PrioritizedController:
         )
         level_torques = mass_whitening @ level_forces
         diagnostics = [
-            self._diagnostics(level, stacked, eigenvalues, controlled, level_torques[:, index])
-            for index, (level, stacked, eigenvalues, controlled) in enumerate(outcomes)
+            LevelDiagnostics(*outcome, level_torques[:, index])
+            for index, outcome in enumerate(outcomes)
         ]
         total = level_torques.sum(axis=1) + mass_whitening @ free_force
         supports = None
         if self.supports:
-            total, supports = self._realize_with_supports(outcomes[0][1].jacobian, total)
+            support_jacobian = np.vstack(
+                [evaluations[task.name].jacobian for task in self.supports]
+            )
+            total, supports = self._realize_with_supports(support_jacobian, total)
         commanded = total
         commanded[self._base] = 0.0
         # np.minimum/np.maximum: np.clip's dispatch costs several times more on a short vector.
@@ -366,12 +378,112 @@ class PrioritizedController:
             supports=supports,
         )
 
+    def _exact_leading_levels(
+        self,
+        state: RobotState,
+        tick: _Tick,
+        evaluations: dict[str, TaskEvaluation],
+        level_forces: np.ndarray,
+        outcomes: list,
+    ) -> tuple[int, np.ndarray | None, int, np.ndarray]:
+        """The leading levels that are controlled exactly, solved together.
+
+        While every level is fully controlled (each normalized singular value of its
+        task-consistent Jacobian at or above ``singular_floor``, no barrier row or schedule
+        partial), the hierarchy is Gram-Schmidt on the stacked normalized rows B̂ = [B̂_1; B̂_2; …]
+        in priority order. With the Cholesky factor L of B̂ B̂ᵀ, the rows of Q = L⁻¹ B̂ are, level
+        by level, the orthonormal directions each level adds to those above; the block L_kk gives
+        the level's task-consistent Gram matrix, B̂_k Z_k B̂_kᵀ = L_kk L_kkᵀ (a Schur complement),
+        whose eigenvalues decide it; and with t_k = Ŝ_k (F*_k + J̃_k h̃ − J̇_k v), the force of
+        level k is Q_kᵀ (L⁻¹ t)_k, which compensates the acceleration the levels above induce in
+        it (eq. 19) since B̂_k Q_jᵀ = 0 for j below k. The space left is Z = I − Qᵀ Q. This is what
+        `_descend` computes level by level, in a handful of products instead of two dozen per
+        level.
+
+        Returns:
+            (levels done, Z or None, its rank, Wᵀ Γ of the levels done) to continue the descent
+            from; (0, None, n, 0) when the first level is not exact.
+        """
+        n = state.nv
+        # The levels with rows, and their indices; an empty level on the way is done as it is.
+        stacks: list[_StackedLevel] = []
+        indices: list[int] = []
+        rows = 0
+        for index, level in enumerate(self._all_levels):
+            stacked, blending = self._stack(level, state, evaluations, {})
+            if stacked is None and blending is None:
+                outcomes[index] = (level.priority, 0, 0, 0, 0.0)
+                continue
+            if blending is not None or stacked.activation is not None:
+                break
+            rows += len(stacked.command)
+            if rows > n:
+                break
+            stacks.append(stacked)
+            indices.append(index)
+        nothing = (0, None, n, np.zeros(n))
+        if not stacks:
+            return nothing
+        whitened_jacobian = (
+            stacks[0].jacobian if len(stacks) == 1 else np.vstack([s.jacobian for s in stacks])
+        ) @ tick.whitening
+        scales, starts, start = [], [], 0
+        for stacked in stacks:
+            stop = start + len(stacked.command)
+            scale = self._row_scale(whitened_jacobian[start:stop], stacked)
+            scales.append(np.full(stop - start, scale) if stacked.segments is None else scale)
+            starts.append(start)
+            start = stop
+        scale = np.concatenate(scales)
+        normalized = scale[:, None] * whitened_jacobian
+        factor = eigenpy.LLT(normalized @ normalized.T)
+        if factor.info() != eigenpy.ComputationInfo.Success:
+            return nothing
+        lower = factor.matrixL()
+        smallest = []
+        for index, begin in enumerate(starts):
+            end = begin + len(stacks[index].command)
+            block = lower[begin:end, begin:end]
+            eigenvalues = symmetric_eigen(block @ block.T)[0]
+            if eigenvalues[0] < self._eigenvalue_floor:
+                break
+            smallest.append(math.sqrt(eigenvalues[0]))
+        done = len(smallest)
+        if done == 0:
+            return nothing
+        if done < len(stacks):
+            rows = starts[done]
+            indices = indices[:done]
+            lower = lower[:rows, :rows]
+            normalized = normalized[:rows]
+            scale = scale[:rows]
+            whitened_jacobian = whitened_jacobian[:rows]
+            stacks, starts = stacks[:done], starts[:done]
+            factor = eigenpy.LLT(normalized @ normalized.T)
+        # L⁻¹ = (L⁻ᵀ)ᵀ, and L⁻ᵀ = (L Lᵀ)⁻¹ L.
+        inverse_lower = factor.solve(lower).T
+        directions = inverse_lower @ normalized
+        command = np.concatenate([s.command for s in stacks])
+        drift = np.concatenate([s.drift for s in stacks])
+        target = scale * (command + whitened_jacobian @ tick.bias_whitened - drift)
+        # Column i: the force along direction i; the levels' forces sum their own directions.
+        contributions = directions.T * (inverse_lower @ target)
+        forces = np.add.reduceat(contributions, starts, axis=1)
+        level_forces[:, indices] = forces
+        for index, stacked, singular_value in zip(indices, stacks, smallest, strict=True):
+            dim = len(stacked.command)
+            outcomes[index] = (self._all_levels[index].priority, dim, dim, 0, singular_value)
+        free = self._identity - directions.T @ directions
+        # The descent goes on from the first level not done (empty levels after it included).
+        return indices[-1] + 1, free, n - len(directions), forces.sum(axis=1)
+
     def _descend(
         self,
         state: RobotState,
         tick: _Tick,
         start: int,
         free: np.ndarray | None,
+        free_rank: int | None,
         whitened_force: np.ndarray,
         choices: dict[str, bool],
         evaluations: dict[str, TaskEvaluation],
@@ -388,6 +500,9 @@ class PrioritizedController:
             start: index of the first level (in `_all_levels`) to evaluate.
             free: Z, square root of the projector onto what the levels above leave (whitened);
                 None stands for the identity before the first level.
+            free_rank: while every level above controls its directions fully, Z is the
+                orthogonal projector onto what they leave, and this is its rank; None once a
+                level has controlled a direction in part.
             whitened_force: Wᵀ Γ_<start, the force of the levels above.
             choices: behaviors whose schedule is partial, decided: True fully active, False
                 absent.
@@ -410,6 +525,7 @@ class PrioritizedController:
                     tick,
                     index,
                     free,
+                    free_rank,
                     whitened_force,
                     {**choices, name: False},
                     evaluations,
@@ -421,6 +537,7 @@ class PrioritizedController:
                     tick,
                     index,
                     free,
+                    free_rank,
                     whitened_force,
                     {**choices, name: True},
                     evaluations,
@@ -431,7 +548,13 @@ class PrioritizedController:
                 level_forces[:, index:] += (1.0 - activation) * absent_forces[:, index:]
                 return activation * present + (1.0 - activation) * absent
             if stacked is None:
-                outcomes[index] = (level, None, np.zeros(0), np.zeros(0))
+                outcomes[index] = (level.priority, 0, 0, 0, 0.0)
+                level_forces[:, index] = 0.0
+                continue
+            dim = len(stacked.command)
+            if free_rank == 0:
+                # The levels above have taken every direction.
+                outcomes[index] = (level.priority, dim, 0, dim, 0.0)
                 level_forces[:, index] = 0.0
                 continue
             whitened_jacobian = stacked.jacobian @ whitening
@@ -442,10 +565,35 @@ class PrioritizedController:
                 else scale[:, None] * whitened_jacobian
             )
             projected = scaled_jacobian if free is None else scaled_jacobian @ free
+            compensated = consistent or index == 0
+            if compensated:
+                # The acceleration the levels above and the bias already produce in this level,
+                # and Ŝ (F* − ẍ⁻), what is left for the level to add.
+                induced = whitened_jacobian @ (whitened_force - bias_whitened) + stacked.drift
+                target = scale * (stacked.command - induced)
+            if free_rank is not None and dim > free_rank and stacked.activation is None:
+                normal = self._fills_free_space(projected, free)
+                if normal is not None:
+                    if compensated:
+                        level_force = normal.solve(projected.T @ target)
+                    else:
+                        level_force = self._eq28_force(
+                            stacked,
+                            scale,
+                            scaled_jacobian,
+                            projected,
+                            whitened_jacobian,
+                            bias_whitened,
+                        )
+                    whitened_force = whitened_force + level_force
+                    level_forces[:, index] = level_force
+                    outcomes[index] = (level.priority, dim, free_rank, dim - free_rank, 0.0)
+                    free, free_rank = np.zeros_like(self._identity), 0
+                    continue
             eigenvalues, eigenvectors = symmetric_eigen(projected @ projected.T)
             kept = self._kept_directions(eigenvalues, eigenvectors, stacked)
             if kept is None:
-                outcomes[index] = (level, stacked, eigenvalues, np.zeros(0))
+                outcomes[index] = self._outcome(level, dim, eigenvalues, None)
                 level_forces[:, index] = 0.0
                 continue
             eigenvalues_kept, vectors, controlled, inverse = kept
@@ -453,29 +601,31 @@ class PrioritizedController:
             # Orthonormal directions of the level in the free space: B̂ᵀ u_i / σ_i.
             sigma = np.sqrt(eigenvalues_kept)
             basis = projected.T @ (vectors / sigma)
-            if consistent or index == 0:
-                # The acceleration the levels above and the bias already produce in this level.
-                induced = whitened_jacobian @ (whitened_force - bias_whitened) + stacked.drift
+            if compensated:
                 # Along each direction: c_i σ_i / max(σ_i², floor²) times its residual.
-                residual = vectors.T @ (scale * (stacked.command - induced))
-                level_force = basis @ ((sigma * inverse) * residual)
+                level_force = basis @ ((sigma * inverse) * (vectors.T @ target))
             else:
                 level_force = self._eq28_force(
                     stacked, scale, scaled_jacobian, projected, whitened_jacobian, bias_whitened
                 )
-            if free is not None:
+            # An orthogonal projector Z leaves the directions it spans unchanged (Z B̂ᵀ = B̂ᵀ).
+            if free is not None and free_rank is None:
                 level_force = free @ level_force
             # The directions this level controls leave the free space, as far as it controls them.
             if fully_controlled:
-                shrunk = basis
+                taken = basis
+                if free_rank is not None:
+                    free_rank -= len(sigma)
             else:
-                shrunk = basis * (1.0 - np.sqrt(np.maximum(1.0 - controlled, 0.0)))
-            taken = shrunk if free is None else free @ shrunk
+                taken = basis * (1.0 - np.sqrt(np.maximum(1.0 - controlled, 0.0)))
+                if free is not None and free_rank is None:
+                    taken = free @ taken
+                free_rank = None
             free = (self._identity if free is None else free) - taken @ basis.T
             # A new array: a blend evaluates the levels below twice from the same force above.
             whitened_force = whitened_force + level_force
             level_forces[:, index] = level_force
-            outcomes[index] = (level, stacked, eigenvalues, controlled)
+            outcomes[index] = self._outcome(level, dim, eigenvalues, controlled)
         remainder = tick.free_target - whitened_force
         return remainder if free is None else free @ (free.T @ remainder)
 
@@ -544,19 +694,16 @@ class PrioritizedController:
         involvement = (vectors * vectors).T @ stacked.activation
         return involvement if full_rank else rank_blend_eigenvalues(eigenvalues, high) * involvement
 
-    def _diagnostics(
-        self,
-        level: Level,
-        stacked: _StackedLevel | None,
-        eigenvalues: np.ndarray,
-        controlled: np.ndarray | None,
-        torque: np.ndarray,
-    ) -> LevelDiagnostics:
-        """``controlled`` None: every kept direction (eigenvalue above the band's low end) is
-        fully controlled."""
-        if stacked is None:
-            return LevelDiagnostics(level.priority, 0, 0, 0, 0.0, torque)
-        dim = len(stacked.command)
+    def _outcome(
+        self, level: Level, dim: int, eigenvalues: np.ndarray, controlled: np.ndarray | None
+    ) -> tuple[int, int, int, int, float]:
+        """A level's (priority, dim, rank, dropped, smallest singular value) for its diagnostics.
+
+        Args:
+            eigenvalues: of the level's normalized Gram matrix, ascending.
+            controlled: per kept direction its controlled fraction; None when every kept
+                direction (eigenvalue above the band's low end) is fully controlled.
+        """
         # Ascending eigenvalues: counts above a value are one bisection (of a short list).
         values = eigenvalues.tolist()
         count = len(values)
@@ -568,7 +715,33 @@ class PrioritizedController:
         # zone is inactive, not shadowed.
         controllable = count - bisect.bisect_left(values, self._eigenvalue_midpoint)
         smallest = math.sqrt(max(values[0], 0.0)) if count else 0.0
-        return LevelDiagnostics(level.priority, dim, rank, dim - controllable, smallest, torque)
+        return level.priority, dim, rank, dim - controllable, smallest
+
+    def _fills_free_space(self, projected: np.ndarray, free: np.ndarray | None):
+        """The LLT factor of B̂ᵀ B̂ + (I − Z) when the level controls all of the free space.
+
+        With Z the orthogonal projector onto the free space and B̂ = Ŝ J̃ Z, a level whose
+        normalized singular values on range(Z) all exceed ``singular_floor`` is controlled
+        exactly in every free direction: its least-norm least-squares solution is
+        (B̂ᵀ B̂ + (I − Z))⁻¹ B̂ᵀ r, since B̂ᵀ B̂ acts on range(Z) and I − Z on the rest. This is
+        what the eigendecomposition of B̂ B̂ᵀ gives, without the decomposition (the largest cost
+        of a posture level). The test is one Cholesky factorization: B̂ᵀ B̂ + (I − Z) − floor² I
+        is positive definite exactly when every singular value on range(Z) exceeds the floor.
+
+        Returns:
+            The factorization (an `eigenpy.LLT`), or None when a free direction is weak or
+            uncontrollable.
+        """
+        normal = projected.T @ projected
+        # B̂ᵀ B̂ + (I − Z) − floor² I, and the same without the shift.
+        shifted = (
+            normal - self._floor_identity
+            if free is None
+            else normal + (self._unit_minus_floor_identity - free)
+        )
+        if eigenpy.LLT(shifted).info() != eigenpy.ComputationInfo.Success:
+            return None
+        return eigenpy.LLT(shifted + self._floor_identity)
 
     def _stack(
         self,

@@ -93,6 +93,8 @@ class Task(ABC):
         self.target = target
         self.schedule = schedule or Schedule()
         self._bound = False
+        # The reference of a constant target, once bound.
+        self._set_point: np.ndarray | None = None
 
     # --- what a behavior type implements --------------------------------------------------
 
@@ -150,15 +152,18 @@ class Task(ABC):
         drift = self.compute_drift(state)
         velocity = jacobian @ state.v
         reference = xd_ref = xdd_ref = None
-        if self.target is not None:
+        target = self.target
+        if target is not None:
             if not self._bound:
-                self.target.bind(self.start_value(state))
+                target.bind(self.start_value(state))
                 self._bound = True
-            reference, xd_ref, xdd_ref = self.target.sample(state.time - self.schedule.start)
-            if self.target.constant:
-                # A set-point: the command is the PD term alone.
-                xd_ref = xdd_ref = None
+                if target.constant:
+                    # A set-point does not move: sampled once, it commands the PD term alone.
+                    self._set_point = target.sample(0.0)[0]
+            if self._set_point is not None:
+                reference = self._set_point
             else:
+                reference, xd_ref, xdd_ref = target.sample(state.time - self.schedule.start)
                 xd_ref, xdd_ref = self.reference_derivatives(xd_ref, xdd_ref)
         error = self.compute_error(state, reference)
         command = self.command(state, jacobian, drift, error, velocity, xd_ref, xdd_ref)
@@ -176,6 +181,7 @@ class Task(ABC):
     def reset(self) -> None:
         """Forget the bound start value (before a new run)."""
         self._bound = False
+        self._set_point = None
 
 
 def axis_indices(axes: str) -> np.ndarray | slice:
