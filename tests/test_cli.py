@@ -415,6 +415,9 @@ def test_bench_json() -> None:
     assert figures["ratio"] == pytest.approx(
         figures["tick_us"]["median"] / figures["dynamics_floor_us"]
     )
+    assert figures["ratio_isolated"] == pytest.approx(
+        figures["tick_us"]["median"] / figures["dynamics_floor_isolated_us"]
+    )
     assert figures["nv"] == 29
     assert figures["levels"] == 4
 

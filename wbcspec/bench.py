@@ -33,7 +33,11 @@ def benchmark_tick(base: BaseType = "fixed", ticks: int = 3000, seed: int = 0) -
     Returns:
         ``{"tick_us": {"median", "p99"}, "dynamics_floor_us", "ratio", "nv", "levels"}``; the
         floor is the median of the Pinocchio calls alone (mass matrix, bias, kinematics,
-        Jacobians and drifts of the tasks' frames).
+        Jacobians and drifts of the tasks' frames), timed in turn with the tick so that both
+        run in the same conditions, as the tick's own Pinocchio calls do (data the tick's
+        other work evicted from the caches). Also ``dynamics_floor_isolated_us`` and
+        ``ratio_isolated``: the floor timed on its own, back to back, with every cache warm
+        (the lower bound).
     """
     robot = load_robot("humanoid", base)
     rng = np.random.default_rng(seed)
@@ -96,8 +100,8 @@ def benchmark_tick(base: BaseType = "fixed", ticks: int = 3000, seed: int = 0) -
                 model, data, frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
             )
 
-    tick_samples = _time(tick, ticks)
-    floor_samples = _time(floor, ticks)
+    tick_samples, floor_samples = _time_interleaved(tick, floor, ticks)
+    isolated_floor = float(np.median(_time(floor, ticks)))
     tick_stats = _percentiles(tick_samples)
     dynamics_floor = float(np.median(floor_samples))
     return {
@@ -105,12 +109,33 @@ def benchmark_tick(base: BaseType = "fixed", ticks: int = 3000, seed: int = 0) -
         "tick_us": tick_stats,
         "dynamics_floor_us": dynamics_floor,
         "ratio": tick_stats["median"] / dynamics_floor,
+        "dynamics_floor_isolated_us": isolated_floor,
+        "ratio_isolated": tick_stats["median"] / isolated_floor,
         "nv": robot.nv,
         "levels": len(levels) + (1 if supports else 0),
     }
 
 
+def _time_interleaved(first, second, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per-call times [µs] of two functions called in turn, so that both see the same machine
+    (a shared machine's speed drifts over a run of seconds)."""
+    for _ in range(200):
+        first()
+        second()
+    samples = np.empty((2, count))
+    clock = time.perf_counter
+    for index in range(count):
+        began = clock()
+        first()
+        middle = clock()
+        second()
+        samples[0, index] = middle - began
+        samples[1, index] = clock() - middle
+    return samples[0] * 1e6, samples[1] * 1e6
+
+
 def _time(function, count: int) -> np.ndarray:
+    """Per-call times [µs] of one function called back to back."""
     for _ in range(200):
         function()
     samples = np.empty(count)

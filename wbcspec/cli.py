@@ -671,8 +671,11 @@ def bench(
         f"controller tick   median {figures['tick_us']['median']:.1f} µs, "
         f"p99 {figures['tick_us']['p99']:.1f} µs\n"
         f"dynamics floor    median {figures['dynamics_floor_us']:.1f} µs "
-        f"(Pinocchio: mass matrix, bias, kinematics, Jacobians, drifts)\n"
-        f"ratio             {figures['ratio']:.2f}"
+        f"(Pinocchio: mass matrix, bias, kinematics, Jacobians, drifts; timed in turn with "
+        f"the tick)\n"
+        f"ratio             {figures['ratio']:.2f}\n"
+        f"floor on its own  median {figures['dynamics_floor_isolated_us']:.1f} µs "
+        f"(back to back, warm caches), ratio {figures['ratio_isolated']:.2f}"
     )
 
 

@@ -294,11 +294,14 @@ class PrioritizedController:
         # λ at which the blend reaches one half: σ = √10 · threshold.
         self._eigenvalue_midpoint = 10.0 * threshold**2
         self._eigenvalue_floor = self.settings.singular_floor**2
+        # At and above it a direction is controlled exactly: fully (above the rank band) and
+        # with no floor on its singular value.
+        self._exact_eigenvalue = max(self._eigenvalue_floor, self._eigenvalue_band[1])
         self._support_names = tuple(task.name for task in self.supports)
         self._identity = np.eye(robot.nv)
         self._identity.setflags(write=False)
-        self._floor_identity = self._eigenvalue_floor * self._identity
-        self._unit_minus_floor_identity = self._identity - self._floor_identity
+        self._exact_identity = self._exact_eigenvalue * self._identity
+        self._unit_minus_exact_identity = self._identity - self._exact_identity
         arm = self.settings.support_moment_arm
         self._support_metric = np.concatenate(
             [np.array([1.0, 1.0, 1.0, arm, arm, arm])[: task.dim] for task in self.supports]
@@ -388,9 +391,9 @@ class PrioritizedController:
     ) -> tuple[int, np.ndarray | None, int, np.ndarray]:
         """The leading levels that are controlled exactly, solved together.
 
-        While every level is fully controlled (each normalized singular value of its
-        task-consistent Jacobian at or above ``singular_floor``, no barrier row or schedule
-        partial), the hierarchy is Gram-Schmidt on the stacked normalized rows B̂ = [B̂_1; B̂_2; …]
+        While every level is controlled exactly (each normalized singular value of its
+        task-consistent Jacobian at or above ``singular_floor`` and above the rank band, no
+        barrier row or schedule partial), the hierarchy is Gram-Schmidt on the stacked normalized rows B̂ = [B̂_1; B̂_2; …]
         in priority order. With the Cholesky factor L of B̂ B̂ᵀ, the rows of Q = L⁻¹ B̂ are, level
         by level, the orthonormal directions each level adds to those above; the block L_kk gives
         the level's task-consistent Gram matrix, B̂_k Z_k B̂_kᵀ = L_kk L_kkᵀ (a Schur complement),
@@ -427,14 +430,15 @@ class PrioritizedController:
         whitened_jacobian = (
             stacks[0].jacobian if len(stacks) == 1 else np.vstack([s.jacobian for s in stacks])
         ) @ tick.whitening
-        scales, starts, start = [], [], 0
+        row_scales: list[float] = []
+        starts, start = [], 0
         for stacked in stacks:
             stop = start + len(stacked.command)
             scale = self._row_scale(whitened_jacobian[start:stop], stacked)
-            scales.append(np.full(stop - start, scale) if stacked.segments is None else scale)
+            row_scales += [scale] * (stop - start) if stacked.segments is None else scale.tolist()
             starts.append(start)
             start = stop
-        scale = np.concatenate(scales)
+        scale = np.array(row_scales)
         normalized = scale[:, None] * whitened_jacobian
         factor = eigenpy.LLT(normalized @ normalized.T)
         if factor.info() != eigenpy.ComputationInfo.Success:
@@ -445,7 +449,7 @@ class PrioritizedController:
             end = begin + len(stacks[index].command)
             block = lower[begin:end, begin:end]
             eigenvalues = symmetric_eigen(block @ block.T)[0]
-            if eigenvalues[0] < self._eigenvalue_floor:
+            if eigenvalues[0] < self._exact_eigenvalue:
                 break
             smallest.append(math.sqrt(eigenvalues[0]))
         done = len(smallest)
@@ -721,27 +725,28 @@ class PrioritizedController:
         """The LLT factor of B̂ᵀ B̂ + (I − Z) when the level controls all of the free space.
 
         With Z the orthogonal projector onto the free space and B̂ = Ŝ J̃ Z, a level whose
-        normalized singular values on range(Z) all exceed ``singular_floor`` is controlled
-        exactly in every free direction: its least-norm least-squares solution is
-        (B̂ᵀ B̂ + (I − Z))⁻¹ B̂ᵀ r, since B̂ᵀ B̂ acts on range(Z) and I − Z on the rest. This is
-        what the eigendecomposition of B̂ B̂ᵀ gives, without the decomposition (the largest cost
-        of a posture level). The test is one Cholesky factorization: B̂ᵀ B̂ + (I − Z) − floor² I
-        is positive definite exactly when every singular value on range(Z) exceeds the floor.
+        normalized singular values on range(Z) all reach the exact range (``singular_floor``,
+        and above the rank band) is controlled exactly in every free direction: its least-norm
+        least-squares solution is (B̂ᵀ B̂ + (I − Z))⁻¹ B̂ᵀ r, since B̂ᵀ B̂ acts on range(Z) and I − Z
+        on the rest. This is what the eigendecomposition of B̂ B̂ᵀ gives, without the
+        decomposition (the largest cost of a posture level). The test is one Cholesky
+        factorization: with λ_e the square of that singular value, B̂ᵀ B̂ + (I − Z) − λ_e I is
+        positive definite exactly when every singular value on range(Z) exceeds √λ_e.
 
         Returns:
             The factorization (an `eigenpy.LLT`), or None when a free direction is weak or
             uncontrollable.
         """
         normal = projected.T @ projected
-        # B̂ᵀ B̂ + (I − Z) − floor² I, and the same without the shift.
+        # B̂ᵀ B̂ + (I − Z) − λ_e I, and the same without the shift.
         shifted = (
-            normal - self._floor_identity
+            normal - self._exact_identity
             if free is None
-            else normal + (self._unit_minus_floor_identity - free)
+            else normal + (self._unit_minus_exact_identity - free)
         )
         if eigenpy.LLT(shifted).info() != eigenpy.ComputationInfo.Success:
             return None
-        return eigenpy.LLT(shifted + self._floor_identity)
+        return eigenpy.LLT(shifted + self._exact_identity)
 
     def _stack(
         self,
