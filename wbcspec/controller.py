@@ -65,6 +65,14 @@ floored at floor² in the inverse, which caps the whitened force per unit residu
 and a fraction σ²/floor² of the direction's command is realized. Directions above the floor, the
 working range of a well-posed level, are controlled exactly (ẍ = F*).
 
+**Shortcuts.** Two cases common in practice are computed without a per-level
+eigendecomposition, with exactly the torques the descent above gives (`tests/test_controller.py`
+checks both against it): the leading levels that are controlled exactly (every normalized
+singular value at or above the floor) are one Gram-Schmidt of their stacked rows, from one
+Cholesky factorization (`_exact_leading_levels`); and a level that takes every direction left,
+such as a posture below them, is one least-squares solve whose Cholesky factorization also
+tests that it applies (`_fills_free_space`).
+
 **Floating base.** Supports (feet in flat contact) form level 0 with zero acceleration: every
 level below is then consistent with the contact constraint. The generalized force Γ the levels
 produce is realized by actuator torques and contact wrenches, Γ = Sᵀ τ + J_sᵀ f: the base rows
@@ -511,7 +519,8 @@ class PrioritizedController:
             choices: behaviors whose schedule is partial, decided: True fully active, False
                 absent.
             level_forces: per level its whitened force (n x levels), written from `start` on.
-            outcomes: per level what `_diagnostics` needs, written from `start` on.
+            outcomes: per level its diagnostics but the torque (`_outcome`), written from
+                `start` on.
         """
         consistent = self.controller == "dynamically_consistent"
         whitening, bias_whitened = tick.whitening, tick.bias_whitened
