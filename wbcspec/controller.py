@@ -217,6 +217,12 @@ def symmetric_eigen(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return solver.eigenvalues(), solver.eigenvectors()
 
 
+def symmetric_eigenvalues(matrix: np.ndarray) -> np.ndarray:
+    """Eigenvalues (ascending) of a symmetric matrix, without its eigenvectors."""
+    options = eigenpy.DecompositionOptions.EigenvaluesOnly
+    return eigenpy.SelfAdjointEigenSolver(matrix, options).eigenvalues()
+
+
 def rank_blend_eigenvalues(eigenvalues: np.ndarray, high: float) -> np.ndarray:
     """Controlled fraction of each direction from λ = σ²: 1 at λ ≥ high, 0 at λ ≤ high / 100.
 
@@ -286,6 +292,7 @@ class PrioritizedController:
         if robot.floating and not self.supports:
             raise ValueError("a floating-base robot needs at least one support")
         self._limits = robot.torque_limits
+        self._lower_limits = -self._limits
         self._actuated = robot.actuated
         unactuated = np.flatnonzero(~self._actuated)
         # The floating base's coordinates come first: a slice reads them without copying.
@@ -378,7 +385,7 @@ class PrioritizedController:
         commanded = total
         commanded[self._base] = 0.0
         # np.minimum/np.maximum: np.clip's dispatch costs several times more on a short vector.
-        torque = np.minimum(np.maximum(commanded, -self._limits), self._limits)
+        torque = np.minimum(np.maximum(commanded, self._lower_limits), self._limits)
         saturated = torque != commanded
         return ControlOutput(
             torque=torque,
@@ -401,8 +408,8 @@ class PrioritizedController:
 
         While every level is controlled exactly (each normalized singular value of its
         task-consistent Jacobian at or above ``singular_floor`` and above the rank band, no
-        barrier row or schedule partial), the hierarchy is Gram-Schmidt on the stacked normalized rows B̂ = [B̂_1; B̂_2; …]
-        in priority order. With the Cholesky factor L of B̂ B̂ᵀ, the rows of Q = L⁻¹ B̂ are, level
+        barrier row or schedule partial), the hierarchy is Gram-Schmidt on the stacked normalized
+        rows B̂ = [B̂_1; B̂_2; …] in priority order. With the Cholesky factor L of B̂ B̂ᵀ, the rows of Q = L⁻¹ B̂ are, level
         by level, the orthonormal directions each level adds to those above; the block L_kk gives
         the level's task-consistent Gram matrix, B̂_k Z_k B̂_kᵀ = L_kk L_kkᵀ (a Schur complement),
         whose eigenvalues decide it; and with t_k = Ŝ_k (F*_k + J̃_k h̃ − J̇_k v), the force of
@@ -456,7 +463,7 @@ class PrioritizedController:
         for index, begin in enumerate(starts):
             end = begin + len(stacks[index].command)
             block = lower[begin:end, begin:end]
-            eigenvalues = symmetric_eigen(block @ block.T)[0]
+            eigenvalues = symmetric_eigenvalues(block @ block.T)
             if eigenvalues[0] < self._exact_eigenvalue:
                 break
             smallest.append(math.sqrt(eigenvalues[0]))

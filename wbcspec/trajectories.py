@@ -112,7 +112,8 @@ class MinimumJerk(Trajectory):
 
     Args:
         times: strictly increasing waypoint times [s] after the start.
-        values: waypoint values, one row per waypoint.
+        values: waypoint values, one row per waypoint; NaN holds that coordinate at its start
+            value.
         relative: values are offsets from the start value.
     """
 
@@ -128,6 +129,7 @@ class MinimumJerk(Trajectory):
     def bind(self, origin: np.ndarray) -> None:
         super().bind(origin)
         values = self.values + self.origin if self.relative else self.values
+        values = np.where(np.isnan(values), self.origin, values)
         times = self.times
         if times[0] > 0.0:
             times = np.concatenate(([0.0], times))

@@ -392,6 +392,31 @@ def test_sine_frequencies_per_named_joint(tmp_path) -> None:
     np.testing.assert_allclose(sine.phase, [0.0, 0.5, 0.0])
 
 
+@pytest.mark.parametrize(
+    "target",
+    [
+        "{value: {left_knee: 0.5}}",
+        "{waypoints: [{time: 0.5, value: {left_knee: 0.3}}, {time: 1, value: {left_knee: 0.5}}]}",
+        "{waypoints: [{time: 1, value: {left_knee: 0.2}}], relative: true}",
+    ],
+    ids=["value", "waypoints", "relative waypoints"],
+)
+def test_joints_a_posture_mapping_leaves_out_hold_their_start_value(tmp_path, target) -> None:
+    """A mapping names some of the posture's joints: the others keep the value they start
+    with, whichever form the target takes."""
+    result = compiled(
+        tmp_path,
+        f"  - {{name: legs, type: posture, joints: [left_elbow, left_knee], priority: 0,\n"
+        f"     target: {target}}}\n",
+    )
+    trajectory = result.build_controller().levels[0].tasks[0].target
+    start = np.array([-0.4, 0.3])
+    trajectory.bind(start)
+    reached, _, _ = trajectory.sample(2.0)
+    assert reached[0] == -0.4
+    assert reached[1] == pytest.approx(0.5)
+
+
 def test_a_robot_file_that_does_not_exist_is_refused_at_its_line(tmp_path) -> None:
     path = tmp_path / "case.yaml"
     path.write_text(

@@ -373,7 +373,9 @@ def build_posture(behavior, context: _Context) -> Task | None:
             offset,
         )
     elif kind == "waypoints":
-        values = [_joint_vector(point.value, joints, 0.0) for point in target.waypoints]
+        # Joints a mapping leaves out hold their start value, as in a `value` target.
+        fill = 0.0 if target.relative else None
+        values = [_joint_vector(point.value, joints, fill) for point in target.waypoints]
         if not target.relative:
             for number, (value, point) in enumerate(zip(values, target.waypoints, strict=True)):
                 loc = ("target", "waypoints", number, "value")

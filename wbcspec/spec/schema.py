@@ -539,7 +539,8 @@ class JointValueTarget(_Target):
 
     form: ClassVar[str] = "value"
     value: JointValues = Field(
-        description="Joint values [rad]: a list (one per joint) or joint name -> value."
+        description="Joint values [rad]: a list (one per joint) or joint name -> value; joints "
+        "a mapping leaves out hold their start value."
     )
 
 
@@ -575,7 +576,8 @@ class JointWaypoint(_Model):
 
     time: NonNegative = Field(description="Time since the behavior's start [s].")
     value: JointValues = Field(
-        description="Joint values [rad]: a list (one per joint) or joint name -> value."
+        description="Joint values [rad]: a list (one per joint) or joint name -> value; joints "
+        "a mapping leaves out hold their start value (offsets of 0 when relative)."
     )
 
 
