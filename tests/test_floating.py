@@ -212,6 +212,40 @@ def test_a_sideways_moment_moves_load_between_the_feet(humanoid_floating, helper
     assert moment_by_load > 2.0 * moment_by_soles, wrenches
 
 
+def test_a_centre_of_mass_sent_down_faster_than_gravity_pulls_on_the_floor(
+    humanoid_floating, helpers
+):
+    """A CoM accelerated downwards at more than g needs feet that pull: both supports report
+    the violation, and a friction ratio only where a foot pushes (none here)."""
+    robot = humanoid_floating
+    state = RobotState(robot)
+    state.update(*robot.keyframe("stand"), 0.0)
+    com = ComTask("com", stiffness=100.0, damping=20.0, target=Hold())
+    stack = standing_stack(robot, helpers, levels=[Level(0, [com])])
+    stack.compute(state)
+    com.target = None  # a fixed acceleration command from now on: F* = K_p e = −30 m/s² in z
+    com.compute_error = lambda state, reference: np.array([0.0, 0.0, -0.3])
+    supports = stack.compute(state).supports
+    assert (supports.wrenches[:, 2] < 0.0).all(), supports.wrenches
+    assert supports.unilateral_violation.tolist() == [True, True]
+    assert np.isnan(supports.friction_ratio).all()
+
+
+def test_a_run_that_asks_the_feet_to_pull_counts_its_ticks(tmp_path):
+    """The run's metrics count the ticks on which the expected wrenches pull on the floor."""
+    text = (STANDING / "balance.yaml").read_text()
+    text = text.replace("duration: 10.0", "duration: 0.2").replace(
+        "    target: hold\n  - name: posture",
+        "    gains: {stiffness: 400, damping: 40}\n"
+        "    target: {offset: [0.0, 0.0, -0.3]}\n  - name: posture",
+    )
+    assert "offset: [0.0, 0.0, -0.3]" in text and "duration: 0.2" in text
+    path = tmp_path / "drop.yaml"
+    path.write_text(text.replace("../../schema", str(ROOT / "schema")))
+    metrics = run_behavior(compile_behavior(path)).metrics
+    assert metrics["supports"]["unilateral_violation_ticks"] > 0
+
+
 def test_convex_hull_of_contact_corners():
     square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
     inside_and_on_edges = np.array([[0.5, 0.5], [1.0, 0.5 + 1e-6], [0.5, 0.0], [0.0, 0.0]])
