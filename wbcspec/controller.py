@@ -538,35 +538,29 @@ class PrioritizedController:
                 # Γ(a) = (1 − a) Γ(stack without the behavior) + a Γ(stack with it fully
                 # active); the levels above are common to both and already computed.
                 name, activation = blending
+                # The absent branch works on copies: the present one writes the stack's own.
                 absent_forces = level_forces.copy()
-                absent_outcomes = list(outcomes)
-                absent = self._descend(
-                    state,
-                    tick,
-                    index,
-                    free,
-                    free_rank,
-                    whitened_force,
-                    {**choices, name: False},
-                    evaluations,
-                    absent_forces,
-                    absent_outcomes,
-                )
-                present = self._descend(
-                    state,
-                    tick,
-                    index,
-                    free,
-                    free_rank,
-                    whitened_force,
-                    {**choices, name: True},
-                    evaluations,
-                    level_forces,
-                    outcomes,
-                )
+                remainders = [
+                    self._descend(
+                        state,
+                        tick,
+                        index,
+                        free,
+                        free_rank,
+                        whitened_force,
+                        {**choices, name: present},
+                        evaluations,
+                        forces,
+                        branch_outcomes,
+                    )
+                    for present, forces, branch_outcomes in (
+                        (False, absent_forces, list(outcomes)),
+                        (True, level_forces, outcomes),
+                    )
+                ]
                 level_forces[:, index:] *= activation
                 level_forces[:, index:] += (1.0 - activation) * absent_forces[:, index:]
-                return activation * present + (1.0 - activation) * absent
+                return activation * remainders[1] + (1.0 - activation) * remainders[0]
             if stacked is None:
                 outcomes[index] = (level.priority, 0, 0, 0, 0.0)
                 level_forces[:, index] = 0.0

@@ -71,30 +71,30 @@ class Diagnostic:
             that concern the whole file.
         message: What is wrong, in one line.
         severity: ``"error"`` makes the file unusable; ``"warning"`` is informative only.
-        file: The file name, used when ``location`` is ``None`` so the line still names the file.
+
+    A diagnostic without a location is shown with the file it belongs to: the `SpecError`
+    holding it, or the caller of `format`, names that file.
     """
 
     location: SourceLocation | None
     field: str
     message: str
     severity: Severity = "error"
-    file: str | None = None
 
     def __str__(self) -> str:
         return self.format()
 
-    def format(self, default_file: str | None = None) -> str:
+    def format(self, file: str | None = None) -> str:
         """Formats the diagnostic as one line.
 
         Args:
-            default_file: File name to show when the diagnostic has neither a location nor a file.
+            file: File name to show when the diagnostic has no location.
 
         Returns:
             ``FILE:LINE:COL: field.path: message``, or ``FILE: field.path: message`` when the
             position is unknown (the field part is left out for whole-file problems).
         """
         parts: list[str] = []
-        file = self.file if self.file is not None else default_file
         if self.location is not None:
             parts.append(str(self.location))
         elif file is not None:

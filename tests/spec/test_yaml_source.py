@@ -375,7 +375,7 @@ def test_diagnostic_formats() -> None:
     assert str(Diagnostic(location, "behaviors.0.weight", "must be >= 0")) == (
         "spec.yaml:3:5: behaviors.0.weight: must be >= 0"
     )
-    assert str(Diagnostic(None, "robot", "no such robot", file="spec.yaml")) == (
+    assert Diagnostic(None, "robot", "no such robot").format("spec.yaml") == (
         "spec.yaml: robot: no such robot"
     )
     assert str(Diagnostic(location, "", "file is empty")) == "spec.yaml:3:5: file is empty"

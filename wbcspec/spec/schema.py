@@ -1119,7 +1119,6 @@ def _diagnostic(details: ErrorDetails, document: YamlDocument) -> Diagnostic:
         location=document.location(path, prefer_key=prefer_key),
         field=".".join(str(part) for part in path),
         message=message,
-        file=document.file,
     )
 
 

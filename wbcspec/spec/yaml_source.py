@@ -54,6 +54,14 @@ _NULL_TAG = _TAG_PREFIX + "null"
 _MERGE_TAG = _TAG_PREFIX + "merge"
 _SEQ_TAG = _TAG_PREFIX + "seq"
 _MAP_TAG = _TAG_PREFIX + "map"
+# What a scalar of each core tag is, in messages.
+_SCALAR_KINDS = {
+    _STR_TAG: "a string",
+    _INT_TAG: "an integer",
+    _FLOAT_TAG: "a number",
+    _BOOL_TAG: "a boolean",
+    _NULL_TAG: "null",
+}
 
 # The YAML 1.2 core schema (https://yaml.org/spec/1.2.2/#103-core-schema). Unlike YAML 1.1 it has
 # no yes/no/on/off booleans, no sexagesimal or underscore numbers, no octal `010` and no dates,
@@ -186,7 +194,7 @@ class _SpecLoader(yaml.SafeLoader):
             return
         location = None if mark is None else _location(self.file, mark)
         self.problems.append(
-            Diagnostic(location=location, field=_field_path(path), message=message, file=self.file)
+            Diagnostic(location=location, field=_field_path(path), message=message)
         )
 
     def compose_node(self, parent: Node | None, index: Any) -> Node:
@@ -282,12 +290,7 @@ class _SpecLoader(yaml.SafeLoader):
             return "mapping keys must be strings, not mappings"
         if isinstance(key_node, SequenceNode):
             return "mapping keys must be strings, not sequences"
-        kind = {
-            _INT_TAG: "an integer",
-            _FLOAT_TAG: "a number",
-            _BOOL_TAG: "a boolean",
-            _NULL_TAG: "null",
-        }.get(key_node.tag, f"tagged '{_show_tag(key_node.tag)}'")
+        kind = _SCALAR_KINDS.get(key_node.tag, f"tagged '{_show_tag(key_node.tag)}'")
         if key_node.tag == _NULL_TAG and key_node.value == "":
             return "mapping keys must be strings, but this key is empty"
         return (
@@ -400,13 +403,9 @@ def _decode(raw: bytes, file: str) -> str:
 def _describe_root(node: Node) -> str:
     if isinstance(node, SequenceNode):
         return "a list"
-    tag_names = {
-        _STR_TAG: "a string",
-        _INT_TAG: "an integer",
-        _FLOAT_TAG: "a number",
-        _BOOL_TAG: "a boolean",
-    }
-    return tag_names.get(node.tag, "a single value")
+    if node.tag == _NULL_TAG:
+        return "a single value"
+    return _SCALAR_KINDS.get(node.tag, "a single value")
 
 
 def _syntax_message(error: yaml.MarkedYAMLError) -> str:
