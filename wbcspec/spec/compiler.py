@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -148,6 +148,22 @@ def _error(document: YamlDocument, loc: tuple, message: str) -> Diagnostic:
     return Diagnostic(document.location(loc), ".".join(map(str, loc)), message, "error")
 
 
+def _known_name(
+    errors: list[Diagnostic],
+    document: YamlDocument,
+    loc: tuple,
+    kind: str,
+    name: str,
+    choices: Sequence[str],
+) -> bool:
+    """Whether the robot has ``name`` among its ``kind`` names; if not, an error at ``loc``
+    that lists the nearest names."""
+    if name in choices:
+        return True
+    errors.append(_error(document, loc, unknown_name_message(kind, name, choices)))
+    return False
+
+
 # --- building tasks ------------------------------------------------------------------------
 
 
@@ -157,10 +173,6 @@ class _Context:
     document: YamlDocument
     index: int
     errors: list[Diagnostic]
-
-    def error(self, field_name: str, message: str) -> None:
-        loc = ("behaviors", self.index, field_name) if field_name else ("behaviors", self.index)
-        self.errors.append(_error(self.document, loc, message))
 
 
 def _gains(behavior) -> dict[str, float]:
@@ -207,13 +219,13 @@ def _target_kind(target) -> str:
 
 
 def _frame(behavior, context: _Context) -> int | None:
-    try:
-        return context.robot.frame_id(behavior.frame)
-    except KeyError:
-        context.error(
-            "frame", unknown_name_message("frame", behavior.frame, context.robot.frame_names)
-        )
+    robot = context.robot
+    loc = ("behaviors", context.index, "frame")
+    if not _known_name(
+        context.errors, context.document, loc, "frame", behavior.frame, robot.frame_names
+    ):
         return None
+    return robot.frame_id(behavior.frame)
 
 
 def _rotation_target(behavior, dim: int) -> tuple[Trajectory, np.ndarray | None]:
@@ -280,15 +292,9 @@ def _joints(behavior, context: _Context) -> list | None:
         return list(robot.joints)
     joints = []
     for position, name in enumerate(behavior.joints):
-        try:
+        loc = ("behaviors", context.index, "joints", position)
+        if _known_name(context.errors, context.document, loc, "joint", name, robot.joint_names):
             joints.append(robot.joint(name))
-        except KeyError:
-            loc = ("behaviors", context.index, "joints", position)
-            context.errors.append(
-                _error(
-                    context.document, loc, unknown_name_message("joint", name, robot.joint_names)
-                )
-            )
     return joints if len(joints) == len(behavior.joints) else None
 
 
@@ -342,14 +348,11 @@ def build_posture(behavior, context: _Context) -> Task | None:
     kind = _target_kind(target)
     trajectory: Trajectory
     if kind == "keyframe":
-        if target.keyframe not in robot.keyframe_names:
-            context.errors.append(
-                _error(
-                    context.document,
-                    ("behaviors", context.index, "target", "keyframe"),
-                    unknown_name_message("keyframe", target.keyframe, robot.keyframe_names),
-                )
-            )
+        loc = ("behaviors", context.index, "target", "keyframe")
+        names = robot.keyframe_names
+        if not _known_name(
+            context.errors, context.document, loc, "keyframe", target.keyframe, names
+        ):
             return None
         q, _ = robot.keyframe(target.keyframe)
         trajectory = Constant(q[[joint.q_index for joint in joints]])
@@ -436,16 +439,19 @@ def build_joint_limits(behavior, context: _Context) -> Task | None:
 
 def build_obstacle(behavior, context: _Context) -> Task | None:
     robot = context.robot
-    ok = True
-    for position, body in enumerate(behavior.bodies):
-        if body not in robot.body_names:
-            ok = False
-            loc = ("behaviors", context.index, "bodies", position)
-            context.errors.append(
-                _error(context.document, loc, unknown_name_message("body", body, robot.body_names))
-            )
+    known = [
+        _known_name(
+            context.errors,
+            context.document,
+            ("behaviors", context.index, "bodies", position),
+            "body",
+            body,
+            robot.body_names,
+        )
+        for position, body in enumerate(behavior.bodies)
+    ]
     # Obstacle names are the file's own: the schema has checked them.
-    if not ok:
+    if not all(known):
         return None
     return ObstacleTask(
         behavior.name,
@@ -512,17 +518,11 @@ def _build_supports(
     names = spec.contacts if spec.contacts is not None else DEFAULT_CONTACTS
     supports = []
     for position, name in enumerate(names):
-        try:
-            frame_id = robot.frame_id(name)
-        except KeyError:
-            errors.append(
-                _error(
-                    document,
-                    ("contacts", position),
-                    unknown_name_message("frame", name, robot.frame_names),
-                )
-            )
+        if not _known_name(
+            errors, document, ("contacts", position), "frame", name, robot.frame_names
+        ):
             continue
+        frame_id = robot.frame_id(name)
         supports.append(
             PoseTask(
                 f"support/{name}",
@@ -630,31 +630,18 @@ def _initial_state(
     if keyframe is None and "stand" in robot.keyframe_names:
         keyframe = "stand"
     if keyframe is not None:
-        if keyframe not in robot.keyframe_names:
-            errors.append(
-                _error(
-                    document,
-                    ("initial", "keyframe"),
-                    unknown_name_message("keyframe", keyframe, robot.keyframe_names),
-                )
-            )
-            q, v = robot.neutral()
-        else:
+        loc = ("initial", "keyframe")
+        if _known_name(errors, document, loc, "keyframe", keyframe, robot.keyframe_names):
             q, v = robot.keyframe(keyframe)
+        else:
+            q, v = robot.neutral()
     else:
         q, v = robot.neutral()
     for name, value in initial.joints.items():
-        try:
-            joint = robot.joint(name)
-        except KeyError:
-            errors.append(
-                _error(
-                    document,
-                    ("initial", "joints", name),
-                    unknown_name_message("joint", name, robot.joint_names),
-                )
-            )
+        loc = ("initial", "joints", name)
+        if not _known_name(errors, document, loc, "joint", name, robot.joint_names):
             continue
+        joint = robot.joint(name)
         if not joint.lower <= value <= joint.upper:
             errors.append(
                 _error(
@@ -737,14 +724,9 @@ def compile_behavior(path: Path | str) -> CompiledBehavior:
     q, v = _initial_state(spec, robot, document, errors)
     pushes = []
     for index, push in enumerate(spec.pushes):
-        if push.body not in robot.body_names:
-            errors.append(
-                _error(
-                    document,
-                    ("pushes", index, "body"),
-                    unknown_name_message("body", push.body, robot.body_names),
-                )
-            )
+        _known_name(
+            errors, document, ("pushes", index, "body"), "body", push.body, robot.body_names
+        )
         pushes.append(
             Push(
                 push.body,
