@@ -76,8 +76,7 @@ def run_behavior(
         controller = compiled.build_controller(controller or compiled.spec.controller)
     controller_name = controller.controller
     stack = Stack(robot, controller)
-    substeps = round(compiled.control_dt / robot.mj_model.opt.timestep)
-    simulator = Simulator(robot, substeps=substeps)
+    simulator = Simulator(robot, substeps=compiled.substeps)
     simulator.reset(compiled.initial_q, compiled.initial_v)
     duration = compiled.duration if duration is None else duration
     ticks = max(1, round(duration / compiled.control_dt))

@@ -429,3 +429,18 @@ def test_a_robot_file_that_does_not_exist_is_refused_at_its_line(tmp_path) -> No
     assert str(caught.value).splitlines() == [
         f"{path}:3:8: robot: robot file not found: {tmp_path / 'models' / 'missing.xml'}"
     ]
+
+
+def test_a_rate_off_the_simulator_steps_is_refused_with_the_other_errors(tmp_path) -> None:
+    """300 Hz is 3.33 of the humanoid's 1 ms steps: refused at `rate`, in the same report as
+    an unknown frame further down the file."""
+    path, lines, errors = refused(
+        tmp_path, "  - {name: a, type: position, frame: left_hnd, priority: 0}\n", "rate: 300\n"
+    )
+    rate_line = lines.index("rate: 300") + 1
+    assert errors == [
+        f"{at(path, lines, rate_line, '300')}: rate: the control period 1/300 s must be a whole "
+        "number of the simulator's 1 ms steps",
+        f"{at(path, lines, rate_line + 2, 'left_hnd')}: behaviors.0.frame: unknown frame "
+        "'left_hnd' (did you mean 'left_hand', 'left_hand_link' or 'left_shin_link'?)",
+    ]

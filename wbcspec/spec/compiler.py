@@ -104,6 +104,7 @@ class CompiledBehavior:
         robot: the robot with the file's obstacles.
         initial_q, initial_v: initial state (Pinocchio convention).
         control_dt: control period [s].
+        substeps: simulator steps per control period.
         pushes: scheduled external forces.
         summary: the compiled stack, one row per level, at the initial state.
         warnings: problems that do not stop a run.
@@ -116,6 +117,7 @@ class CompiledBehavior:
     initial_q: np.ndarray
     initial_v: np.ndarray
     control_dt: float
+    substeps: int
     pushes: list[Push]
     document: YamlDocument
     summary: list[LevelSummary] = field(default_factory=list)
@@ -741,23 +743,20 @@ def compile_behavior(path: Path | str) -> CompiledBehavior:
     except SpecError as error:
         errors.extend(error.diagnostics)
         levels, supports = [], []
-    if errors:
-        raise SpecError(str(path), in_file_order(errors))
     rate = float(spec.rate)
     timestep = float(robot.mj_model.opt.timestep)
     substeps = round(1.0 / (rate * timestep))
     if substeps < 1 or abs(substeps * timestep * rate - 1.0) > 1e-6:
-        raise SpecError(
-            str(path),
-            [
-                _error(
-                    document,
-                    ("rate",),
-                    f"the control period 1/{rate:g} s must be a whole number of the simulator's "
-                    f"{timestep * 1e3:g} ms steps",
-                )
-            ],
+        errors.append(
+            _error(
+                document,
+                ("rate",),
+                f"the control period 1/{rate:g} s must be a whole number of the simulator's "
+                f"{timestep * 1e3:g} ms steps",
+            )
         )
+    if errors:
+        raise SpecError(str(path), in_file_order(errors))
     compiled = CompiledBehavior(
         path=path,
         text=path.read_text(encoding="utf-8"),
@@ -766,6 +765,7 @@ def compile_behavior(path: Path | str) -> CompiledBehavior:
         initial_q=q,
         initial_v=v,
         control_dt=1.0 / rate,
+        substeps=substeps,
         pushes=pushes,
         document=document,
         warnings=_check_gains(spec, document),
