@@ -24,6 +24,7 @@ from typer._click.exceptions import ClickException, NoArgsIsHelpError, UsageErro
 from typer.core import TyperGroup
 
 from wbcspec import __version__
+from wbcspec.controller_names import CONTROLLERS
 from wbcspec.errors import SpecError, WbcError
 from wbcspec.units import display_scale, display_unit
 
@@ -83,7 +84,6 @@ def _console(stderr: bool) -> Console:
 out = _console(stderr=False)
 err = _console(stderr=True)
 
-CONTROLLER_NAMES = ("dynamically_consistent", "non_dynamically_consistent")
 BASES = ("fixed", "floating")
 
 
@@ -514,9 +514,9 @@ def run(
     ] = False,
 ) -> None:
     """Simulate a behavior file in MuJoCo and record it to Rerun."""
-    if controller is not None and controller not in CONTROLLER_NAMES:
+    if controller is not None and controller not in CONTROLLERS:
         raise _fail(
-            f"error: unknown controller '{controller}' (valid: {', '.join(CONTROLLER_NAMES)})", 2
+            f"error: unknown controller '{controller}' (valid: {', '.join(CONTROLLERS)})", 2
         )
     _check_duration(duration)
     if no_record and output is not None:
@@ -549,7 +549,7 @@ def run(
 def compare_controllers(
     file: Annotated[Path, typer.Argument(help="Behavior file to run under each controller.")],
     controllers: Annotated[str, typer.Option(help="Comma-separated controller names.")] = ",".join(
-        CONTROLLER_NAMES
+        CONTROLLERS
     ),
     output: Annotated[
         Path | None, typer.Option("-o", "--output", help="Recording (.rrd); default under runs/.")
@@ -570,10 +570,10 @@ def compare_controllers(
     """Run one behavior file under several controllers and compare the behaviors' errors."""
     # Order kept, repeats dropped: each run is recorded under its controller's name.
     names = list(dict.fromkeys(name.strip() for name in controllers.split(",") if name.strip()))
-    unknown = [name for name in names if name not in CONTROLLER_NAMES]
+    unknown = [name for name in names if name not in CONTROLLERS]
     if unknown or not names:
         given = f"unknown controller '{unknown[0]}'" if unknown else "no controller given"
-        raise _fail(f"error: --controllers: {given} (valid: {', '.join(CONTROLLER_NAMES)})", 2)
+        raise _fail(f"error: --controllers: {given} (valid: {', '.join(CONTROLLERS)})", 2)
     _check_duration(duration)
     if no_record and output is not None:
         raise _fail("error: -o and --no-record exclude each other", 2)

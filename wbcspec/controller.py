@@ -85,11 +85,11 @@ from __future__ import annotations
 import bisect
 import math
 from dataclasses import dataclass, field
-from typing import Literal
 
 import eigenpy
 import numpy as np
 
+from wbcspec.controller_names import CONTROLLERS, ControllerName
 from wbcspec.robot import Robot
 from wbcspec.state import RobotState
 from wbcspec.tasks import Task, TaskEvaluation
@@ -97,9 +97,6 @@ from wbcspec.tasks import Task, TaskEvaluation
 # Rows and behaviors interpolated at one tick at the most (the tick then costs up to 2^3 stacks
 # from the first of them down); more partial activations at once enter by soft removal.
 MAX_BLENDS = 3
-
-ControllerName = Literal["dynamically_consistent", "non_dynamically_consistent"]
-CONTROLLERS: tuple[ControllerName, ...] = ("dynamically_consistent", "non_dynamically_consistent")
 
 
 @dataclass(frozen=True)

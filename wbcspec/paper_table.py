@@ -19,11 +19,11 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from wbcspec.controller_names import CONTROLLERS
 from wbcspec.units import display_scale, display_unit
 
 BEGIN = "<!-- paper-table: written by `make figures` from docs/figures/*.json -->"
 END = "<!-- /paper-table -->"
-CONTROLLERS = ("dynamically_consistent", "non_dynamically_consistent")
 
 
 @dataclass(frozen=True)

@@ -444,3 +444,22 @@ def test_a_rate_off_the_simulator_steps_is_refused_with_the_other_errors(tmp_pat
         f"{at(path, lines, rate_line + 2, 'left_hnd')}: behaviors.0.frame: unknown frame "
         "'left_hnd' (did you mean 'left_hand', 'left_hand_link' or 'left_shin_link'?)",
     ]
+
+
+def test_every_behavior_type_compiles_to_a_task_in_its_unit() -> None:
+    """The unit that metrics, plots and recordings show for each behavior type."""
+    shipped = Path(__file__).resolve().parents[2] / "behaviors"
+    units = {}
+    for path in sorted(shipped.glob("*/*.yaml")):
+        for level in compile_behavior(path).build_controller().levels:
+            units.update({task.type_name: task.unit for task in level.tasks})
+    assert units == {
+        "position": "m",
+        "orientation": "rad",
+        "pose": "m+rad",
+        "com": "m",
+        "posture": "rad",
+        "joint_limits": "rad",
+        "obstacle": "m",
+        "effort": "N m",
+    }

@@ -159,22 +159,6 @@ def test_posture_target_forms(tmp_path: Path) -> None:
     assert knees.waypoints[1].value == {"left_knee": 0.4, "right_knee": 0.4}
 
 
-def test_units() -> None:
-    spec, _ = load_behavior_spec(GOOD / "walk_in_clutter.yaml")
-    spec_reach, _ = load_behavior_spec(GOOD / "reach_and_posture.yaml")
-    units = {behavior.type: behavior.unit for behavior in [*spec.behaviors, *spec_reach.behaviors]}
-    assert units == {
-        "position": "m",
-        "orientation": "rad",
-        "pose": "m+rad",
-        "com": "m",
-        "posture": "rad",
-        "joint_limits": "rad",
-        "obstacle": "m",
-        "effort": "N m",
-    }
-
-
 # --- gains --------------------------------------------------------------------------------
 
 

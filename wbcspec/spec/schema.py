@@ -40,6 +40,7 @@ from pydantic import (
 from pydantic.fields import FieldInfo
 from pydantic_core import ErrorDetails, InitErrorDetails, PydanticCustomError
 
+from wbcspec.controller_names import ControllerName
 from wbcspec.errors import (
     Diagnostic,
     SpecError,
@@ -701,8 +702,6 @@ def _vector_target_problems(
 class BehaviorBase(_Model):
     """Fields common to every behavior."""
 
-    UNIT: ClassVar[str] = ""
-
     name: str = Field(
         pattern=_NAME_PATTERN,
         description="Unique name: letters, digits, '_' and '-', not starting with a digit or '-'.",
@@ -728,11 +727,6 @@ class BehaviorBase(_Model):
 
     # Where a `value` target of the type holds a w, x, y, z quaternion (None: it holds none).
     QUATERNION_AT: ClassVar[int | None] = None
-
-    @property
-    def unit(self) -> str:
-        """Unit of the behavior's task quantity, for plots and messages."""
-        return self.UNIT
 
     def _target_layout(self) -> tuple[int, str, int, str] | None:
         """A vector target's sizes and their meanings: (value, value meaning, motion, motion
@@ -771,7 +765,6 @@ def _axes_layout(axes: str) -> tuple[int, str, int, str]:
 class PositionBehavior(BehaviorBase):
     """Move a point of a robot frame to a target position in world."""
 
-    UNIT: ClassVar[str] = "m"
     type: Literal["position"] = Field(description="Kind of behavior.")
     frame: Name = Field(description="Name of a robot site or body.")
     point: Vec3 = Field(
@@ -800,7 +793,6 @@ def _normalise_target_quaternion(target: Any, first: int) -> list[Problem]:
 class OrientationBehavior(BehaviorBase):
     """Turn a robot frame to a target orientation in world."""
 
-    UNIT: ClassVar[str] = "rad"
     type: Literal["orientation"] = Field(description="Kind of behavior.")
     frame: Name = Field(description="Name of a robot site or body.")
     target: VectorTarget = Field(
@@ -818,7 +810,6 @@ class OrientationBehavior(BehaviorBase):
 class PoseBehavior(BehaviorBase):
     """Move a point of a robot frame to a target position and orientation in world."""
 
-    UNIT: ClassVar[str] = "m+rad"
     type: Literal["pose"] = Field(description="Kind of behavior.")
     frame: Name = Field(description="Name of a robot site or body.")
     point: Vec3 = Field(
@@ -839,7 +830,6 @@ class PoseBehavior(BehaviorBase):
 class ComBehavior(BehaviorBase):
     """Move the robot's center of mass to a target position in world."""
 
-    UNIT: ClassVar[str] = "m"
     type: Literal["com"] = Field(description="Kind of behavior.")
     axes: Axes = Field(default="xyz", description="World axes that are controlled.")
     target: VectorTarget = Field(
@@ -891,7 +881,6 @@ def posture_value_problems(target: Any, joint_names: Sequence[str]) -> list[Prob
 class PostureBehavior(BehaviorBase):
     """Move joints to a target configuration."""
 
-    UNIT: ClassVar[str] = "rad"
     type: Literal["posture"] = Field(description="Kind of behavior.")
     joints: JointSelection = Field(
         default="all", description="Controlled joints: 'all' or a list of MuJoCo joint names."
@@ -913,7 +902,6 @@ class PostureBehavior(BehaviorBase):
 class JointLimitsBehavior(BehaviorBase):
     """Keep joints away from their limits."""
 
-    UNIT: ClassVar[str] = "rad"
     type: Literal["joint_limits"] = Field(description="Kind of behavior.")
     joints: JointSelection = Field(
         default="all", description="Guarded joints: 'all' or a list of MuJoCo joint names."
@@ -937,7 +925,6 @@ class JointLimitsBehavior(BehaviorBase):
 class ObstacleBehavior(BehaviorBase):
     """Keep robot bodies away from obstacles."""
 
-    UNIT: ClassVar[str] = "m"
     type: Literal["obstacle"] = Field(description="Kind of behavior.")
     bodies: list[Name] = Field(min_length=1, description="Names of the robot bodies to keep away.")
     obstacles: list[Name] = Field(
@@ -961,7 +948,6 @@ class ObstacleBehavior(BehaviorBase):
 class EffortBehavior(BehaviorBase):
     """Keep joint torques small (a regularization, usually at the lowest priority)."""
 
-    UNIT: ClassVar[str] = "N m"
     type: Literal["effort"] = Field(description="Kind of behavior.")
     gains: AnyGains | None = Field(default=None, description="Ignored: effort has no feedback.")
 
@@ -1011,7 +997,7 @@ class BehaviorFile(_Model):
     )
     duration: FiniteFloat = Field(gt=0, le=3600, description="Simulated duration [s].")
     rate: FiniteFloat = Field(default=1000.0, ge=50, le=20000, description="Control rate [Hz].")
-    controller: Literal["dynamically_consistent", "non_dynamically_consistent"] = Field(
+    controller: ControllerName = Field(
         default="dynamically_consistent",
         description="How lower-priority behaviors are projected into the null space of "
         "higher ones.",

@@ -1,0 +1,13 @@
+"""The controllers of wbcspec, by name.
+
+A module of its own so that the schema and the command line can name them without importing the
+numerics of `wbcspec.controller`.
+"""
+
+from __future__ import annotations
+
+from typing import Literal, get_args
+
+ControllerName = Literal["dynamically_consistent", "non_dynamically_consistent"]
+# The default first: eqs. 17-26, then eq. 28 of Khatib, Sentis, Park and Warren (2004).
+CONTROLLERS: tuple[ControllerName, ...] = get_args(ControllerName)
