@@ -41,7 +41,7 @@ import math
 import uuid
 import warnings
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import mujoco
@@ -313,6 +313,29 @@ class Recording:
 
 
 @dataclass
+class _Arrows:
+    """Arrows sampled at some ticks (contact forces, pushes), until they are sent as columns.
+
+    Attributes:
+        shown: the last sample had arrows, so the next must be taken too, to clear them.
+    """
+
+    times: list[float] = field(default_factory=list)
+    origins: list[np.ndarray] = field(default_factory=list)
+    vectors: list[np.ndarray] = field(default_factory=list)
+    shown: bool = False
+
+    def append(self, time: float, origins: np.ndarray, vectors: np.ndarray) -> None:
+        self.times.append(time)
+        self.origins.append(origins)
+        self.vectors.append(vectors)
+        self.shown = len(origins) > 0
+
+    def clear(self) -> None:
+        self.times, self.origins, self.vectors = [], [], []
+
+
+@dataclass
 class _TaskSlot:
     meta: TaskMeta
     start: int
@@ -384,7 +407,6 @@ class RunRecorder:
         self._count = 0
         self._step = 0
         self._times = np.zeros(capacity)
-        self._steps = np.zeros(capacity, dtype=np.int64)
         self._xpos = np.zeros((capacity, m.nbody, 3))
         self._xquat = np.zeros((capacity, m.nbody, 4))
         self._torque = np.zeros((capacity, robot.nv))
@@ -397,10 +419,7 @@ class RunRecorder:
         # cone ratio and whether it pulls on the floor; allocated at the first floating tick.
         self._support_names: tuple[str, ...] = ()
         self._support_values: np.ndarray | None = None
-        self._contacts_shown = False
-        self._contact_times: list[float] = []
-        self._contact_origins: list[np.ndarray] = []
-        self._contact_vectors: list[np.ndarray] = []
+        self._contacts = _Arrows()
         self._markers: dict[str, tuple[list[float], list[np.ndarray]]] = {}
         # Support polygon and CoM projection (floating base), sampled with the contacts.
         self._floating = robot.floating
@@ -410,10 +429,7 @@ class RunRecorder:
         self._com_points: list[np.ndarray] = []
         self._ground_height = 0.0
         # Pushes: sampled every step while one acts, then cleared once.
-        self._push_times: list[float] = []
-        self._push_origins: list[np.ndarray] = []
-        self._push_vectors: list[np.ndarray] = []
-        self._pushes_shown = False
+        self._pushes = _Arrows()
         self._styled_markers: set[str] = set()
 
         self._log_static()
@@ -483,7 +499,6 @@ class RunRecorder:
         """Buffer one control tick (no Rerun call, except a send every ``flush_every`` steps)."""
         i = self._count
         self._times[i] = time
-        self._steps[i] = self._step
         self._xpos[i] = data.xpos
         self._xquat[i] = data.xquat
         self._torque[i] = output.torque
@@ -517,11 +532,11 @@ class RunRecorder:
             row[:, 1] = supports.friction_ratio
             row[:, 2] = supports.unilateral_violation
         if self._step % CONTACT_EVERY == 0:
-            if data.ncon or self._contacts_shown:
+            if data.ncon or self._contacts.shown:
                 self._sample_contacts(time, data)
             if self._floating:
                 self._sample_support(time, data)
-        if self._pushes_shown or data.xfrc_applied.any():
+        if self._pushes.shown or data.xfrc_applied.any():
             self._sample_pushes(time, data)
         self._step += 1
         self._count = i + 1
@@ -530,10 +545,7 @@ class RunRecorder:
 
     def _sample_contacts(self, time: float, data: mujoco.MjData) -> None:
         origins, forces = contact_forces(self.model, data)
-        self._contact_times.append(time)
-        self._contact_origins.append(origins)
-        self._contact_vectors.append(forces * CONTACT_FORCE_SCALE)
-        self._contacts_shown = len(origins) > 0
+        self._contacts.append(time, origins, forces * CONTACT_FORCE_SCALE)
 
     def _sample_support(self, time: float, data: mujoco.MjData) -> None:
         """Support polygon: hull of the ground contacts; CoM: its projection on the ground."""
@@ -566,10 +578,7 @@ class RunRecorder:
         nearest = np.cross(force, torque) / np.sum(force * force, axis=1, keepdims=True)
         point = np.array(data.xipos[pushed], dtype=float) + nearest
         vectors = force * PUSH_FORCE_SCALE
-        self._push_times.append(time)
-        self._push_origins.append(point - vectors)
-        self._push_vectors.append(vectors)
-        self._pushes_shown = len(pushed) > 0
+        self._pushes.append(time, point - vectors, vectors)
 
     def log_markers(self, time: float, name: str, points: np.ndarray) -> None:
         """Buffer extra world points (support polygon, CoM projection, ...) at ``world/markers``."""
@@ -591,27 +600,19 @@ class RunRecorder:
             if self._support_values is not None:
                 self._support_values[:n] = np.nan
             self._count = 0
-        if self._contact_times:
+        for name, arrows in (("contacts", self._contacts), ("pushes", self._pushes)):
+            if not arrows.times:
+                continue
+            origins = np.concatenate(arrows.origins)
             self._send_batches(
-                f"{self.root}/contacts",
-                self._contact_times,
-                self._contact_vectors,
-                lambda vectors, lengths: rr.Arrows3D.columns(
-                    vectors=vectors, origins=np.concatenate(self._contact_origins)
-                ).partition(lengths),
-            )
-            self._contact_times, self._contact_origins, self._contact_vectors = [], [], []
-        if self._push_times:
-            origins = np.concatenate(self._push_origins)
-            self._send_batches(
-                f"{self.root}/pushes",
-                self._push_times,
-                self._push_vectors,
-                lambda vectors, lengths: rr.Arrows3D.columns(
+                f"{self.root}/{name}",
+                arrows.times,
+                arrows.vectors,
+                lambda vectors, lengths, origins=origins: rr.Arrows3D.columns(
                     vectors=vectors, origins=origins
                 ).partition(lengths),
             )
-            self._push_times, self._push_origins, self._push_vectors = [], [], []
+            arrows.clear()
         if self._support_times:
             self._send_support()
         for name, (times, batches) in self._markers.items():
@@ -695,7 +696,9 @@ class RunRecorder:
             )
 
         error, reference = self._error[:n], self._reference[:n]
-        marker_rows = np.flatnonzero(self._steps[:n] % MARKER_EVERY == 0)
+        # The buffer holds the steps that end at the current one.
+        first_step = self._step - n
+        marker_rows = np.flatnonzero((first_step + np.arange(n)) % MARKER_EVERY == 0)
         for k, slot in enumerate(self.tasks):
             meta = slot.meta
             base = f"{root}/behaviors/{_part(meta.name)}"
