@@ -479,48 +479,55 @@ def _report_run(metrics: dict) -> int:
     return code
 
 
-def _check_duration(duration: float | None) -> None:
+def _check_run_options(duration: float | None, no_record: bool, output: Path | None) -> None:
+    """The checks `run` and `compare controllers` share, before anything is loaded."""
     if duration is not None and not (duration > 0 and duration < float("inf")):
         raise _fail(f"error: --duration must be a positive number of seconds, got {duration:g}", 2)
+    if no_record and output is not None:
+        raise _fail("error: -o and --no-record exclude each other", 2)
+
+
+def _say_recording(path: Path | None) -> None:
+    if path is not None:
+        _say(f"recording: {path}  (view it with: wbc view {path})")
+
+
+# Options of both `run` and `compare controllers`.
+OutputOption = Annotated[
+    Path | None, typer.Option("-o", "--output", help="Recording (.rrd); default under runs/.")
+]
+DurationOption = Annotated[float | None, typer.Option(help="Simulated time [s] (default: file's).")]
+NoRecordOption = Annotated[bool, typer.Option("--no-record", help="Do not write a recording.")]
+OverwriteOption = Annotated[bool, typer.Option(help="Allow the outputs to replace existing files.")]
 
 
 @app.command()
 def run(
     file: Annotated[Path, typer.Argument(help="Behavior file to simulate.")],
-    output: Annotated[
-        Path | None, typer.Option("-o", "--output", help="Recording (.rrd); default under runs/.")
-    ] = None,
+    output: OutputOption = None,
     controller: Annotated[
         str | None,
         typer.Option(
             help="dynamically_consistent or non_dynamically_consistent (default: file's)."
         ),
     ] = None,
-    duration: Annotated[
-        float | None, typer.Option(help="Simulated time [s] (default: file's).")
-    ] = None,
+    duration: DurationOption = None,
     metrics: Annotated[
         Path | None, typer.Option(help="Write metrics as JSON to this file.")
     ] = None,
-    no_record: Annotated[
-        bool, typer.Option("--no-record", help="Do not write a recording.")
-    ] = False,
+    no_record: NoRecordOption = False,
     live: Annotated[
         bool, typer.Option(help="Also stream to a Rerun viewer while simulating.")
     ] = False,
     quiet: Annotated[bool, typer.Option(help="No progress or summary output.")] = False,
-    overwrite: Annotated[
-        bool, typer.Option(help="Allow the outputs to replace existing files.")
-    ] = False,
+    overwrite: OverwriteOption = False,
 ) -> None:
     """Simulate a behavior file in MuJoCo and record it to Rerun."""
     if controller is not None and controller not in CONTROLLERS:
         raise _fail(
             f"error: unknown controller '{controller}' (valid: {', '.join(CONTROLLERS)})", 2
         )
-    _check_duration(duration)
-    if no_record and output is not None:
-        raise _fail("error: -o and --no-record exclude each other", 2)
+    _check_run_options(duration, no_record, output)
     compiled = _compile_or_exit(file, quiet)
     name = controller or compiled.spec.controller
     path = None if no_record else _recording_path(file, output, overwrite)
@@ -538,8 +545,7 @@ def run(
     if not quiet:
         out.print(_summary_table({name: result}))
         _say(_timing_line(name, result.metrics))
-        if path is not None:
-            _say(f"recording: {path}  (view it with: wbc view {path})")
+        _say_recording(path)
     code = _report_run(result.metrics)
     if code:
         raise typer.Exit(code)
@@ -551,21 +557,13 @@ def compare_controllers(
     controllers: Annotated[str, typer.Option(help="Comma-separated controller names.")] = ",".join(
         CONTROLLERS
     ),
-    output: Annotated[
-        Path | None, typer.Option("-o", "--output", help="Recording (.rrd); default under runs/.")
-    ] = None,
+    output: OutputOption = None,
     json_path: Annotated[Path | None, typer.Option("--json", help="Write metrics as JSON.")] = None,
     plot: Annotated[Path | None, typer.Option(help="Write a PNG of the errors over time.")] = None,
-    duration: Annotated[
-        float | None, typer.Option(help="Simulated time [s] (default: file's).")
-    ] = None,
-    no_record: Annotated[
-        bool, typer.Option("--no-record", help="Do not write a recording.")
-    ] = False,
+    duration: DurationOption = None,
+    no_record: NoRecordOption = False,
     quiet: Annotated[bool, typer.Option(help="No progress output.")] = False,
-    overwrite: Annotated[
-        bool, typer.Option(help="Allow the outputs to replace existing files.")
-    ] = False,
+    overwrite: OverwriteOption = False,
 ) -> None:
     """Run one behavior file under several controllers and compare the behaviors' errors."""
     # Order kept, repeats dropped: each run is recorded under its controller's name.
@@ -574,9 +572,7 @@ def compare_controllers(
     if unknown or not names:
         given = f"unknown controller '{unknown[0]}'" if unknown else "no controller given"
         raise _fail(f"error: --controllers: {given} (valid: {', '.join(CONTROLLERS)})", 2)
-    _check_duration(duration)
-    if no_record and output is not None:
-        raise _fail("error: -o and --no-record exclude each other", 2)
+    _check_run_options(duration, no_record, output)
     compiled = _compile_or_exit(file, quiet)
     path = None if no_record else _recording_path(file, output, overwrite, "-compare")
     _check_outputs({"-o": path, "--json": json_path, "--plot": plot}, overwrite)
@@ -607,8 +603,7 @@ def compare_controllers(
         except OSError as error:
             raise _fail(f"error: cannot write {plot}: {error.strerror}") from None
         _say(f"plot: {plot}")
-    if path is not None:
-        _say(f"recording: {path}  (view it with: wbc view {path})")
+    _say_recording(path)
     codes = [_report_run(result.metrics) for result in results.values()]
     if any(codes):
         raise typer.Exit(max(codes))
