@@ -531,3 +531,11 @@ def test_compare_controllers_on_a_standing_robot(in_tmp_dir: Path) -> None:
     for metrics in runs.values():
         assert metrics["base"] == "floating" and not metrics["fell"]
         assert metrics["supports"]["unilateral_violation_ticks"] == 0
+
+
+@pytest.mark.parametrize("command", [["run"], ["compare", "controllers"]])
+def test_help_shows_the_units_of_options(command: list[str]) -> None:
+    """Bracketed units survive the help's markup: `--duration` is in seconds."""
+    result = wbc(*command, "--help")
+    assert result.exit_code == 0, result.output
+    assert "Simulated time [s]" in " ".join(result.output.split())

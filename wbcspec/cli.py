@@ -496,7 +496,7 @@ def _say_recording(path: Path | None) -> None:
 OutputOption = Annotated[
     Path | None, typer.Option("-o", "--output", help="Recording (.rrd); default under runs/.")
 ]
-DurationOption = Annotated[float | None, typer.Option(help="Simulated time [s] (default: file's).")]
+DurationOption = Annotated[float | None, typer.Option(help="Simulated time \\[s] (default: file's).")]
 NoRecordOption = Annotated[bool, typer.Option("--no-record", help="Do not write a recording.")]
 OverwriteOption = Annotated[bool, typer.Option(help="Allow the outputs to replace existing files.")]
 
