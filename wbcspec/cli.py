@@ -20,6 +20,9 @@ import typer
 from rich import box
 from rich.console import Console
 from rich.table import Table
+
+# Typer 0.29 vendors click privately and exposes no public path to its exceptions; pyproject.toml
+# keeps typer below 0.30 for this import.
 from typer._click.exceptions import ClickException, NoArgsIsHelpError, UsageError
 from typer.core import TyperGroup
 
@@ -496,7 +499,9 @@ def _say_recording(path: Path | None) -> None:
 OutputOption = Annotated[
     Path | None, typer.Option("-o", "--output", help="Recording (.rrd); default under runs/.")
 ]
-DurationOption = Annotated[float | None, typer.Option(help="Simulated time \\[s] (default: file's).")]
+DurationOption = Annotated[
+    float | None, typer.Option(help="Simulated time \\[s] (default: file's).")
+]
 NoRecordOption = Annotated[bool, typer.Option("--no-record", help="Do not write a recording.")]
 OverwriteOption = Annotated[bool, typer.Option(help="Allow the outputs to replace existing files.")]
 
