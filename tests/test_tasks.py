@@ -22,6 +22,7 @@ from wbcspec.controller import Level, PrioritizedController
 from wbcspec.robot import ObstacleGeometry
 from wbcspec.state import RobotState
 from wbcspec.tasks import (
+    ACTIVATION_ZONE,
     ComTask,
     EffortTask,
     JointLimitTask,
@@ -609,8 +610,10 @@ def test_obstacle_activation_and_far_rows(helpers):
     assert task.compute_row_activation(state) == pytest.approx([1.0])
     assert task.compute_error(state, None) == pytest.approx([0.05], abs=1e-6)
     far = obstacle_task(robot, body="right_hand_link")
-    assert far.distances(state)[0] > 0.2
-    assert far.contact_features(state) == [None] or far.distances(state)[0] > task.threshold
+    # Beyond the zone a row is not measured: it reads as at the zone's edge, with no features.
+    assert far.distances(state)[0] == pytest.approx(task.threshold * (1.0 + ACTIVATION_ZONE))
+    assert far.contact_features(state) == [None]
+    assert not far.compute_jacobian(state).any() and not far.compute_drift(state).any()
     assert far.compute_row_activation(state) == pytest.approx([0.0])
     assert far.compute_error(state, None) == pytest.approx([0.0])
     assert far.evaluate(state).activation == pytest.approx([0.0])

@@ -619,7 +619,9 @@ class ObstacleTask(Task):
     geoms, A, and the obstacle geom, B (both convex), from MuJoCo's geometry
     (``mj_geomDistance``; negative when they overlap). The potential U = ½ K_p (threshold − d)²
     acts only inside the threshold; a row's activation rises smoothly from 0 at
-    (1 + `ACTIVATION_ZONE`) threshold to 1 at the threshold.
+    (1 + `ACTIVATION_ZONE`) threshold to 1 at the threshold. Distances are measured out to that
+    edge of the zone: a row beyond it does not act, reads as at the edge, and has a zero
+    Jacobian and drift (MuJoCo's distance search stops there, which keeps the far pairs cheap).
 
     **Kinematics.** Notation (world axes): p_r ∈ ∂A and p_o ∈ ∂B the witness points [m], with
     p_r − p_o = d n and n the unit normal from the obstacle to the robot (the outward normal of B
@@ -710,7 +712,7 @@ class ObstacleTask(Task):
         qpos, _ = self.robot.to_mujoco(state.q, state.v)
         data.qpos[:] = qpos
         mujoco.mj_kinematics(m, data)
-        search = self.threshold * (1.0 + ACTIVATION_ZONE) + 0.5
+        search = self.threshold * (1.0 + ACTIVATION_ZONE)
         for row, (geoms, obstacle_geom, _) in enumerate(self.pairs):
             best, nearest = np.inf, -1
             for geom in geoms:
