@@ -612,6 +612,55 @@ def test_blend_ends_are_absence_and_the_unscheduled_stack(helpers, seed):
         assert difference <= 2.0 * distance * gap + 1e-12 * scale
 
 
+def softly_removed_stack(robot, helpers):
+    """Hands, head and CoM entering together from t = 0.01 s over 0.1 s (the CoM beyond
+    `MAX_BLENDS`: soft removal), then a left-elbow point and a posture over all joints."""
+    gains = {"stiffness": 200.0, "damping": 28.0}
+
+    def entering() -> dict:
+        # Each behavior its own target (bound to its own start) and schedule.
+        return {"target": Hold(), "schedule": Schedule(start=0.01, blend=0.1), **gains}
+
+    points = [("left", "left_hand"), ("right", "right_hand"), ("head", "head")]
+    levels = [
+        Level(priority, [PointTask(name, robot.frame_id(frame), **entering())])
+        for priority, (name, frame) in enumerate(points)
+    ]
+    levels.append(Level(3, [ComTask("com", "xy", **entering())]))
+    levels.append(
+        Level(4, [PointTask("elbow", robot.frame_id("left_elbow"), target=Hold(), **gains)])
+    )
+    q_indices, v_indices = helpers.joint_indices(robot)
+    posture = PostureTask("posture", q_indices, v_indices, robot.nv, target=Hold(), **gains)
+    levels.append(Level(5, [posture]))
+    return PrioritizedController(robot, levels)
+
+
+@property_settings
+@given(seed=seeds)
+def test_levels_below_a_softly_removed_behavior_keep_the_hierarchy(helpers, seed):
+    """Four behaviors entering at once: the fourth is beyond `MAX_BLENDS` and enters by soft
+    removal, controlled only in part, so the free space below it is no longer an orthogonal
+    projector. The fully controlled elbow level under it is still unaffected by the posture
+    below it and by the damping of the free space (a blending level is not: it gets the
+    blend of the stacks with and without it, by design)."""
+    robot = humanoid(helpers)
+    controller = softly_removed_stack(robot, helpers)
+    rng = np.random.default_rng(seed)
+    state = RobotState(robot)
+    state.update(*helpers.near_keyframe(robot, rng, spread=0.2, speed=0.5), time=0.05)
+    output = controller.compute(state)
+    assert 0.0 < controller.levels[3].tasks[0].activation(state.time) < 1.0
+    elbow = output.evaluations["elbow"].jacobian
+    inverse = state.inverse_mass_matrix
+    posture_torque = output.levels[5].torque
+    remainder = output.commanded - sum(level.torque for level in output.levels)
+    for torque in (posture_torque, remainder):
+        induced = np.linalg.norm(elbow @ inverse @ torque)
+        scale = np.linalg.norm(elbow, 2) * np.linalg.norm(inverse, 2) * np.linalg.norm(torque)
+        assert induced <= 1e-9 * scale + 1e-12, (induced, scale)
+
+
 def test_two_blending_tasks_interpolate_the_four_stacks(helpers):
     """Two behaviors partly active at one tick (right hand at level 1, CoM at level 2): Γ is
     the bilinear interpolation of the four stacks with each absent or fully active."""
@@ -810,13 +859,14 @@ def test_saturated_torques_are_clipped_and_reported(helpers):
 
 
 def level_by_level(monkeypatch) -> None:
-    """Turn off the two shortcuts, so that `_descend` decomposes every level on its own."""
+    """Turn off the shortcuts, so that `_descend` decomposes every level on its own and treats
+    the free space as a general square root Z (no rank known, so never an orthogonal
+    projector whose products it could skip): the controller's plain algorithm."""
     monkeypatch.setattr(
         PrioritizedController,
         "_exact_leading_levels",
-        lambda self, state, *args: (0, None, state.nv, np.zeros(state.nv)),
+        lambda self, state, *args: (0, None, None, np.zeros(state.nv)),
     )
-    monkeypatch.setattr(PrioritizedController, "_fills_free_space", lambda self, *args: None)
 
 
 def standing_stack(robot, helpers):
@@ -855,7 +905,7 @@ def well_posed_stack(robot, helpers, rng):
     return PrioritizedController(robot, levels)
 
 
-CASES = ["four levels", "standing", *[f"random {i}" for i in range(8)]]
+CASES = ["four levels", "standing", "soft removal", *[f"random {i}" for i in range(8)]]
 CASES += [f"well-posed {i}" for i in range(8)]
 
 
@@ -875,6 +925,8 @@ def test_shortcuts_give_the_level_by_level_torques(helpers, monkeypatch, case):
         number = int(case.split()[-1]) if case[-1].isdigit() else 0
         if case == "four levels":
             controller = four_level_stack(robot, helpers)
+        elif case == "soft removal":
+            controller = softly_removed_stack(robot, helpers)
         elif case.startswith("random"):
             controller = random_stack(robot, helpers, np.random.default_rng(2000 + number))
         else:

@@ -747,6 +747,20 @@ def test_minimum_jerk_from_a_waypoint_at_zero():
         MinimumJerk([1.0], [[0.0]]).sample(0.5)
 
 
+def test_a_set_point_changed_between_ticks_is_followed(helpers):
+    """A constant target is read at every tick: a new value, or a new target, applies at the
+    next one."""
+    robot = helpers.robot("humanoid", "fixed")
+    task = helpers.left_hand(robot, Constant([0.3, 0.2, 1.0]))
+    state = RobotState(robot)
+    state.update(*robot.keyframe("stand"))
+    assert task.evaluate(state).reference == pytest.approx([0.3, 0.2, 1.0])
+    task.target.value = np.array([0.3, 0.25, 1.0])
+    assert task.evaluate(state).reference == pytest.approx([0.3, 0.25, 1.0])
+    task.target = Constant([0.2, 0.2, 0.9])
+    assert task.evaluate(state).reference == pytest.approx([0.2, 0.2, 0.9])
+
+
 def test_hold_and_constant():
     hold = Hold()
     with pytest.raises(RuntimeError):

@@ -452,7 +452,16 @@ class PrioritizedController:
             start = stop
         scale = np.array(row_scales)
         normalized = scale[:, None] * whitened_jacobian
-        factor = eigenpy.LLT(normalized @ normalized.T)
+        gram = normalized @ normalized.T
+        factor = eigenpy.LLT(gram)
+        # A singular level (a duplicate behavior, a zero weight) fails the whole factorization;
+        # the levels above it may still be exact, so levels are dropped from the end until the
+        # rest factorizes (the leading block of a Cholesky factor is the leading block's factor).
+        while factor.info() != eigenpy.ComputationInfo.Success and len(stacks) > 1:
+            rows = starts.pop()
+            stacks.pop()
+            indices.pop()
+            factor = eigenpy.LLT(gram[:rows, :rows])
         if factor.info() != eigenpy.ComputationInfo.Success:
             return nothing
         lower = factor.matrixL()
@@ -469,13 +478,12 @@ class PrioritizedController:
             return nothing
         if done < len(stacks):
             rows = starts[done]
-            indices = indices[:done]
+            del stacks[done:], starts[done:], indices[done:]
             lower = lower[:rows, :rows]
-            normalized = normalized[:rows]
-            scale = scale[:rows]
-            whitened_jacobian = whitened_jacobian[:rows]
-            stacks, starts = stacks[:done], starts[:done]
-            factor = eigenpy.LLT(normalized @ normalized.T)
+            factor = eigenpy.LLT(gram[:rows, :rows])
+        rows = starts[-1] + len(stacks[-1].command)
+        normalized, scale = normalized[:rows], scale[:rows]
+        whitened_jacobian = whitened_jacobian[:rows]
         # L⁻¹ = (L⁻ᵀ)ᵀ, and L⁻ᵀ = (L Lᵀ)⁻¹ L.
         inverse_lower = factor.solve(lower).T
         directions = inverse_lower @ normalized
@@ -619,19 +627,22 @@ class PrioritizedController:
                 level_force = self._eq28_force(
                     stacked, scale, scaled_jacobian, projected, whitened_jacobian, bias_whitened
                 )
-            # An orthogonal projector Z leaves the directions it spans unchanged (Z B̂ᵀ = B̂ᵀ).
-            if free is not None and free_rank is None:
+            # An orthogonal projector Z leaves the directions it spans unchanged (Z B̂ᵀ = B̂ᵀ); a Z
+            # that a level before has controlled in part does not.
+            projector = free is None or free_rank is not None
+            if not projector:
                 level_force = free @ level_force
-            # The directions this level controls leave the free space, as far as it controls them.
+            # The directions this level controls leave the free space, as far as it controls
+            # them: Z ← Z (I − V diag(s) Vᵀ).
             if fully_controlled:
                 taken = basis
                 if free_rank is not None:
                     free_rank -= len(sigma)
             else:
                 taken = basis * (1.0 - np.sqrt(np.maximum(1.0 - controlled, 0.0)))
-                if free is not None and free_rank is None:
-                    taken = free @ taken
                 free_rank = None
+            if not projector:
+                taken = free @ taken
             free = (self._identity if free is None else free) - taken @ basis.T
             # A new array: a blend evaluates the levels below twice from the same force above.
             whitened_force = whitened_force + level_force
@@ -738,7 +749,9 @@ class PrioritizedController:
         on the rest. This is what the eigendecomposition of B̂ B̂ᵀ gives, without the
         decomposition (the largest cost of a posture level). The test is one Cholesky
         factorization: with λ_e the square of that singular value, B̂ᵀ B̂ + (I − Z) − λ_e I is
-        positive definite exactly when every singular value on range(Z) exceeds √λ_e.
+        positive definite exactly when every singular value on range(Z) exceeds √λ_e (the
+        settings keep λ_e below 1, the eigenvalue of I − Z on the rest; were it not, the test
+        would fail and the level be decomposed as any other).
 
         Returns:
             The factorization (an `eigenpy.LLT`), or None when a free direction is weak or
@@ -818,6 +831,9 @@ class PrioritizedController:
                 if not acting.all():
                     jacobian, drift, command = jacobian[acting], drift[acting], command[acting]
                     activation = activation[acting]
+                    if activation.min() >= 1.0:
+                        # Every acting row fully active: as a behavior with no partial rows.
+                        activation = None
             rows.append((math.sqrt(task.weight), jacobian, drift, command, activation))
         if not rows:
             return None, None

@@ -93,8 +93,6 @@ class Task(ABC):
         self.target = target
         self.schedule = schedule or Schedule()
         self._bound = False
-        # The reference of a constant target, once bound.
-        self._set_point: np.ndarray | None = None
 
     # --- what a behavior type implements --------------------------------------------------
 
@@ -157,13 +155,12 @@ class Task(ABC):
             if not self._bound:
                 target.bind(self.start_value(state))
                 self._bound = True
-                if target.constant:
-                    # A set-point does not move: sampled once, it commands the PD term alone.
-                    self._set_point = target.sample(0.0)[0]
-            if self._set_point is not None:
-                reference = self._set_point
+            tau = state.time - self.schedule.start
+            if target.constant:
+                # A set-point: the command is the PD term alone.
+                reference = target.value_at(tau)
             else:
-                reference, xd_ref, xdd_ref = target.sample(state.time - self.schedule.start)
+                reference, xd_ref, xdd_ref = target.sample(tau)
                 xd_ref, xdd_ref = self.reference_derivatives(xd_ref, xdd_ref)
         error = self.compute_error(state, reference)
         command = self.command(state, jacobian, drift, error, velocity, xd_ref, xdd_ref)
@@ -181,7 +178,6 @@ class Task(ABC):
     def reset(self) -> None:
         """Forget the bound start value (before a new run)."""
         self._bound = False
-        self._set_point = None
 
 
 def axis_indices(axes: str) -> np.ndarray | slice:

@@ -20,8 +20,8 @@ class Trajectory(ABC):
     """A reference x(τ) of fixed dimension.
 
     Attributes:
-        constant: the reference does not move (ẋ = ẍ = 0 at every τ): a task then skips the
-            feed-forward terms instead of sampling them.
+        constant: the reference does not move (ẋ = ẍ = 0 at every τ): a task then reads the
+            reference alone (`value_at`) and commands the PD term without feed-forward.
     """
 
     constant = False
@@ -37,6 +37,10 @@ class Trajectory(ABC):
     def sample(self, tau: float) -> Sample:
         """Reference position, velocity and acceleration at τ [s] after the behavior's start."""
 
+    def value_at(self, tau: float) -> np.ndarray:
+        """The reference position alone at τ [s]."""
+        return self.sample(tau)[0]
+
     def _origin(self) -> np.ndarray:
         if self.origin is None:
             raise RuntimeError("trajectory sampled before its start value was bound")
@@ -47,6 +51,9 @@ class Hold(Trajectory):
     """Keep the value the behavior had when it started."""
 
     constant = True
+
+    def value_at(self, tau: float) -> np.ndarray:
+        return self._origin()
 
     def sample(self, tau: float) -> Sample:
         origin = self._origin()
@@ -64,8 +71,11 @@ class Constant(Trajectory):
         self.value = np.array(value, dtype=float)
         self.relative = relative
 
+    def value_at(self, tau: float) -> np.ndarray:
+        return self._origin() + self.value if self.relative else self.value
+
     def sample(self, tau: float) -> Sample:
-        value = self._origin() + self.value if self.relative else self.value
+        value = self.value_at(tau)
         zero = np.zeros_like(value)
         return value, zero, zero
 
@@ -112,8 +122,8 @@ class MinimumJerk(Trajectory):
 
     Args:
         times: strictly increasing waypoint times [s] after the start.
-        values: waypoint values, one row per waypoint; NaN holds that coordinate at its start
-            value.
+        values: waypoint values, one row per waypoint; a NaN keeps that coordinate where the
+            previous waypoint put it (at its start value before the first).
         relative: values are offsets from the start value.
     """
 
@@ -128,8 +138,11 @@ class MinimumJerk(Trajectory):
 
     def bind(self, origin: np.ndarray) -> None:
         super().bind(origin)
-        values = self.values + self.origin if self.relative else self.values
-        values = np.where(np.isnan(values), self.origin, values)
+        values = self.values + self.origin if self.relative else self.values.copy()
+        previous = self.origin
+        for row in values:
+            row[:] = np.where(np.isnan(row), previous, row)
+            previous = row
         times = self.times
         if times[0] > 0.0:
             times = np.concatenate(([0.0], times))

@@ -417,6 +417,19 @@ def test_joints_a_posture_mapping_leaves_out_hold_their_start_value(tmp_path, ta
     assert reached[1] == pytest.approx(0.5)
 
 
+def test_a_joint_a_waypoint_leaves_out_stays_where_the_previous_one_put_it(tmp_path) -> None:
+    result = compiled(
+        tmp_path,
+        "  - {name: legs, type: posture, joints: [left_elbow, left_knee], priority: 0,\n"
+        "     target: {waypoints: [{time: 1, value: {left_elbow: -0.2}},\n"
+        "                          {time: 2, value: {left_knee: 0.6}}]}}\n",
+    )
+    trajectory = result.build_controller().levels[0].tasks[0].target
+    trajectory.bind(np.array([-0.4, 0.3]))
+    np.testing.assert_allclose(trajectory.sample(1.0)[0], [-0.2, 0.3])
+    np.testing.assert_allclose(trajectory.sample(2.0)[0], [-0.2, 0.6])
+
+
 def test_a_robot_file_that_does_not_exist_is_refused_at_its_line(tmp_path) -> None:
     path = tmp_path / "case.yaml"
     path.write_text(

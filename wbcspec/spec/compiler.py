@@ -326,10 +326,8 @@ def _per_joint(values, amplitude, joints: list) -> np.ndarray:
 class _PartialConstant(Constant):
     """A set-point for some joints; the others hold their start value (NaN marks them)."""
 
-    def sample(self, tau: float):
-        value = np.where(np.isnan(self.value), self._origin(), self.value)
-        zero = np.zeros_like(value)
-        return value, zero, zero
+    def value_at(self, tau: float) -> np.ndarray:
+        return np.where(np.isnan(self.value), self._origin(), self.value)
 
 
 def build_posture(behavior, context: _Context) -> Task | None:
@@ -378,9 +376,8 @@ def build_posture(behavior, context: _Context) -> Task | None:
             offset,
         )
     elif kind == "waypoints":
-        # Joints a mapping leaves out hold their start value, as in a `value` target.
-        fill = 0.0 if target.relative else None
-        values = [_joint_vector(point.value, joints, fill) for point in target.waypoints]
+        # Joints a mapping leaves out stay where the previous waypoint put them (NaN).
+        values = [_joint_vector(point.value, joints, None) for point in target.waypoints]
         if not target.relative:
             for number, (value, point) in enumerate(zip(values, target.waypoints, strict=True)):
                 loc = ("target", "waypoints", number, "value")

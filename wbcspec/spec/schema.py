@@ -578,7 +578,8 @@ class JointWaypoint(_Model):
     time: NonNegative = Field(description="Time since the behavior's start [s].")
     value: JointValues = Field(
         description="Joint values [rad]: a list (one per joint) or joint name -> value; joints "
-        "a mapping leaves out hold their start value (offsets of 0 when relative)."
+        "a mapping leaves out stay where the previous waypoint put them (at their start value "
+        "before the first)."
     )
 
 
