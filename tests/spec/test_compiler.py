@@ -379,15 +379,19 @@ def test_posture_of_all_joints_checks_its_values_against_the_robot(tmp_path) -> 
     ]
 
 
+def compiled_target(tmp_path: Path, behavior: str):
+    """The target trajectory of a file's one behavior."""
+    return compiled(tmp_path, behavior).build_controller().levels[0].tasks[0].target
+
+
 def test_sine_frequencies_per_named_joint(tmp_path) -> None:
     # One frequency per amplitude entry, in the mapping's order (it used to fail to broadcast).
-    result = compiled(
+    sine = compiled_target(
         tmp_path,
         "  - {name: knees, type: posture, joints: [left_knee, right_knee, waist_yaw],\n"
         "     priority: 0, target: {sine: {amplitude: {right_knee: 0.1, left_knee: 0.2},\n"
         "     frequency: [1.0, 2.0], phase: [0.5, 0.0]}}}\n",
     )
-    sine = result.build_controller().levels[0].tasks[0].target
     np.testing.assert_allclose(sine.angular_frequency, 2 * np.pi * np.array([2.0, 1.0, 0.0]))
     np.testing.assert_allclose(sine.phase, [0.0, 0.5, 0.0])
 
@@ -404,27 +408,24 @@ def test_sine_frequencies_per_named_joint(tmp_path) -> None:
 def test_joints_a_posture_mapping_leaves_out_hold_their_start_value(tmp_path, target) -> None:
     """A mapping names some of the posture's joints: the others keep the value they start
     with, whichever form the target takes."""
-    result = compiled(
+    trajectory = compiled_target(
         tmp_path,
         f"  - {{name: legs, type: posture, joints: [left_elbow, left_knee], priority: 0,\n"
         f"     target: {target}}}\n",
     )
-    trajectory = result.build_controller().levels[0].tasks[0].target
-    start = np.array([-0.4, 0.3])
-    trajectory.bind(start)
+    trajectory.bind(np.array([-0.4, 0.3]))
     reached, _, _ = trajectory.sample(2.0)
     assert reached[0] == -0.4
     assert reached[1] == pytest.approx(0.5)
 
 
 def test_a_joint_a_waypoint_leaves_out_stays_where_the_previous_one_put_it(tmp_path) -> None:
-    result = compiled(
+    trajectory = compiled_target(
         tmp_path,
         "  - {name: legs, type: posture, joints: [left_elbow, left_knee], priority: 0,\n"
         "     target: {waypoints: [{time: 1, value: {left_elbow: -0.2}},\n"
         "                          {time: 2, value: {left_knee: 0.6}}]}}\n",
     )
-    trajectory = result.build_controller().levels[0].tasks[0].target
     trajectory.bind(np.array([-0.4, 0.3]))
     np.testing.assert_allclose(trajectory.sample(1.0)[0], [-0.2, 0.3])
     np.testing.assert_allclose(trajectory.sample(2.0)[0], [-0.2, 0.6])
