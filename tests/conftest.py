@@ -140,6 +140,20 @@ class Helpers:
         return q, v
 
     @staticmethod
+    def behaviors_and_forms(paths) -> list[tuple]:
+        """Every behavior of the behavior files (as the schema validates them), with its
+        target's form ("hold", "value", "sine", ...; None for a behavior without a target)."""
+        from wbcspec.spec.schema import load_behavior_spec
+
+        pairs = []
+        for path in paths:
+            for behavior in load_behavior_spec(path)[0].behaviors:
+                target = getattr(behavior, "target", None)
+                form = target if target is None or isinstance(target, str) else target.form
+                pairs.append((behavior, form))
+        return pairs
+
+    @staticmethod
     def relative_error(actual, expected, floor: float = 0.0) -> float:
         """‖actual − expected‖ / max(‖expected‖, floor) (Frobenius norms)."""
         actual = np.asarray(actual, dtype=float)

@@ -75,16 +75,13 @@ def test_good_file_declares_the_schema(path: Path) -> None:
     assert path.read_text(encoding="utf-8").splitlines()[0] == SCHEMA_HEADER
 
 
-def test_good_files_cover_every_behavior_type_and_target_form() -> None:
-    types: set[str] = set()
-    forms: set[str] = set()
-    for path in GOOD_FILES:
-        spec, _ = load_behavior_spec(path)
-        for behavior in spec.behaviors:
-            types.add(behavior.type)
-            target = getattr(behavior, "target", None)
-            if target is not None:
-                forms.add(target if isinstance(target, str) else f"{behavior.type}:{target.form}")
+def test_good_files_cover_every_behavior_type_and_target_form(helpers) -> None:
+    behaviors = helpers.behaviors_and_forms(GOOD_FILES)
+    types = {behavior.type for behavior, _ in behaviors}
+    forms = {form for _, form in behaviors if form == "hold"}
+    forms |= {
+        f"{behavior.type}:{form}" for behavior, form in behaviors if form not in (None, "hold")
+    }
     assert types == set(BEHAVIOR_TYPES)
     vector_forms = {"value", "offset", "sine", "waypoints"}
     for behavior_type in ("position", "orientation", "pose", "com"):

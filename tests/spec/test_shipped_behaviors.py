@@ -18,7 +18,6 @@ from wbcspec.spec.schema import (
     BEHAVIOR_TYPES,
     FrequencyGains,
     StiffnessDampingGains,
-    load_behavior_spec,
 )
 from wbcspec.spec.yaml_source import load_yaml_source
 
@@ -81,23 +80,18 @@ def test_wbc_check_accepts_every_shipped_file() -> None:
     assert "warning" not in result.output
 
 
-def test_examples_cover_every_behavior_type_target_form_schedule_and_gain_form() -> None:
-    types: set[str] = set()
-    forms: set[str] = set()
-    gains: set[type] = set()
-    scheduled = posture_subset = selected_axes = False
-    for path in EXAMPLES:
-        spec, _ = load_behavior_spec(path)
-        for behavior in spec.behaviors:
-            types.add(behavior.type)
-            target = getattr(behavior, "target", None)
-            if target is not None:
-                forms.add(target if isinstance(target, str) else target.form)
-            if behavior.gains is not None and "gains" in behavior.model_fields_set:
-                gains.add(type(behavior.gains))
-            scheduled |= behavior.start > 0.0 and behavior.stop is not None
-            posture_subset |= behavior.type == "posture" and behavior.joints != "all"
-            selected_axes |= behavior.type == "position" and behavior.axes != "xyz"
+def test_examples_cover_every_behavior_type_target_form_schedule_and_gain_form(helpers) -> None:
+    behaviors = helpers.behaviors_and_forms(EXAMPLES)
+    types = {behavior.type for behavior, _ in behaviors}
+    forms = {form for _, form in behaviors if form is not None}
+    gains = {
+        type(behavior.gains)
+        for behavior, _ in behaviors
+        if behavior.gains is not None and "gains" in behavior.model_fields_set
+    }
+    scheduled = any(b.start > 0.0 and b.stop is not None for b, _ in behaviors)
+    posture_subset = any(b.type == "posture" and b.joints != "all" for b, _ in behaviors)
+    selected_axes = any(b.type == "position" and b.axes != "xyz" for b, _ in behaviors)
     assert types == set(BEHAVIOR_TYPES)
     assert {"hold", "value", "offset", "sine", "waypoints", "keyframe"} <= forms
     assert gains == {FrequencyGains, StiffnessDampingGains}
