@@ -95,79 +95,79 @@ def test_hand_position_below_a_pose_of_the_same_hand_is_shadowed_in_3_of_3(tmp_p
     assert float(match["sigma"]) < 1e-9
 
 
-def test_left_hand_below_right_hand_keeps_full_rank(tmp_path) -> None:
-    result = compiled(
-        tmp_path,
-        "  - {name: right, type: position, frame: right_hand, priority: 0}\n"
-        "  - {name: left, type: position, frame: left_hand, priority: 1}\n",
-    )
-    assert result.summary == [
-        LevelSummary(0, ["right"], 3, 3, "no"),
-        LevelSummary(1, ["left"], 3, 3, "no"),
-    ]
-    assert result.warnings == []
+# The ball 2 cm from the left hand's box (hand at x ≈ 0.1, box half-depth 4.5 cm).
+NEAR_BALL = (
+    "obstacles:\n  - {name: ball, shape: sphere, position: [0.26, 0.25, 0.80], size: [0.1]}\n"
+)
 
 
-def test_a_level_below_one_hand_loses_exactly_that_hands_directions(tmp_path) -> None:
-    # The paper's conflicting-posture case: 29 joints, 3 of them taken by the hand.
-    result = compiled(
-        tmp_path,
-        "  - {name: hand, type: position, frame: left_hand, priority: 0}\n"
-        "  - {name: posture, type: posture, priority: 1}\n",
-    )
-    assert result.summary[1] == LevelSummary(1, ["posture"], 29, 26, "partly")
-    assert result.warnings == []
-
-
-def test_obstacle_barrier_idle_at_the_start_is_inactive_not_shadowed(tmp_path) -> None:
-    result = compiled(
-        tmp_path,
-        "  - {name: keep_away, type: obstacle, bodies: [left_hand_link], obstacles: [ball],\n"
-        "     threshold: 0.05, priority: 0}\n"
-        "  - {name: hand, type: position, frame: left_hand, priority: 1}\n",
-        BALL,
-    )
-    assert result.summary == [
-        LevelSummary(0, ["keep_away"], 1, 0, "inactive"),
-        LevelSummary(1, ["hand"], 3, 3, "no"),
-    ]
-    assert result.warnings == []
-
-
-def test_obstacle_barrier_inside_its_threshold_is_active(tmp_path) -> None:
-    # The ball is placed 2 cm from the left hand's box (hand at x ≈ 0.1, box half-depth 4.5 cm).
-    ball = (
-        "obstacles:\n  - {name: ball, shape: sphere, position: [0.26, 0.25, 0.80], size: [0.1]}\n"
-    )
-    result = compiled(
-        tmp_path,
-        "  - {name: keep_away, type: obstacle, bodies: [left_hand_link], obstacles: [ball],\n"
-        "     threshold: 0.05, priority: 0}\n",
-        ball,
-    )
-    assert result.summary == [LevelSummary(0, ["keep_away"], 1, 1, "no")]
-
-
-def test_joint_limit_barrier_away_from_limits_is_inactive(tmp_path) -> None:
-    result = compiled(
-        tmp_path,
-        "  - {name: limits, type: joint_limits, joints: [left_elbow, waist_yaw], priority: 0}\n"
-        "  - {name: posture, type: posture, priority: 1}\n",
-    )
-    assert result.summary == [
-        LevelSummary(0, ["limits"], 2, 0, "inactive"),
-        LevelSummary(1, ["posture"], 29, 29, "no"),
-    ]
-    assert result.warnings == []
-
-
-def test_behavior_entering_later_is_analysed_as_if_started(tmp_path) -> None:
-    result = compiled(
-        tmp_path,
-        "  - {name: hand_pose, type: pose, frame: left_hand, priority: 0, start: 0.5}\n"
-        "  - {name: hand, type: position, frame: left_hand, priority: 1}\n",
-    )
-    assert result.summary[1] == LevelSummary(1, ["hand"], 3, 0, "fully")
+@pytest.mark.parametrize(
+    ("behaviors", "extra", "summary", "warns"),
+    [
+        pytest.param(
+            "  - {name: right, type: position, frame: right_hand, priority: 0}\n"
+            "  - {name: left, type: position, frame: left_hand, priority: 1}\n",
+            "",
+            [LevelSummary(0, ["right"], 3, 3, "no"), LevelSummary(1, ["left"], 3, 3, "no")],
+            False,
+            id="left hand below the right keeps full rank",
+        ),
+        pytest.param(
+            # The paper's conflicting-posture case: 29 joints, 3 of them taken by the hand.
+            "  - {name: hand, type: position, frame: left_hand, priority: 0}\n"
+            "  - {name: posture, type: posture, priority: 1}\n",
+            "",
+            [LevelSummary(0, ["hand"], 3, 3, "no"), LevelSummary(1, ["posture"], 29, 26, "partly")],
+            False,
+            id="a posture below a hand loses exactly its 3 directions",
+        ),
+        pytest.param(
+            "  - {name: keep_away, type: obstacle, bodies: [left_hand_link], obstacles: [ball],\n"
+            "     threshold: 0.05, priority: 0}\n"
+            "  - {name: hand, type: position, frame: left_hand, priority: 1}\n",
+            BALL,
+            [
+                LevelSummary(0, ["keep_away"], 1, 0, "inactive"),
+                LevelSummary(1, ["hand"], 3, 3, "no"),
+            ],
+            False,
+            id="an obstacle barrier idle at the start is inactive, not shadowed",
+        ),
+        pytest.param(
+            "  - {name: keep_away, type: obstacle, bodies: [left_hand_link], obstacles: [ball],\n"
+            "     threshold: 0.05, priority: 0}\n",
+            NEAR_BALL,
+            [LevelSummary(0, ["keep_away"], 1, 1, "no")],
+            False,
+            id="an obstacle barrier inside its threshold is active",
+        ),
+        pytest.param(
+            "  - {name: limits, type: joint_limits, joints: [left_elbow, waist_yaw], priority: 0}\n"
+            "  - {name: posture, type: posture, priority: 1}\n",
+            "",
+            [
+                LevelSummary(0, ["limits"], 2, 0, "inactive"),
+                LevelSummary(1, ["posture"], 29, 29, "no"),
+            ],
+            False,
+            id="a joint-limit barrier away from the limits is inactive",
+        ),
+        pytest.param(
+            "  - {name: hand_pose, type: pose, frame: left_hand, priority: 0, start: 0.5}\n"
+            "  - {name: hand, type: position, frame: left_hand, priority: 1}\n",
+            "",
+            [LevelSummary(0, ["hand_pose"], 6, 6, "no"), LevelSummary(1, ["hand"], 3, 0, "fully")],
+            True,
+            id="a behavior entering later is analysed as if started",
+        ),
+    ],
+)
+def test_level_summaries(tmp_path, behaviors: str, extra: str, summary: list, warns: bool) -> None:
+    """The compiled stack's rank figures at the initial state, and a warning exactly for a
+    fully shadowed level."""
+    result = compiled(tmp_path, behaviors, extra)
+    assert result.summary == summary
+    assert bool(result.warnings) == warns, result.warnings
 
 
 # --- unknown names ------------------------------------------------------------------------
