@@ -199,6 +199,18 @@ def _skew(vector: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
+def _point_jacobian(frame_jacobian: np.ndarray, lever: np.ndarray) -> np.ndarray:
+    """Linear Jacobian (3 x n) of the point at ``lever`` [m] from a frame's origin, from the
+    frame's [linear; angular] Jacobian in world-aligned axes: J_v − [r]× J_ω."""
+    return frame_jacobian[:3] - _skew(lever) @ frame_jacobian[3:]
+
+
+def _point_drift(frame_drift: np.ndarray, omega: np.ndarray, lever: np.ndarray) -> np.ndarray:
+    """J̇ v of that point [m/s²]: a + α × r + ω × (ω × r), from the frame's [linear; angular]
+    drift (a, α) and angular velocity ω [rad/s]."""
+    return frame_drift[:3] + _cross(frame_drift[3:], lever) + _cross(omega, _cross(omega, lever))
+
+
 class PointTask(Task):
     """Position of a point fixed on a frame (site or body), all or selected world axes [m].
 
@@ -241,7 +253,7 @@ class PointTask(Task):
     def compute_jacobian(self, state: RobotState) -> np.ndarray:
         jacobian = state.frame_jacobian(self.frame_id)
         lever = self._lever(state)
-        linear = jacobian[:3] if lever is None else jacobian[:3] - _skew(lever) @ jacobian[3:]
+        linear = jacobian[:3] if lever is None else _point_jacobian(jacobian, lever)
         return linear[self.rows]
 
     def compute_drift(self, state: RobotState) -> np.ndarray:
@@ -250,7 +262,7 @@ class PointTask(Task):
         if lever is None:
             return drift[:3][self.rows]
         omega = state.frame_velocity(self.frame_id)[3:]
-        linear = drift[:3] + _cross(drift[3:], lever) + _cross(omega, _cross(omega, lever))
+        linear = _point_drift(drift, omega, lever)
         return linear[self.rows]
 
     def compute_error(self, state: RobotState, reference: np.ndarray | None) -> np.ndarray:
@@ -766,7 +778,7 @@ class ObstacleTask(Task):
                 continue
             frame_id, lever = self._point_kinematics(state, row)
             frame_jacobian = state.frame_jacobian(frame_id)
-            point_jacobian = frame_jacobian[:3] - _skew(lever) @ frame_jacobian[3:]
+            point_jacobian = _point_jacobian(frame_jacobian, lever)
             jacobian[row] = self._normals[row] @ point_jacobian
         return jacobian
 
@@ -779,15 +791,10 @@ class ObstacleTask(Task):
                 continue
             tangent, robot_patch, obstacle_patch, _ = self._patches[row]
             frame_id, lever = self._point_kinematics(state, row)
-            frame_drift = state.frame_drift(frame_id)
             twist = state.frame_velocity(frame_id)
             omega = twist[3:]
             point_velocity = twist[:3] + _cross(omega, lever)
-            point_drift = (
-                frame_drift[:3]
-                + _cross(frame_drift[3:], lever)
-                + _cross(omega, _cross(omega, lever))
-            )
+            point_drift = _point_drift(state.frame_drift(frame_id), omega, lever)
             drift[row] = normal @ point_drift + _curvature_acceleration(
                 self._distances[row],
                 tangent,
