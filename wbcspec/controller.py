@@ -312,6 +312,9 @@ class PrioritizedController:
         self._support_names = tuple(task.name for task in self.supports)
         self._identity = np.eye(robot.nv)
         self._identity.setflags(write=False)
+        # Z once a level has taken every direction.
+        self._no_freedom = np.zeros_like(self._identity)
+        self._no_freedom.setflags(write=False)
         self._exact_identity = self._exact_eigenvalue * self._identity
         self._unit_minus_exact_identity = self._identity - self._exact_identity
         arm = self.settings.support_moment_arm
@@ -406,8 +409,9 @@ class PrioritizedController:
         While every level is controlled exactly (each normalized singular value of its
         task-consistent Jacobian at or above ``singular_floor`` and above the rank band, no
         barrier row or schedule partial), the hierarchy is Gram-Schmidt on the stacked normalized
-        rows B̂ = [B̂_1; B̂_2; …] in priority order. With the Cholesky factor L of B̂ B̂ᵀ, the rows of Q = L⁻¹ B̂ are, level
-        by level, the orthonormal directions each level adds to those above; the block L_kk gives
+        rows B̂ = [B̂_1; B̂_2; …] in priority order. With the Cholesky factor L of B̂ B̂ᵀ, the rows
+        of Q = L⁻¹ B̂ are, level by level, the orthonormal directions each level adds to those
+        above; the block L_kk gives
         the level's task-consistent Gram matrix, B̂_k Z_k B̂_kᵀ = L_kk L_kkᵀ (a Schur complement),
         whose eigenvalues decide it; and with t_k = Ŝ_k (F*_k + J̃_k h̃ − J̇_k v), the force of
         level k is Q_kᵀ (L⁻¹ t)_k, which compensates the acceleration the levels above induce in
@@ -607,7 +611,7 @@ class PrioritizedController:
                     whitened_force = whitened_force + level_force
                     level_forces[:, index] = level_force
                     outcomes[index] = (level.priority, dim, free_rank, dim - free_rank, 0.0)
-                    free, free_rank = np.zeros_like(self._identity), 0
+                    free, free_rank = self._no_freedom, 0
                     continue
             eigenvalues, eigenvectors = symmetric_eigen(projected @ projected.T)
             kept = self._kept_directions(eigenvalues, eigenvectors, stacked)
@@ -648,6 +652,8 @@ class PrioritizedController:
             whitened_force = whitened_force + level_force
             level_forces[:, index] = level_force
             outcomes[index] = self._outcome(level, dim, eigenvalues, controlled)
+        if free_rank == 0:
+            return np.zeros(len(whitened_force))
         remainder = tick.free_target - whitened_force
         return remainder if free is None else free @ (free.T @ remainder)
 
