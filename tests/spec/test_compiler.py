@@ -57,41 +57,44 @@ def shadow_warning(result: CompiledBehavior) -> re.Match:
 # --- ranks and shadowing ------------------------------------------------------------------
 
 
-def test_posture_below_a_full_posture_on_the_same_joints_is_fully_shadowed(tmp_path) -> None:
-    result = compiled(
-        tmp_path,
-        "  - {name: whole_body, type: posture, priority: 0}\n"
-        "  - {name: arm, type: posture, priority: 1, joints: [left_elbow, left_shoulder_pitch]}\n",
-    )
-    assert result.summary == [
-        LevelSummary(0, ["whole_body"], 29, 29, "no"),
-        LevelSummary(1, ["arm"], 2, 0, "fully"),
-    ]
+@pytest.mark.parametrize(
+    ("behaviors", "summary", "needle"),
+    [
+        pytest.param(
+            "  - {name: whole_body, type: posture, priority: 0}\n"
+            "  - {name: arm, type: posture, priority: 1, joints: [left_elbow, left_shoulder_pitch]}\n",
+            [
+                LevelSummary(0, ["whole_body"], 29, 29, "no"),
+                LevelSummary(1, ["arm"], 2, 0, "fully"),
+            ],
+            "1, joints",
+            id="a posture below a full posture on the same joints",
+        ),
+        pytest.param(
+            "  - {name: hand_pose, type: pose, frame: left_hand, priority: 0}\n"
+            "  - {name: hand, type: position, frame: left_hand, priority: 1}\n",
+            [LevelSummary(0, ["hand_pose"], 6, 6, "no"), LevelSummary(1, ["hand"], 3, 0, "fully")],
+            "1}",
+            id="a hand position below a pose of the same hand",
+        ),
+    ],
+)
+def test_a_fully_shadowed_level_warns_at_its_priority(
+    tmp_path, behaviors: str, summary: list, needle: str
+) -> None:
+    result = compiled(tmp_path, behaviors)
+    assert result.summary == summary
     match = shadow_warning(result)
     lines = result.path.read_text().splitlines()
-    assert match["where"] == at(result.path, lines, 5, "1, joints")
+    assert match["where"] == at(result.path, lines, 5, needle)
+    shadowed = summary[1]
     assert (match["index"], match["priority"], match["names"], match["dim"]) == (
         "1",
         "1",
-        "arm",
-        "2",
+        ", ".join(shadowed.behaviors),
+        str(shadowed.dim),
     )
-    # Nothing is left below 29 independent joint directions: the figure is rounding noise.
-    assert float(match["sigma"]) < 1e-9
-
-
-def test_hand_position_below_a_pose_of_the_same_hand_is_shadowed_in_3_of_3(tmp_path) -> None:
-    result = compiled(
-        tmp_path,
-        "  - {name: hand_pose, type: pose, frame: left_hand, priority: 0}\n"
-        "  - {name: hand, type: position, frame: left_hand, priority: 1}\n",
-    )
-    assert result.summary == [
-        LevelSummary(0, ["hand_pose"], 6, 6, "no"),
-        LevelSummary(1, ["hand"], 3, 0, "fully"),
-    ]
-    match = shadow_warning(result)
-    assert (match["names"], match["dim"]) == ("hand", "3")
+    # Nothing is left for the level: the figure is rounding noise.
     assert float(match["sigma"]) < 1e-9
 
 
