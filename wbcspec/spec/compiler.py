@@ -171,10 +171,20 @@ def _known_name(
 
 @dataclass
 class _Context:
+    """One behavior being built: errors land at nodes below ``behaviors.<index>``."""
+
     robot: Robot
     document: YamlDocument
     index: int
     errors: list[Diagnostic]
+
+    def error(self, loc: tuple, message: str) -> None:
+        self.errors.append(_error(self.document, ("behaviors", self.index, *loc), message))
+
+    def known_name(self, loc: tuple, kind: str, name: str, choices: Sequence[str]) -> bool:
+        """`_known_name` at the node ``loc`` below the behavior."""
+        where = ("behaviors", self.index, *loc)
+        return _known_name(self.errors, self.document, where, kind, name, choices)
 
 
 def _gains(behavior) -> dict[str, float]:
@@ -222,10 +232,7 @@ def _target_kind(target) -> str:
 
 def _frame(behavior, context: _Context) -> int | None:
     robot = context.robot
-    loc = ("behaviors", context.index, "frame")
-    if not _known_name(
-        context.errors, context.document, loc, "frame", behavior.frame, robot.frame_names
-    ):
+    if not context.known_name(("frame",), "frame", behavior.frame, robot.frame_names):
         return None
     return robot.frame_id(behavior.frame)
 
@@ -294,8 +301,7 @@ def _joints(behavior, context: _Context) -> list | None:
         return list(robot.joints)
     joints = []
     for position, name in enumerate(behavior.joints):
-        loc = ("behaviors", context.index, "joints", position)
-        if _known_name(context.errors, context.document, loc, "joint", name, robot.joint_names):
+        if context.known_name(("joints", position), "joint", name, robot.joint_names):
             joints.append(robot.joint(name))
     return joints if len(joints) == len(behavior.joints) else None
 
@@ -340,19 +346,14 @@ def build_posture(behavior, context: _Context) -> Task | None:
         # The schema checks the values of listed joints; here, all of the robot's.
         problems = posture_value_problems(target, robot.joint_names)
         for loc, message in problems:
-            context.errors.append(
-                _error(context.document, ("behaviors", context.index, *loc), message)
-            )
+            context.error(loc, message)
         if problems:
             return None
     kind = _target_kind(target)
     trajectory: Trajectory
     if kind == "keyframe":
-        loc = ("behaviors", context.index, "target", "keyframe")
-        names = robot.keyframe_names
-        if not _known_name(
-            context.errors, context.document, loc, "keyframe", target.keyframe, names
-        ):
+        loc = ("target", "keyframe")
+        if not context.known_name(loc, "keyframe", target.keyframe, robot.keyframe_names):
             return None
         q, _ = robot.keyframe(target.keyframe)
         trajectory = Constant(q[[joint.q_index for joint in joints]])
@@ -410,13 +411,10 @@ def _check_limits(values: np.ndarray, joints: list, context: _Context, loc: tupl
         if np.isnan(value) or joint.lower <= value <= joint.upper:
             continue
         entry = joint.name if isinstance(written, dict) else position
-        context.errors.append(
-            _error(
-                context.document,
-                ("behaviors", context.index, *loc, entry),
-                f"target {value:.3f} of joint '{joint.name}' is outside its limits "
-                f"[{joint.lower:.3f}, {joint.upper:.3f}]",
-            )
+        context.error(
+            (*loc, entry),
+            f"target {value:.3f} of joint '{joint.name}' is outside its limits "
+            f"[{joint.lower:.3f}, {joint.upper:.3f}]",
         )
 
 
@@ -439,14 +437,7 @@ def build_joint_limits(behavior, context: _Context) -> Task | None:
 def build_obstacle(behavior, context: _Context) -> Task | None:
     robot = context.robot
     known = [
-        _known_name(
-            context.errors,
-            context.document,
-            ("behaviors", context.index, "bodies", position),
-            "body",
-            body,
-            robot.body_names,
-        )
+        context.known_name(("bodies", position), "body", body, robot.body_names)
         for position, body in enumerate(behavior.bodies)
     ]
     # Obstacle names are the file's own: the schema has checked them.
