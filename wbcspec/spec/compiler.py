@@ -24,7 +24,7 @@ from wbcspec.controller import (
     Level,
     PrioritizedController,
 )
-from wbcspec.errors import Diagnostic, SpecError, in_file_order, unknown_name_message
+from wbcspec.errors import Diagnostic, Severity, SpecError, in_file_order, unknown_name_message
 from wbcspec.robot import ObstacleGeometry, Robot, RobotError, load_robot
 from wbcspec.spec.schema import BehaviorFile, load_behavior_spec, posture_value_problems
 from wbcspec.spec.yaml_source import YamlDocument
@@ -145,9 +145,12 @@ class CompiledBehavior:
         )
 
 
-def _error(document: YamlDocument, loc: tuple, message: str) -> Diagnostic:
-    """An error at the node ``loc`` of the file; its field path is derived from ``loc``."""
-    return Diagnostic(document.location(loc), ".".join(map(str, loc)), message, "error")
+def _error(
+    document: YamlDocument, loc: tuple, message: str, severity: Severity = "error"
+) -> Diagnostic:
+    """An error (or warning) at the node ``loc`` of the file; its field path is derived from
+    ``loc``."""
+    return Diagnostic(document.location(loc), ".".join(map(str, loc)), message, severity)
 
 
 def _known_name(
@@ -198,7 +201,7 @@ def _common(behavior) -> dict:
         "weight": behavior.weight,
         "schedule": Schedule(behavior.start, behavior.stop, behavior.blend),
     }
-    return common if behavior.gains is None else {**common, **_gains(behavior)}
+    return common if behavior.type == "effort" else {**common, **_gains(behavior)}
 
 
 def _vector_trajectory(target, dim: int) -> Trajectory:
@@ -555,7 +558,7 @@ def support_body(robot: Robot, task: Task) -> int:
     site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, name)
     if site >= 0:
         return int(model.site_bodyid[site])
-    return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
+    return robot.mj_body_id(name)
 
 
 def support_bodies(robot: Robot, supports: list[Task]) -> list[int]:
@@ -676,9 +679,9 @@ def _check_gains(spec: BehaviorFile, document: YamlDocument) -> list[Diagnostic]
         frequency = math.sqrt(stiffness) / (2.0 * math.pi)
         if frequency > limit or damping > damping_limit:
             warnings.append(
-                Diagnostic(
-                    document.location(("behaviors", index, "gains")),
-                    f"behaviors.{index}.gains",
+                _error(
+                    document,
+                    ("behaviors", index, "gains"),
                     f"gains too stiff for the {spec.rate:g} Hz control rate: natural frequency "
                     f"{frequency:.1f} Hz, damping {damping:.0f} 1/s (keep the frequency below "
                     f"{limit:.0f} Hz and the damping below {damping_limit:.0f} 1/s)",
@@ -826,9 +829,9 @@ def _summarize(
         if shadowed == "fully":
             index = first_index[level.names[0]]
             warnings.append(
-                Diagnostic(
-                    compiled.document.location(("behaviors", index, "priority")),
-                    f"behaviors.{index}.priority",
+                _error(
+                    compiled.document,
+                    ("behaviors", index, "priority"),
                     f"priority {level.priority} ({', '.join(level.names)}) is fully shadowed by "
                     f"higher levels at the initial state: rank 0 of {diagnostic.dim} "
                     f"(smallest normalized singular value {diagnostic.min_singular_value:.1e})",
