@@ -62,7 +62,11 @@ class Hold(Trajectory):
 
 
 class Constant(Trajectory):
-    """A fixed set-point; ``relative`` makes it an offset from the start value."""
+    """A fixed set-point; ``relative`` makes it an offset from the start value.
+
+    An absolute value's NaN coordinates hold their start value (a set-point for some of a
+    behavior's coordinates).
+    """
 
     constant = True
 
@@ -72,7 +76,10 @@ class Constant(Trajectory):
         self.relative = relative
 
     def value_at(self, tau: float) -> np.ndarray:
-        return self._origin() + self.value if self.relative else self.value
+        if self.relative:
+            return self._origin() + self.value
+        held = np.isnan(self.value)
+        return np.where(held, self._origin(), self.value) if held.any() else self.value
 
     def sample(self, tau: float) -> Sample:
         value = self.value_at(tau)

@@ -332,13 +332,6 @@ def _per_joint(values, amplitude, joints: list) -> np.ndarray:
     return np.asarray(values, dtype=float)
 
 
-class _PartialConstant(Constant):
-    """A set-point for some joints; the others hold their start value (NaN marks them)."""
-
-    def value_at(self, tau: float) -> np.ndarray:
-        return np.where(np.isnan(self.value), self._origin(), self.value)
-
-
 def build_posture(behavior, context: _Context) -> Task | None:
     joints = _joints(behavior, context)
     if joints is None:
@@ -362,7 +355,7 @@ def build_posture(behavior, context: _Context) -> Task | None:
         trajectory = Constant(q[[joint.q_index for joint in joints]])
     elif kind == "value":
         value = _joint_vector(target.value, joints, None)
-        trajectory = _PartialConstant(value)
+        trajectory = Constant(value)
         _check_limits(value, joints, context, ("target", "value"), target.value)
     elif kind == "offset":
         trajectory = Constant(_joint_vector(target.offset, joints, 0.0), relative=True)
