@@ -324,6 +324,12 @@ class PrioritizedController:
         )
 
     @property
+    def rank_midpoint(self) -> float:
+        """Normalized singular value at which a direction is half controlled (√10 times
+        ``rank_threshold``): the line between controllable and uncontrollable directions."""
+        return math.sqrt(self._eigenvalue_midpoint)
+
+    @property
     def tasks(self) -> list[Task]:
         return [task for level in self.levels for task in level.tasks]
 

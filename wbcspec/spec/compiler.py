@@ -769,13 +769,13 @@ def compile_behavior(path: Path | str) -> CompiledBehavior:
     return compiled
 
 
-def _own_rank(level: Level, state: RobotState, threshold: float) -> int:
-    """Directions a level could control with no level above it, at the state.
+def _own_rank(jacobian: np.ndarray, whitening: np.ndarray, threshold: float) -> int:
+    """Directions a level with Jacobian ``jacobian`` could control with no level above it.
 
-    Counted like the controller counts them: singular values of the mass-whitened Jacobian J W
-    with each row normalized, above ``threshold`` (the rank blend's midpoint).
+    Singular values of the mass-whitened Jacobian J W with each row normalized (so that no
+    row's scale decides), above ``threshold`` (the controller's rank midpoint).
     """
-    jacobian = np.vstack([task.evaluate(state).jacobian for task in level.tasks]) @ state.whitening
+    jacobian = jacobian @ whitening
     norms = np.linalg.norm(jacobian, axis=1)
     rows = jacobian[norms > 1e-12] / norms[norms > 1e-12, None]
     if rows.size == 0:
@@ -797,9 +797,10 @@ def _summarize(
     diagnostics = output.levels[len(output.levels) - len(controller.levels) :]
     summary, warnings = [], []
     first_index = {behavior.name: i for i, behavior in enumerate(compiled.spec.behaviors)}
-    threshold = math.sqrt(10.0) * controller.settings.rank_threshold
+    evaluations = output.evaluations
     for level, diagnostic in zip(controller.levels, diagnostics, strict=True):
-        own = _own_rank(level, state, threshold)
+        jacobian = np.vstack([evaluations[task.name].jacobian for task in level.tasks])
+        own = _own_rank(jacobian, state.whitening, controller.rank_midpoint)
         # Directions the level has by itself but the levels above take: what shadowing means.
         # A barrier far from its zone may have no direction at all (an obstacle out of reach of
         # the distance query): it is inactive, not shadowed.
