@@ -118,9 +118,10 @@ def run_behavior(
             if output.saturated.any():
                 saturated_ticks += 1
             if output.supports is not None:
-                ratios = output.supports.friction_ratio
-                if not np.isnan(ratios).all():
-                    worst_friction = max(worst_friction, float(np.nanmax(ratios)))
+                # A NaN (a support that does not push) is never the largest.
+                for ratio in output.supports.friction_ratio.tolist():
+                    if ratio > worst_friction:
+                        worst_friction = ratio
                 unilateral_ticks += int(output.supports.unilateral_violation.any())
                 for index, task in enumerate(supports):
                     # The support's error is its displacement from where it stood at the start.
@@ -200,17 +201,15 @@ class _GroundContacts:
     def __init__(self, robot, support_body_ids: list[int]) -> None:
         static = robot.static_geoms
         on_support = np.isin(robot.mj_model.geom_bodyid, support_body_ids)
-        self._static = static
-        self._other_robot_geom = ~static & ~on_support
+        other = ~static & ~on_support
+        # Per geom pair: one is the ground, the other a robot geom that is not a support.
+        self._falls = (static[:, None] & other) | (other[:, None] & static)
 
     def fallen(self, data) -> bool:
-        count = data.ncon
-        if count == 0:
+        if data.ncon == 0:
             return False
-        first = data.contact.geom1[:count]
-        second = data.contact.geom2[:count]
-        static, other = self._static, self._other_robot_geom
-        return bool(np.any((static[first] & other[second]) | (static[second] & other[first])))
+        contact = data.contact
+        return bool(self._falls[contact.geom1, contact.geom2].any())
 
 
 @dataclass
