@@ -100,8 +100,8 @@ def benchmark_tick(base: BaseType = "fixed", ticks: int = 3000, seed: int = 0) -
                 model, data, frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
             )
 
-    tick_samples, floor_samples = _time_interleaved(tick, floor, ticks)
-    isolated_floor = float(np.median(_time(floor, ticks)))
+    tick_samples, floor_samples = _time_in_turn((tick, floor), ticks)
+    isolated_floor = float(np.median(_time_in_turn((floor,), ticks)))
     tick_stats = _percentiles(tick_samples)
     dynamics_floor = float(np.median(floor_samples))
     return {
@@ -116,32 +116,18 @@ def benchmark_tick(base: BaseType = "fixed", ticks: int = 3000, seed: int = 0) -
     }
 
 
-def _time_interleaved(first, second, count: int) -> tuple[np.ndarray, np.ndarray]:
-    """Per-call times [µs] of two functions called in turn, so that both see the same machine
-    (a shared machine's speed drifts over a run of seconds)."""
+def _time_in_turn(functions, count: int) -> np.ndarray:
+    """Per-call times [µs] of functions called in turn, one row each, so that all of them see
+    the same machine (a shared machine's speed drifts over a run of seconds); one function is
+    timed back to back."""
     for _ in range(200):
-        first()
-        second()
-    samples = np.empty((2, count))
+        for function in functions:
+            function()
+    samples = np.empty((len(functions), count))
     clock = time.perf_counter
     for index in range(count):
-        began = clock()
-        first()
-        middle = clock()
-        second()
-        samples[0, index] = middle - began
-        samples[1, index] = clock() - middle
-    return samples[0] * 1e6, samples[1] * 1e6
-
-
-def _time(function, count: int) -> np.ndarray:
-    """Per-call times [µs] of one function called back to back."""
-    for _ in range(200):
-        function()
-    samples = np.empty(count)
-    clock = time.perf_counter
-    for index in range(count):
-        began = clock()
-        function()
-        samples[index] = clock() - began
+        for row, function in enumerate(functions):
+            began = clock()
+            function()
+            samples[row, index] = clock() - began
     return samples * 1e6

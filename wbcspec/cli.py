@@ -87,8 +87,6 @@ def _console(stderr: bool) -> Console:
 out = _console(stderr=False)
 err = _console(stderr=True)
 
-BASES = ("fixed", "floating")
-
 
 def _say(message: str) -> None:
     """One line on stdout, printed as is (a path with brackets is not Rich markup)."""
@@ -106,8 +104,10 @@ def _fail(message: str, code: int = 1) -> typer.Exit:
 
 
 def _check_base(base: str) -> None:
-    if base not in BASES:
-        raise _fail(f"error: unknown base '{base}' (valid: {', '.join(BASES)})", 2)
+    from wbcspec.robot import BASE_TYPES  # the commands that check a base load robots anyway
+
+    if base not in BASE_TYPES:
+        raise _fail(f"error: unknown base '{base}' (valid: {', '.join(BASE_TYPES)})", 2)
 
 
 def _version(value: bool) -> None:
