@@ -241,10 +241,8 @@ def check(
             f"{spec.controller}, {spec.duration:g} s at {spec.rate:g} Hz"
         )
         table = Table("priority", "behaviors", "dim", "rank", "shadowed")
-        if compiled.robot.floating:
-            from wbcspec.spec.compiler import DEFAULT_CONTACTS
-
-            supports = spec.contacts if spec.contacts is not None else DEFAULT_CONTACTS
+        if supports := compiled.contacts:
+            # Each support holds its frame's position and orientation: 6 rows.
             table.add_row("supports", ", ".join(supports), str(6 * len(supports)), "-", "-")
         for row in compiled.summary:
             table.add_row(

@@ -131,6 +131,11 @@ class CompiledBehavior:
     def duration(self) -> float:
         return float(self.spec.duration)
 
+    @property
+    def contacts(self) -> list[str]:
+        """The frames a floating base stands on (none for a fixed base)."""
+        return _contact_names(self.spec) if self.robot.floating else []
+
     def build_controller(
         self, controller: ControllerName | None = None, settings: ControllerSettings | None = None
     ) -> PrioritizedController:
@@ -488,6 +493,10 @@ def _build_stack(
     return levels, supports
 
 
+def _contact_names(spec: BehaviorFile) -> list[str]:
+    return list(spec.contacts if spec.contacts is not None else DEFAULT_CONTACTS)
+
+
 def _build_supports(
     spec: BehaviorFile, robot: Robot, document: YamlDocument, errors: list[Diagnostic]
 ) -> list[Task]:
@@ -501,7 +510,7 @@ def _build_supports(
                 )
             )
         return []
-    names = spec.contacts if spec.contacts is not None else DEFAULT_CONTACTS
+    names = _contact_names(spec)
     supports = []
     for position, name in enumerate(names):
         if not _known_name(
