@@ -325,6 +325,19 @@ def test_inspect_bad_robot_files(in_tmp_dir: Path, name: str, text: str | None, 
     assert name in line and words in line
 
 
+def test_check_lists_the_supports_of_a_standing_file() -> None:
+    result = wbc("check", ROOT / "behaviors" / "standing" / "balance.yaml")
+    assert result.exit_code == 0, result.output
+    rows = [line.split("│")[1:-1] for line in result.output.splitlines() if "│" in line]
+    assert [cell.strip() for cell in rows[0]] == [
+        "supports",
+        "left_foot, right_foot",
+        "12",
+        "-",
+        "-",
+    ]
+
+
 def test_check_passes_on_every_shipped_behavior() -> None:
     files = sorted((ROOT / "behaviors").glob("**/*.yaml"))
     assert len(files) >= 3
