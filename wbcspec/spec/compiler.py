@@ -67,7 +67,7 @@ class Push:
     force: np.ndarray
     start: float
     duration: float
-    point: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    point: np.ndarray
 
     def active(self, time: float) -> bool:
         """Whether the push acts at ``time`` [s]: start included, end excluded.

@@ -470,13 +470,10 @@ class _SineBase(_Model):
         default=0.0, description="Phase [rad]: one for all components, or one per component."
     )
 
-    def _amplitude_size(self) -> int:
-        # Every subclass declares an `amplitude` list or mapping.
-        return len(self.amplitude)  # type: ignore[attr-defined]
-
     def _problems(self) -> list[Problem]:
         problems: list[Problem] = []
-        size = self._amplitude_size()
+        # Every subclass declares an `amplitude` list or mapping.
+        size = len(self.amplitude)  # type: ignore[attr-defined]
         for name in ("frequency", "phase"):
             values = getattr(self, name)
             if isinstance(values, list) and len(values) != size:
