@@ -48,6 +48,8 @@ def test_conflicting_posture_is_lowered_only_by_the_dynamically_consistent_contr
     posture, posture_eq28 = consistent["posture"], eq28["posture"]
     assert posture["final_error"] < posture["initial_error"]
     assert posture["final_error"] <= 2.0 / 3.0 * posture_eq28["final_error"]
+    # Without compensation the conflicting posture's error grows (the paper's Figs. 7-8).
+    assert posture_eq28["final_error"] > posture_eq28["initial_error"]
 
 
 def test_multitask_holds_both_hands_and_the_obstacle_distance():

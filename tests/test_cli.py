@@ -148,11 +148,22 @@ def test_default_recording_path_never_overwrites_unless_asked(in_tmp_dir: Path) 
     assert (runs / "elbow_oscillation.rrd").read_bytes() != first
 
 
-@pytest.mark.parametrize("option", ["-o", "--metrics"])
-def test_an_existing_output_file_is_kept(in_tmp_dir: Path, option: str) -> None:
-    mine = in_tmp_dir / ("mine.rrd" if option == "-o" else "mine.json")
+@pytest.mark.parametrize(
+    ("command", "option", "suffix"),
+    [
+        (["run"], "-o", "rrd"),
+        (["run"], "--metrics", "json"),
+        (["compare", "controllers"], "-o", "rrd"),
+        (["compare", "controllers"], "--json", "json"),
+        (["compare", "controllers"], "--plot", "png"),
+    ],
+)
+def test_an_existing_output_file_is_kept(
+    in_tmp_dir: Path, command: list[str], option: str, suffix: str
+) -> None:
+    mine = in_tmp_dir / f"mine.{suffix}"
     mine.write_text("a user's file\n")
-    line = single_line(wbc("run", ELBOW, "--duration", "0.01", option, mine))
+    line = single_line(wbc(*command, ELBOW, "--duration", "0.01", option, mine))
     assert f"{mine.name} exists" in line and "--overwrite" in line
     assert mine.read_text() == "a user's file\n"
     assert not (in_tmp_dir / "runs").exists()
@@ -281,7 +292,9 @@ def test_bad_files_fail_on_one_line(in_tmp_dir: Path, command: list[str], case: 
     path = in_tmp_dir / f"{case}.yaml"
     if text is not None:
         path.write_text(text)
-    line = single_line(wbc(*command, path))
+    result = wbc(*command, path)
+    line = single_line(result)
+    assert result.exit_code == 1
     assert f"{case}.yaml" in line and words in line
     assert not (in_tmp_dir / "runs").exists()
 
@@ -431,6 +444,9 @@ def test_bench_json() -> None:
     assert figures["ratio_isolated"] == pytest.approx(
         figures["tick_us"]["median"] / figures["dynamics_floor_isolated_us"]
     )
+    # The floor's calls are a part of the tick's.
+    assert figures["dynamics_floor_us"] < figures["tick_us"]["median"]
+    assert figures["dynamics_floor_isolated_us"] < figures["tick_us"]["median"]
     assert figures["nv"] == 29
     assert figures["levels"] == 4
 

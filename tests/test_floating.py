@@ -192,6 +192,19 @@ def test_contact_wrenches_are_the_sole_weighted_least_norm(humanoid_floating, he
         assert np.linalg.norm(internal @ gradient) <= 1e-9 * np.linalg.norm(gradient), seed
 
 
+def test_friction_ratios_are_the_tangential_over_the_normal_force(humanoid_floating, helpers):
+    """Each support's ratio is ‖f_t‖ / (μ f_n) of its expected wrench, with μ the settings'
+    friction coefficient, where it pushes on the floor; NaN, and a violation, where it pulls."""
+    for seed in SEEDS:
+        output, _, stack = bound_and_evaluated(humanoid_floating, helpers, seed)
+        forces = output.supports.wrenches[:, :3]
+        pushing = forces[:, 2] > 0.0
+        tangential = np.linalg.norm(forces[:, :2], axis=1)
+        expected = np.where(pushing, tangential / (stack.settings.friction * forces[:, 2]), np.nan)
+        np.testing.assert_allclose(output.supports.friction_ratio, expected, rtol=1e-12)
+        np.testing.assert_array_equal(output.supports.unilateral_violation, ~pushing)
+
+
 def test_a_sideways_moment_moves_load_between_the_feet(humanoid_floating, helpers):
     """Asked to push the CoM sideways, the feet carry the moment mostly by unequal normal
     forces (lever: the stance), not by rolling each sole on its edge (lever: ℓ)."""
