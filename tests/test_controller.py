@@ -206,6 +206,32 @@ def test_zero_weight_equals_absence(helpers, seed):
 
 
 @property_settings
+@given(seed=seeds, weights=st.sampled_from([(1.0, 10.0), (3.0, 1.0), (1.0, 1.0)]))
+def test_weights_trade_off_conflicting_behaviors_of_one_level(helpers, seed, weights):
+    """Two targets for the same hand point in one level cannot both be met: the hand gets the
+    weighted mean of their commands, (w₁ F*₁ + w₂ F*₂) / (w₁ + w₂), the least squares of
+    Σ w_i ‖ẍ − F*_i‖²."""
+    robot = humanoid(helpers)
+    rng = np.random.default_rng(seed)
+    state = RobotState(robot)
+    state.update(*helpers.near_keyframe(robot, rng, spread=0.1, speed=0.3), time=0.01)
+    frame = robot.frame_id("left_hand")
+    gains = {"stiffness": 200.0, "damping": 28.0}
+    tasks = [
+        PointTask(f"hand{number}", frame, target=Constant(offset, relative=True), weight=w, **gains)
+        for number, (offset, w) in enumerate(
+            zip(([0.02, 0, 0], [0, 0.03, 0]), weights, strict=True)
+        )
+    ]
+    output = PrioritizedController(robot, [Level(0, tasks)]).compute(state)
+    commands = [output.evaluations[task.name].command for task in tasks]
+    expected = (weights[0] * commands[0] + weights[1] * commands[1]) / sum(weights)
+    acceleration, scale = task_acceleration(output, state, "hand0")
+    assert np.linalg.norm(commands[0] - commands[1]) > 1.0
+    assert np.linalg.norm(acceleration - expected) <= 1e-8 * scale
+
+
+@property_settings
 @given(seed=seeds, factor=st.sampled_from([1e-5, 1e-4, 1e-2, 1e2, 1e5]))
 def test_a_common_weight_factor_changes_nothing(helpers, seed, factor):
     """Weights trade behaviors off inside a level: only their ratios matter, and the weight of a
