@@ -480,3 +480,13 @@ def test_every_behavior_type_compiles_to_a_task_in_its_unit() -> None:
         "obstacle": "m",
         "effort": "N m",
     }
+
+
+def test_contacts_name_the_supports_of_a_floating_base(tmp_path) -> None:
+    result = compiled(
+        tmp_path,
+        "  - {name: balance, type: com, priority: 0}\n",
+        "base: floating\ncontacts: [right_foot]\n",
+    )
+    assert result.contacts == ["right_foot"]
+    assert [task.name for task in result.build_controller().supports] == ["support/right_foot"]
