@@ -110,17 +110,14 @@ def assert_no_acceleration_of_higher_levels(output, state, controller):
             )
 
 
+@pytest.mark.parametrize("controller_name", [DC, EQ28])
 @property_settings
 @given(seed=seeds)
-def test_lower_levels_do_not_accelerate_higher_levels(helpers, seed):
-    output, state, controller = bound_and_evaluated(humanoid(helpers), helpers, seed, DC)
-    assert_no_acceleration_of_higher_levels(output, state, controller)
-
-
-@property_settings
-@given(seed=seeds)
-def test_eq28_lower_levels_do_not_accelerate_higher_levels(helpers, seed):
-    output, state, controller = bound_and_evaluated(humanoid(helpers), helpers, seed, EQ28)
+def test_lower_levels_do_not_accelerate_higher_levels(helpers, controller_name, seed):
+    """Both controllers project the lower levels alike (eq. 28 differs in the inertia only)."""
+    output, state, controller = bound_and_evaluated(
+        humanoid(helpers), helpers, seed, controller_name
+    )
     assert_no_acceleration_of_higher_levels(output, state, controller)
 
 
