@@ -193,6 +193,8 @@ class ControlOutput:
         levels: diagnostics, in priority order (the supports first on a floating base).
         evaluations: per behavior name, its evaluation (absent while its schedule has not begun).
         supports: expected contact wrenches on a floating base.
+        bounds_active: an inequality (a torque, joint or contact bound) shaped this tick's
+            torque; False means the torque is the paper's, unconstrained.
     """
 
     torque: np.ndarray
@@ -201,6 +203,7 @@ class ControlOutput:
     levels: list[LevelDiagnostics]
     evaluations: dict[str, TaskEvaluation]
     supports: SupportForces | None = None
+    bounds_active: bool = False
 
 
 def symmetric_eigen(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
