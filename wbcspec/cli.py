@@ -415,7 +415,23 @@ def _summary_table(results: dict) -> Table:
             table.add_row(*label, *([name] if several else []), *cells)
         if several and index < len(first) - 1:
             table.add_section()
+    table.caption = _partly_active_note(results[names[0]].metrics)
+    table.caption_justify = "left"
     return table
+
+
+def _partly_active_note(metrics: dict) -> str | None:
+    """Which behaviors the table scores over part of the run: those that start late or stop
+    early are scored only while they act."""
+    control_dt = metrics["control_dt_s"]
+    partial = [
+        f"{behavior['name']} {behavior['active_s']:.2f} s"
+        for behavior in metrics["behaviors"]
+        if behavior["active_s"] < metrics["duration_s"] - control_dt / 2
+    ]
+    if not partial:
+        return None
+    return f"scored only while active, of {metrics['duration_s']:.2f} s: " + ", ".join(partial)
 
 
 def _timing_line(name: str, metrics: dict) -> str:
@@ -470,8 +486,8 @@ def _report_run(metrics: dict) -> int:
     code = 0
     if metrics["diverged"]:
         _say_error(
-            f"error: {metrics['controller']}: the simulation diverged (non-finite state or joint "
-            f"speeds above the bound) at {metrics['duration_s']:.3f} s"
+            f"error: {metrics['controller']}: the simulation diverged at "
+            f"{metrics['diverged_time_s']:.3f} s: {metrics['diverged_reason']}"
         )
         code = 1
     if metrics.get("interrupted"):

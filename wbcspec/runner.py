@@ -14,8 +14,16 @@ from wbcspec.controller import ControllerName, ControlOutput, PrioritizedControl
 from wbcspec.simulator import Simulator
 from wbcspec.spec.compiler import CompiledBehavior, Push, support_bodies
 
-# Joint speeds above this are taken as divergence [rad/s]: no humanoid joint moves that fast.
-MAX_JOINT_SPEED = 100.0
+# A joint turning faster than this is taken as divergence when the model gives it no velocity
+# limit [rad/s; m/s for a slide joint]. Electric humanoids' fastest joints reach about 20-30 rad/s
+# at their no-load speed (their motors' speed over the gear ratio), so a faster joint is a
+# simulation or a controller gone wrong, not a motion.
+DEFAULT_JOINT_SPEED_LIMIT = 30.0
+# Pinocchio's velocity limit of a joint built from MJCF, which has none: "no limit".
+_UNSET_VELOCITY_LIMIT = 1e6
+# MuJoCo warnings that mean a bad simulation: a NaN, infinite or huge value in the position,
+# velocity or acceleration (MuJoCo then resets the state) or in the controls (it zeroes them).
+DIVERGENCE_WARNINGS = ("mjWARN_BADQPOS", "mjWARN_BADQVEL", "mjWARN_BADQACC", "mjWARN_BADCTRL")
 
 
 @dataclass
@@ -88,7 +96,8 @@ def run_behavior(
     times: list[float] = []
     tick_times = np.zeros(ticks)
     saturated_ticks = 0
-    diverged = False
+    constrained_ticks = 0
+    health = _RunHealth(robot, simulator.data)
     interrupted = False
     root = robot.mj_body_id(robot.root_body)
     initial_height = float(simulator.data.xpos[root, 2])
@@ -107,16 +116,21 @@ def run_behavior(
         for tick in range(ticks):
             now = simulator.time
             q, v = simulator.state()
-            if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))) or (
-                np.max(np.abs(v[6:] if robot.floating else v)) > MAX_JOINT_SPEED
-            ):
-                diverged = True
+            if health.check_state(q, v, now):
                 break
             began = wall_clock.perf_counter()
-            output = stack.tick(q, v, now)
+            try:
+                output = stack.tick(q, v, now)
+            except np.linalg.LinAlgError as error:
+                health.diverge(f"the controller failed ({error})", now)
+                break
             tick_times[tick] = wall_clock.perf_counter() - began
+            if health.check_torque(output, now):
+                break
             if output.saturated.any():
                 saturated_ticks += 1
+            if output.bounds_active or output.saturated.any():
+                constrained_ticks += 1
             if output.supports is not None:
                 # A NaN (a support that does not push) is never the largest.
                 for ratio in output.supports.friction_ratio.tolist():
@@ -140,11 +154,13 @@ def run_behavior(
             if observer is not None:
                 observer(now, simulator, output)
             simulator.step(output.torque)
+            done = tick + 1
+            if health.check_simulator(simulator, now):
+                break
             height = float(simulator.data.xpos[root, 2])
             lowest_height = min(lowest_height, height)
             if fell_at is None and robot.floating and height < FALLEN_HEIGHT * initial_height:
                 fell_at = simulator.time
-            done = tick + 1
             if progress is not None and (wall := wall_clock.perf_counter()) - last_report > 0.1:
                 last_report = wall
                 progress(simulator.time, wall - started)
@@ -165,7 +181,9 @@ def run_behavior(
         "ticks": done,
         "wall_time_s": wall_time,
         "realtime_factor": simulated / wall_time if wall_time > 0 else math.inf,
-        "diverged": diverged,
+        "diverged": health.diverged_reason is not None,
+        "diverged_reason": health.diverged_reason,
+        "diverged_time_s": health.diverged_time,
         "fell": fell_at is not None,
         "fell_at_s": fell_at,
         "lowest_root_height_m": lowest_height,
@@ -175,7 +193,12 @@ def run_behavior(
             "p99": float(np.percentile(measured, 99)),
         },
         "saturated_ticks": saturated_ticks,
-        "behaviors": [_behavior_metrics(behavior) for behavior in series],
+        "saturated_fraction": saturated_ticks / done if done else 0.0,
+        "constraint_active_fraction": constrained_ticks / done if done else 0.0,
+        "joint_limit_violation_max": health.limit_violation,
+        "joint_speed_max": health.fastest,
+        "simulator_warnings": health.warnings.counts(simulator.data),
+        "behaviors": [_behavior_metrics(behavior, compiled.control_dt) for behavior in series],
     }
     if robot.floating:
         metrics["supports"] = {
@@ -278,7 +301,8 @@ def _apply_pushes(simulator: Simulator, pushes: list[_PushRecord], now: float) -
             simulator.add_force(push.body, push.force, push.point)
 
 
-def _behavior_metrics(behavior: BehaviorSeries) -> dict:
+def _behavior_metrics(behavior: BehaviorSeries, control_dt: float) -> dict:
+    """A behavior's error figures over the ticks it was active (its evaluation existed)."""
     errors = np.array(behavior.errors, dtype=float)
     active = errors[np.isfinite(errors)]
     if active.size == 0:
@@ -297,4 +321,109 @@ def _behavior_metrics(behavior: BehaviorSeries) -> dict:
         "final_error": final,
         "rms_error": rms,
         "max_error": largest,
+        "active_s": active.size * control_dt,
     }
+
+
+class _WarningTally:
+    """MuJoCo's warnings counted over a run, per kind.
+
+    MuJoCo counts each warning kind in ``data.warning``, but its automatic reset after a bad
+    acceleration clears the other counts: the tally adds what each step raised.
+    """
+
+    def __init__(self, data) -> None:
+        self.names = [mujoco.mjtWarning(index).name for index in range(len(data.warning))]
+        self.seen = np.array(data.warning.number, dtype=int)
+        self.totals = self.seen.copy()
+
+    def update(self, data) -> list[str]:
+        """Count the warnings raised since the last update; returns the kinds raised."""
+        now = np.array(data.warning.number, dtype=int)
+        # A count below the last one was reset: all of it is new.
+        raised = np.where(now >= self.seen, now - self.seen, now)
+        self.totals += raised
+        self.seen = now
+        return [self.names[index] for index in np.flatnonzero(raised)]
+
+    def counts(self, data) -> dict[str, int]:
+        self.update(data)
+        return {
+            name: int(count) for name, count in zip(self.names, self.totals, strict=True) if count
+        }
+
+
+class _RunHealth:
+    """The checks that make a run `diverged`, and the joint figures measured on the way.
+
+    A run diverges at the first tick whose state (q, v) or torque is not finite, whose step made
+    MuJoCo warn of a bad value (`DIVERGENCE_WARNINGS`), or where a joint turns faster than its
+    bound: the model's velocity limit, else `DEFAULT_JOINT_SPEED_LIMIT`.
+
+    Attributes:
+        diverged_reason: why the run diverged, None while it has not.
+        diverged_time: simulation time of the tick that diverged [s].
+        limit_violation: largest excursion of a joint past its range so far [rad or m].
+        fastest: largest joint speed so far [rad/s or m/s].
+    """
+
+    def __init__(self, robot, data) -> None:
+        joints = robot.joints
+        self.names = [joint.name for joint in joints]
+        self.q_index = np.array([joint.q_index for joint in joints], dtype=int)
+        self.v_index = np.array([joint.v_index for joint in joints], dtype=int)
+        self.lower = np.array([joint.lower for joint in joints], dtype=float)
+        self.upper = np.array([joint.upper for joint in joints], dtype=float)
+        limits = np.asarray(robot.model.velocityLimit, dtype=float)[self.v_index]
+        given = np.isfinite(limits) & (limits > 0) & (limits < _UNSET_VELOCITY_LIMIT)
+        self.speed_limits = np.where(given, limits, DEFAULT_JOINT_SPEED_LIMIT)
+        self.warnings = _WarningTally(data)
+        self.diverged_reason: str | None = None
+        self.diverged_time: float | None = None
+        self.limit_violation = 0.0
+        self.fastest = 0.0
+
+    def diverge(self, reason: str, time: float) -> bool:
+        self.diverged_reason = reason
+        self.diverged_time = time
+        return True
+
+    def check_state(self, q: np.ndarray, v: np.ndarray, time: float) -> bool:
+        """Measure the state; whether it makes the run diverge."""
+        if not (np.isfinite(q).all() and np.isfinite(v).all()):
+            return self.diverge("the state (q, v) is not finite", time)
+        if not self.names:
+            return False
+        positions = q[self.q_index]
+        # Unlimited joints have infinite bounds: their excursion is never positive.
+        excursion = np.maximum(self.lower - positions, positions - self.upper).max()
+        self.limit_violation = max(self.limit_violation, float(excursion))
+        speeds = np.abs(v[self.v_index])
+        self.fastest = max(self.fastest, float(speeds.max()))
+        over = speeds > self.speed_limits
+        if over.any():
+            index = int(np.argmax(np.where(over, speeds / self.speed_limits, 0.0)))
+            return self.diverge(
+                f"joint '{self.names[index]}' moves at {speeds[index]:.3g}, faster than its bound "
+                f"{self.speed_limits[index]:g} (rad/s, or m/s for a slide joint)",
+                time,
+            )
+        return False
+
+    def check_torque(self, output: ControlOutput, time: float) -> bool:
+        """Whether the controller's torque makes the run diverge (a NaN or an infinity)."""
+        if np.isfinite(output.commanded).all() and np.isfinite(output.torque).all():
+            return False
+        return self.diverge("the controller's torque is not finite", time)
+
+    def check_simulator(self, simulator: Simulator, time: float) -> bool:
+        """Whether the step just taken made MuJoCo warn of a bad value (it then resets the
+        state or zeroes the controls)."""
+        bad = [name for name in self.warnings.update(simulator.data) if name in DIVERGENCE_WARNINGS]
+        if not bad:
+            return False
+        return self.diverge(
+            f"MuJoCo warned {', '.join(bad)} (a NaN, infinite or huge value; it resets the "
+            "state or zeroes the controls) in the step from this time",
+            time,
+        )
