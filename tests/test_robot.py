@@ -5,8 +5,9 @@ and velocities) and mapped with `Robot.from_mujoco`, so the state map is part of
 With T = `Robot.velocity_map(q)` (qvel = T v):
 
 * mass matrix: A = Tᵀ M_mj T;
-* bias: h = Tᵀ (qfrc_bias + M_mj c), c = q̈_mj − T v̇ = [R (ω × v_lin); 0] the acceleration the
-  change of axes adds on a floating base;
+* bias: h = Tᵀ (qfrc_bias − qfrc_passive + M_mj c), c = q̈_mj − T v̇ = [R (ω × v_lin); 0] the
+  acceleration the change of axes adds on a floating base, qfrc_passive MuJoCo's joint springs
+  and dampers;
 * Jacobians: J = J_mj T;
 * forward dynamics: qacc = T v̇ + c.
 """
@@ -26,13 +27,21 @@ from wbcspec.state import RobotState
 PARITY_TOLERANCE = 1e-9
 STATES = 24
 
-CONFIGURATIONS = [("humanoid", "fixed"), ("humanoid", "floating"), ("tree", "floating")]
+CONFIGURATIONS = [
+    ("humanoid", "fixed"),
+    ("humanoid", "floating"),
+    ("tree", "floating"),
+    ("springs", "fixed"),
+    ("springs", "floating"),
+]
+TEST_MODELS = {"tree": "tree.xml", "springs": "springs.xml"}
 
 
 @pytest.fixture(params=CONFIGURATIONS, ids=["-".join(c) for c in CONFIGURATIONS], scope="module")
 def robot(request, helpers):
     name, base = request.param
-    return helpers.robot(helpers.TREE_MODEL if name == "tree" else name, base)
+    model = helpers.TREE_MODEL.parent / TEST_MODELS[name] if name in TEST_MODELS else name
+    return helpers.robot(model, base)
 
 
 def mujoco_states(robot, seed: int, count: int = STATES):
@@ -99,8 +108,32 @@ def test_bias_forces_match_mujoco(robot, helpers):
     for d, q, v, T in mujoco_states(robot, seed=2):
         state.update(q, v)
         c = frame_change_acceleration(robot, v, T)
-        expected = T.T @ (d.qfrc_bias + full_mass_matrix(robot.mj_model, d) @ c)
+        expected = T.T @ (d.qfrc_bias - d.qfrc_passive + full_mass_matrix(robot.mj_model, d) @ c)
         helpers.assert_relative(state.bias, expected, PARITY_TOLERANCE, what="bias")
+
+
+def test_passive_force_matches_mujoco(robot, helpers):
+    """Springs (stiffness, springref, ref offsets) and dampers, free joint's included: the
+    controller's τ_passive is Tᵀ qfrc_passive."""
+    largest = 0.0
+    for d, q, v, T in mujoco_states(robot, seed=11):
+        passive = robot.passive_force(q, v)
+        helpers.assert_relative(passive, T.T @ d.qfrc_passive, PARITY_TOLERANCE, what="passive")
+        largest = max(largest, float(np.abs(d.qfrc_passive).max()))
+    assert robot.has_passive_forces == (largest > 0.0)
+
+
+def test_springs_model_has_every_passive_element(helpers):
+    """The parity tests above see springs on hinges and a slide, a springref, a ref offset,
+    joint and free-joint damping, and a tendon that exerts no force."""
+    robot = helpers.robot(helpers.TREE_MODEL.parent / "springs.xml", "floating")
+    m = robot.mj_model
+    assert robot.spring_stiffness.size == 4
+    assert np.count_nonzero(robot.spring_reference) == 3
+    assert np.any(m.qpos0 != 0.0)
+    assert np.all(robot.joint_damping[0:6] > 0.0)
+    assert m.ntendon == 1
+    assert robot.joint("extend").kind == "slide"
 
 
 def test_site_and_body_placements_match_mujoco(robot, helpers):
@@ -172,7 +205,7 @@ def test_forward_dynamics_matches_mujoco(robot, helpers):
             d.qfrc_applied[:] = tau
             mujoco.mj_forward(m, d)
             assert d.nefc == 0, "joint limits active: the sample left a joint range"
-            acceleration = pin.aba(robot.model, data, q, v, tau)
+            acceleration = pin.aba(robot.model, data, q, v, tau + robot.passive_force(q, v))
             expected = T @ acceleration + frame_change_acceleration(robot, v, T)
             helpers.assert_relative(d.qacc, expected, PARITY_TOLERANCE, what="qacc")
     finally:
@@ -302,17 +335,50 @@ BAD_MODELS = {
         "shoulder_ball",
     ),
     "tendon": (
-        f"""<mujoco>{_HINGES}<tendon><fixed name="coupling">
+        f"""<mujoco>{_HINGES}<tendon><fixed name="coupling" range="-0.5 0.5">
         <joint joint="a" coef="1"/><joint joint="b" coef="-1"/></fixed></tendon></mujoco>""",
         "coupling",
     ),
-    "spring": (
+    "frictionloss": (
         """<mujoco><worldbody><body name="link">
-        <joint name="springy" type="hinge" axis="0 0 1" stiffness="10"/>
+        <joint name="sticky" type="hinge" axis="0 0 1" frictionloss="0.3"/>
         <geom type="sphere" size="0.05"/></body></worldbody></mujoco>""",
-        "springy",
+        "sticky",
+    ),
+    "equality": (
+        f"""<mujoco>{_HINGES}<equality><joint name="mimic" joint1="a" joint2="b"/></equality>
+        </mujoco>""",
+        "mimic",
     ),
 }
+
+# Everything wrong at once: the message names every element, grouped by what to do.
+_EVERYTHING_WRONG = """<mujoco>
+  <option density="1.2"/>
+  <worldbody>
+    <body name="link">
+      <joint name="a" type="hinge" axis="0 0 1" range="-1 1" frictionloss="0.1"/>
+      <geom type="capsule" fromto="0 0 0 0 0 0.3" size="0.03"/>
+      <body name="tip" pos="0 0 0.3" gravcomp="1">
+        <joint name="b" type="hinge" axis="0 1 0" range="-1 1" frictionloss="0.2"/>
+        <geom type="sphere" size="0.04"/>
+        <body name="ball_link" pos="0 0 0.1">
+          <joint name="wrist" type="ball"/>
+          <geom type="sphere" size="0.02"/>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+  <tendon>
+    <fixed name="springy_tendon" stiffness="5"><joint joint="a" coef="1"/></fixed>
+    <fixed name="quiet_tendon"><joint joint="b" coef="1"/></fixed>
+  </tendon>
+  <equality><joint name="mimic" joint1="a" joint2="b"/></equality>
+  <actuator>
+    <position name="servo" joint="a" kp="10"/>
+    <motor name="good" joint="b"/>
+  </actuator>
+</mujoco>"""
 
 
 def assert_one_line_robot_error(error: pytest.ExceptionInfo, needle: str) -> None:
@@ -367,3 +433,55 @@ def test_floating_base_needs_a_free_joint(tmp_path):
     with pytest.raises(RobotError) as error:
         load_robot(path, "floating")
     assert_one_line_robot_error(error, "free joint")
+
+
+def test_every_unsupported_element_is_listed_at_once(tmp_path):
+    path = tmp_path / "everything.xml"
+    path.write_text(_EVERYTHING_WRONG)
+    with pytest.raises(RobotError) as error:
+        load_robot(path, "fixed")
+    message = str(error.value)
+    assert "\n" not in message
+    for name, remedy in [
+        ("'a', 'b'", "set it to 0"),
+        ("'wrist'", "three hinges"),
+        ("'springy_tendon'", "or the tendon"),
+        ("'mimic'", "remove them"),
+        ("'tip'", "gravcomp to 0"),
+        ("'servo'", "use <motor joint="),
+        ("fluid forces", "density, viscosity"),
+    ]:
+        assert name in message, (name, message)
+        assert remedy in message, (remedy, message)
+    for accepted in ("quiet_tendon", "'good'", "'link'"):
+        assert accepted not in message, (accepted, message)
+
+
+def test_springs_dampers_and_force_free_tendons_load(tmp_path):
+    """A spring and a damper are passive forces the controller models; a fixed tendon with no
+    range, stiffness, damping or actuator exerts none."""
+    path = tmp_path / "springy.xml"
+    path.write_text(
+        f"""<mujoco>{_HINGES.replace('range="-1 1"/>', 'range="-1 1" stiffness="4" damping="2"/>')}
+        <tendon><fixed name="quiet"><joint joint="a" coef="1"/><joint joint="b" coef="1"/>
+        </fixed></tendon></mujoco>"""
+    )
+    robot = load_robot(path, "fixed")
+    assert list(robot.spring_stiffness) == [4.0, 4.0]
+    assert list(robot.joint_damping) == [2.0, 2.0]
+    assert robot.mj_model.ntendon == 1
+
+
+def test_disabled_springs_and_dampers_are_not_modelled(tmp_path):
+    path = tmp_path / "disabled.xml"
+    hinges = _HINGES.replace('range="-1 1"/>', 'range="-1 1" stiffness="4" damping="2"/>')
+    path.write_text(
+        f"""<mujoco><option><flag spring="disable" damper="disable"/></option>{hinges}</mujoco>"""
+    )
+    robot = load_robot(path, "fixed")
+    assert not robot.has_passive_forces
+    d = mujoco.MjData(robot.mj_model)
+    d.qpos[:] = 0.5
+    d.qvel[:] = 1.0
+    mujoco.mj_forward(robot.mj_model, d)
+    assert not d.qfrc_passive.any()

@@ -99,7 +99,13 @@ class Robot:
         joints: the one-DOF joints in DOF order.
         torque_limits: per velocity coordinate, the largest actuator torque; 0 where unactuated.
         actuated: boolean mask over velocity coordinates.
-        joint_damping: MuJoCo's passive joint damping per velocity coordinate [N m s/rad].
+        joint_damping: MuJoCo's passive joint damping per velocity coordinate [N m s/rad] (0 where
+            the damper is off: `<option><flag damper="disable"/>`).
+        spring_v_indices: velocity coordinates of the one-DOF joints with a spring.
+        spring_q_indices: their configuration coordinates.
+        spring_stiffness: their stiffness [N m/rad or N/m] (none when springs are disabled).
+        spring_reference: their rest positions (MuJoCo's ``springref``) in Pinocchio coordinates
+            (``springref − qpos0``) [rad or m].
         obstacles: static shapes added to the world.
     """
 
@@ -119,6 +125,10 @@ class Robot:
     body_names: list[str]
     keyframe_names: list[str]
     obstacles: list[ObstacleGeometry] = field(default_factory=list)
+    spring_v_indices: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    spring_q_indices: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    spring_stiffness: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    spring_reference: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def nq(self) -> int:
@@ -207,6 +217,39 @@ class Robot:
     def neutral(self) -> tuple[np.ndarray, np.ndarray]:
         """The model's default configuration (MuJoCo's qpos0) at rest."""
         return self.from_mujoco(self.mj_model.qpos0, np.zeros(self.nv))
+
+    @property
+    def has_passive_forces(self) -> bool:
+        """Whether MuJoCo applies joint springs or dampers to this robot."""
+        return bool(self.spring_stiffness.size or np.any(self.joint_damping))
+
+    def passive_force(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """MuJoCo's passive joint force ``qfrc_passive`` as a Pinocchio generalized force.
+
+        Per one-DOF joint with stiffness k, rest position q_s and damping d (MuJoCo's linear
+        spring and damper):
+
+            τ_passive,i = −k_i (q_i − q_s,i) − d_i v_i      [N m or N]
+
+        A free joint's damping d acts on MuJoCo's velocity ``qvel = T v`` (world-frame linear
+        velocity): τ = −Tᵀ (d I) T v = −d v, as MuJoCo gives all six of its DOFs one damping
+        and R is orthogonal.
+        The controller's bias is ``b + g − τ_passive``: the torque it commands cancels the
+        springs and dampers as it cancels gravity.
+
+        Args:
+            q: configuration (Pinocchio convention).
+            v: generalized velocity.
+
+        Returns:
+            The generalized passive force (size nv).
+        """
+        force = -self.joint_damping * v
+        if self.spring_stiffness.size:
+            force[self.spring_v_indices] -= self.spring_stiffness * (
+                q[self.spring_q_indices] - self.spring_reference
+            )
+        return force
 
     def torque_to_ctrl(self, tau: np.ndarray) -> np.ndarray:
         """Actuator controls that produce the generalized torque ``tau`` on actuated DOFs."""
@@ -359,55 +402,132 @@ def _add_obstacle(spec: mujoco.MjSpec, obstacle: ObstacleGeometry) -> None:
 _ONE_DOF_JOINTS = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
 
 
+class _Problems:
+    """Unsupported elements of a model, grouped by what is wrong and what to do about it."""
+
+    def __init__(self, m: mujoco.MjModel) -> None:
+        self.model = m
+        self.groups: dict[tuple[str, str], list[str]] = {}
+
+    def add(self, kind: mujoco.mjtObj, index: int, what: str, remedy: str) -> None:
+        name = mujoco.mj_id2name(self.model, kind, index) or f"#{index}"
+        self.groups.setdefault((what, remedy), []).append(f"'{name}'")
+
+    def message(self) -> str:
+        """All the groups in one line: ``what: 'a', 'b' (remedy); …``."""
+        parts = [
+            f"{what}: {', '.join(names)} ({remedy})"
+            for (what, remedy), names in self.groups.items()
+        ]
+        return "; ".join(parts)
+
+
 def _check_representable(m: mujoco.MjModel, path: Path) -> None:
-    """Refuse MuJoCo features whose forces Pinocchio's rigid-body model would not contain."""
-    problems = []
+    """Refuse MuJoCo features whose forces the controller's model of the dynamics would lack.
 
-    def name_of(kind: mujoco.mjtObj, index: int) -> str:
-        return mujoco.mj_id2name(m, kind, index) or f"#{index}"
-
+    Pinocchio's rigid-body model plus `Robot.passive_force` (linear joint springs and dampers)
+    is what the controller knows; anything else MuJoCo would apply (dry friction, tendon and
+    equality forces, gravity compensation, fluid forces, actuators other than torque motors) is
+    refused, every element at once, each named with what to change.
+    """
+    problems = _Problems(m)
+    joint, tendon, body = (
+        mujoco.mjtObj.mjOBJ_JOINT,
+        mujoco.mjtObj.mjOBJ_TENDON,
+        mujoco.mjtObj.mjOBJ_BODY,
+    )
+    free = mujoco.mjtJoint.mjJNT_FREE
     for joint_id in range(m.njnt):
         joint_type = int(m.jnt_type[joint_id])
-        label = f"joint '{name_of(mujoco.mjtObj.mjOBJ_JOINT, joint_id)}'"
         if joint_type == mujoco.mjtJoint.mjJNT_BALL:
-            problems.append(f"{label} is a ball joint (not supported; use three hinges)")
-        body = m.jnt_bodyid[joint_id]
-        if joint_type == mujoco.mjtJoint.mjJNT_FREE and body != 0 and m.body_parentid[body] != 0:
-            problems.append(f"{label}: a free joint must be on a body of the worldbody")
-        if m.jnt_stiffness[joint_id] != 0:
-            problems.append(f"{label} has a spring (stiffness); not supported")
-    for dof in range(m.nv):
-        if m.dof_frictionloss[dof] != 0:
-            label = name_of(mujoco.mjtObj.mjOBJ_JOINT, m.dof_jntid[dof])
-            problems.append(f"joint '{label}' has frictionloss; not supported")
-    if m.ntendon:
-        problems.append(f"{m.ntendon} tendon(s), e.g. '{name_of(mujoco.mjtObj.mjOBJ_TENDON, 0)}'")
-    if m.neq:
-        problems.append(
-            f"{m.neq} equality constraint(s), e.g. '{name_of(mujoco.mjtObj.mjOBJ_EQUALITY, 0)}'"
+            problems.add(joint, joint_id, "ball joints", "replace each by three hinges")
+        body_id = m.jnt_bodyid[joint_id]
+        if joint_type == free and body_id != 0 and m.body_parentid[body_id] != 0:
+            problems.add(
+                joint, joint_id, "free joints below the root", "only a child of the worldbody"
+            )
+        if joint_type == free and m.jnt_stiffness[joint_id] != 0:
+            problems.add(joint, joint_id, "springs on a free joint", "remove its stiffness")
+        if np.any(m.jnt_stiffnesspoly[joint_id] != 0) or m.jnt_springyield[joint_id] != 0:
+            problems.add(
+                joint,
+                joint_id,
+                "nonlinear or yielding joint springs",
+                "keep a linear stiffness: remove stiffnesspoly and springyield",
+            )
+    frictional = {int(m.dof_jntid[dof]) for dof in range(m.nv) if m.dof_frictionloss[dof] != 0}
+    for joint_id in sorted(frictional):
+        problems.add(
+            joint,
+            joint_id,
+            "joint frictionloss (dry friction, a constraint MuJoCo solves)",
+            "remove frictionloss or set it to 0",
         )
-    if m.nflex:
-        problems.append("flex (deformable) elements")
-    if np.any(m.body_gravcomp != 0):
-        body = int(np.flatnonzero(m.body_gravcomp)[0])
-        problems.append(f"body '{name_of(mujoco.mjtObj.mjOBJ_BODY, body)}' has gravcomp")
+    nonlinear_damping = {
+        int(m.dof_jntid[dof]) for dof in range(m.nv) if np.any(m.dof_dampingpoly[dof] != 0)
+    }
+    for joint_id in sorted(nonlinear_damping):
+        problems.add(
+            joint, joint_id, "nonlinear joint damping", "keep a linear damping: remove dampingpoly"
+        )
+    tendon_actuators = {
+        int(m.actuator_trnid[actuator, 0])
+        for actuator in range(m.nu)
+        if m.actuator_trntype[actuator] == mujoco.mjtTrn.mjTRN_TENDON
+    }
+    for tendon_id in range(m.ntendon):
+        acting = (
+            m.tendon_limited[tendon_id]
+            or m.tendon_stiffness[tendon_id] != 0
+            or np.any(m.tendon_stiffnesspoly[tendon_id] != 0)
+            or m.tendon_damping[tendon_id] != 0
+            or np.any(m.tendon_dampingpoly[tendon_id] != 0)
+            or m.tendon_frictionloss[tendon_id] != 0
+            or m.tendon_armature[tendon_id] != 0
+            or tendon_id in tendon_actuators
+        )
+        if acting:
+            problems.add(
+                tendon,
+                tendon_id,
+                "tendons that exert force (range, stiffness, damping, frictionloss, armature or "
+                "an actuator)",
+                "remove those attributes, or the tendon",
+            )
+    for equality in range(m.neq):
+        problems.add(
+            mujoco.mjtObj.mjOBJ_EQUALITY,
+            equality,
+            "equality constraints (closed loops and couplings)",
+            "remove them",
+        )
+    for flex in range(m.nflex):
+        problems.add(mujoco.mjtObj.mjOBJ_FLEX, flex, "flex (deformable) elements", "remove them")
+    for body_id in np.flatnonzero(m.body_gravcomp != 0):
+        problems.add(body, int(body_id), "bodies with gravcomp", "set gravcomp to 0")
     if m.opt.density != 0 or m.opt.viscosity != 0:
-        problems.append("fluid forces (option density/viscosity)")
+        problems.groups[("fluid forces", "set both to 0")] = ["<option> density, viscosity"]
     for actuator in range(m.nu):
-        label = f"actuator '{name_of(mujoco.mjtObj.mjOBJ_ACTUATOR, actuator)}'"
         is_motor = (
             m.actuator_trntype[actuator] == mujoco.mjtTrn.mjTRN_JOINT
             and m.actuator_dyntype[actuator] == mujoco.mjtDyn.mjDYN_NONE
             and m.actuator_gaintype[actuator] == mujoco.mjtGain.mjGAIN_FIXED
             and m.actuator_biastype[actuator] == mujoco.mjtBias.mjBIAS_NONE
         )
+        kind = mujoco.mjtObj.mjOBJ_ACTUATOR
         if not is_motor:
-            problems.append(f"{label} is not a joint <motor> (torque actuators only)")
+            problems.add(
+                kind,
+                actuator,
+                "actuators that are not joint torque motors",
+                "use <motor joint=…>: the controller commands torques",
+            )
         elif int(m.jnt_type[m.actuator_trnid[actuator, 0]]) not in _ONE_DOF_JOINTS:
-            problems.append(f"{label} drives a joint that is not a hinge or slide")
-    if problems:
-        more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
-        raise RobotError(f"{path}: unsupported by the dynamics model: {problems[0]}{more}")
+            problems.add(
+                kind, actuator, "motors on a joint that is not a hinge or slide", "remove them"
+            )
+    if problems.groups:
+        raise RobotError(f"{path}: unsupported by the dynamics model: {problems.message()}")
 
 
 def _rotation_from_wxyz(quat_wxyz: np.ndarray) -> np.ndarray:
@@ -477,7 +597,9 @@ def _build_robot(
                 np.array([upper - offset if limited else 1e6]),
             )
             q_offset.append(offset)
-            pending_joints.append((joint_name, kind, joint_id, lower - offset, upper - offset))
+            pending_joints.append(
+                (joint_name, kind, joint_id, lower - offset, upper - offset, mj_joint)
+            )
         inertia = _body_inertia(m, body)
         model.appendBodyToJoint(joint_id, inertia, placement)
         body_name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, body) or f"body{body}"
@@ -522,7 +644,7 @@ def _build_robot(
         actuator_dof[actuator] = dof
         actuator_gear[actuator] = gear
 
-    for joint_name, kind, joint_id, lower, upper in pending_joints:
+    for joint_name, kind, joint_id, lower, upper, _ in pending_joints:
         joints.append(
             JointInfo(
                 name=joint_name,
@@ -535,6 +657,18 @@ def _build_robot(
                 armature=float(m.dof_armature[model.joints[joint_id].idx_v]),
             )
         )
+    springs_on = not m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_SPRING
+    dampers_on = not m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_DAMPER
+    # Pending joints and `joints` are in the same order: pair each JointInfo with its MuJoCo id.
+    sprung = [
+        (joint, pending[-1])
+        for joint, pending in zip(joints, pending_joints, strict=True)
+        if springs_on and m.jnt_stiffness[pending[-1]] != 0
+    ]
+    spring_reference = [
+        m.qpos_spring[m.jnt_qposadr[mj_joint]] - m.qpos0[m.jnt_qposadr[mj_joint]]
+        for _, mj_joint in sprung
+    ]
     keyframe_names = [
         mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_KEY, key) or f"key{key}" for key in range(m.nkey)
     ]
@@ -551,7 +685,7 @@ def _build_robot(
         joints=joints,
         torque_limits=torque_limits,
         actuated=actuated,
-        joint_damping=np.array(m.dof_damping, dtype=float),
+        joint_damping=np.array(m.dof_damping if dampers_on else np.zeros(m.nv), dtype=float),
         actuator_dof=actuator_dof,
         actuator_gear=actuator_gear,
         q_offset=np.array(q_offset),
@@ -559,6 +693,10 @@ def _build_robot(
         body_names=body_names,
         keyframe_names=keyframe_names,
         obstacles=obstacles,
+        spring_v_indices=np.array([joint.v_index for joint, _ in sprung], dtype=int),
+        spring_q_indices=np.array([joint.q_index for joint, _ in sprung], dtype=int),
+        spring_stiffness=np.array([m.jnt_stiffness[mj_joint] for _, mj_joint in sprung]),
+        spring_reference=np.array(spring_reference, dtype=float),
     )
 
 

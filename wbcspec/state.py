@@ -14,8 +14,9 @@ class RobotState:
 
     After `update(q, v)` the attributes hold:
 
-    * ``mass_matrix`` A(q) (n x n, armature included) and ``bias`` b + g (+ joint damping D v,
-      which MuJoCo applies as a passive force).
+    * ``mass_matrix`` A(q) (n x n, armature included) and ``bias`` h = b + g − τ_passive, with
+      τ_passive = −K (q − q_s) − D v the joint springs and dampers MuJoCo applies in
+      ``qfrc_passive`` (`Robot.passive_force`), so that A v̇ + h = Γ.
     * ``inverse_mass_matrix`` A⁻¹ from Pinocchio's sparse (tree) Cholesky factorization of A,
       and ``whitening`` W, a square root with W Wᵀ = A⁻¹. In the whitened coordinates
       ũ = Wᵀ Γ the A⁻¹-weighted projections of the operational space formulation become
@@ -42,7 +43,7 @@ class RobotState:
         self.with_com = with_com
         self.nv = robot.nv
         self._zero_acceleration = np.zeros(robot.nv)
-        self._damping = robot.joint_damping if np.any(robot.joint_damping) else None
+        self._passive = robot.has_passive_forces
         # Pinocchio's centre of mass leaves out the inertia attached to the universe (a welded
         # root body); the robot's CoM includes it, so that mass is added back as a fixed point.
         moving_mass = sum(inertia.mass for inertia in robot.model.inertias[1:])
@@ -78,8 +79,8 @@ class RobotState:
         self.v = v
         self.mass_matrix = pin.crba(model, data, q)
         self.bias = pin.nonLinearEffects(model, data, q, v)
-        if self._damping is not None:
-            self.bias = self.bias + self._damping * v
+        if self._passive:
+            self.bias = self.bias - self.robot.passive_force(q, v)
         pin.forwardKinematics(model, data, q, v, self._zero_acceleration)
         pin.computeJointJacobians(model, data)
         pin.updateFramePlacements(model, data)
