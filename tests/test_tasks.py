@@ -24,8 +24,10 @@ from wbcspec.state import RobotState
 from wbcspec.tasks import (
     ACTIVATION_ZONE,
     ComTask,
+    DistanceTask,
     EffortTask,
     JointLimitTask,
+    LookAtTask,
     ObstacleTask,
     OrientationTask,
     PointTask,
@@ -124,11 +126,50 @@ def make_tasks(robot, helpers) -> dict:
         "com": ComTask("com", **GAINS),
         "com_xz": ComTask("com_xz", axes="xz", **GAINS),
         "posture": PostureTask("posture", q_indices, v_indices, robot.nv, **GAINS),
+        # A point in front of the head, at about a metre: never at the head's origin.
+        "look_at_point": LookAtTask(
+            "look_at_point", robot.frame_id("head"), [1.0, 0.2, 0.0], [3.0, 0.5, 1.8], **GAINS
+        ),
+        "look_at_frame": LookAtTask(
+            "look_at_frame",
+            robot.frame_id("head"),
+            [0.0, 0.0, 1.0],
+            np.array([0.02, 0.0, -0.05]),
+            target_frame=right,
+            **GAINS,
+        ),
+        "distance": DistanceTask("distance", left, right, **GAINS),
+        "distance_offset": DistanceTask(
+            "distance_offset", forearm, right, [0.02, 0.04, -0.1], [0.0, 0.05, 0.0], **GAINS
+        ),
     }
 
 
-POSITION_TASKS = ["point", "point_offset", "point_offset_xz", "com", "com_xz", "posture"]
-DRIFT_TASKS = ["point", "point_offset", "point_offset_xz", "orientation", "pose", "com", "com_xz"]
+POSITION_TASKS = [
+    "point",
+    "point_offset",
+    "point_offset_xz",
+    "com",
+    "com_xz",
+    "posture",
+    "look_at_point",
+    "look_at_frame",
+    "distance",
+    "distance_offset",
+]
+DRIFT_TASKS = [
+    "point",
+    "point_offset",
+    "point_offset_xz",
+    "orientation",
+    "pose",
+    "com",
+    "com_xz",
+    "look_at_point",
+    "look_at_frame",
+    "distance",
+    "distance_offset",
+]
 
 
 def fixed_reference(task, state) -> np.ndarray:

@@ -817,6 +817,213 @@ class ObstacleTask(Task):
         return smoothstep_array(depth)
 
 
+class _FramePoint:
+    """A point fixed on a frame (its origin, or an offset in its coordinates [m]): position,
+    Jacobian (3 x n), velocity and drift J̇ v, all in world axes."""
+
+    def __init__(self, frame_id: int, point: np.ndarray | None = None) -> None:
+        self.frame_id = frame_id
+        self.point = None if point is None or not np.any(point) else np.asarray(point, float)
+
+    def _lever(self, state: RobotState) -> np.ndarray | None:
+        if self.point is None:
+            return None
+        return state.frame_placement(self.frame_id).rotation @ self.point
+
+    def position(self, state: RobotState) -> np.ndarray:
+        translation = state.frame_placement(self.frame_id).translation
+        lever = self._lever(state)
+        return translation.copy() if lever is None else translation + lever
+
+    def jacobian(self, state: RobotState) -> np.ndarray:
+        jacobian = state.frame_jacobian(self.frame_id)
+        lever = self._lever(state)
+        return jacobian[:3] if lever is None else _point_jacobian(jacobian, lever)
+
+    def velocity(self, state: RobotState) -> np.ndarray:
+        twist = state.frame_velocity(self.frame_id)
+        lever = self._lever(state)
+        return twist[:3] if lever is None else twist[:3] + _cross(twist[3:], lever)
+
+    def drift(self, state: RobotState) -> np.ndarray:
+        drift = state.frame_drift(self.frame_id)
+        lever = self._lever(state)
+        if lever is None:
+            return drift[:3]
+        return _point_drift(drift, state.frame_velocity(self.frame_id)[3:], lever)
+
+
+def _perpendicular_basis(axis: np.ndarray) -> np.ndarray:
+    """Two orthonormal columns spanning the plane perpendicular to the unit ``axis`` (3 x 2)."""
+    return _tangent_basis(axis).T
+
+
+class LookAtTask(Task):
+    """A frame's axis pointed at a world point or at a point on another frame: 2 coordinates.
+
+    Notation (world axes unless said): R the frame's rotation, ω its angular velocity, a the
+    pointing axis and B = [b₁ b₂] two unit axes perpendicular to it (both in the frame's
+    coordinates), o the frame's origin, p the target point, d = p − o, r = ‖d‖ [m],
+    u = d / r the direction to the target and P = I − u uᵀ.
+
+    The coordinates are the target's direction seen from the frame, off the pointing axis:
+    ``x = Bᵀ Rᵀ u`` (the sines of the two angles between a and u, about [rad] when small), and
+    the error is e = −x: the potential U = ½ K_p ‖x‖² = ½ K_p sin²θ is least with the axis on
+    the target (θ the angle between them; a start more than 90° away turns the axis' back to it).
+
+    * u̇ = P ḋ / r with ḋ = ṗ − ȯ; d/dt (Rᵀ u) = Rᵀ z with z = u̇ − ω × u, so
+      ``J = Bᵀ Rᵀ (P (J_p − J_o) / r + [u]× J_ω)``.
+    * At zero joint acceleration (a_p, a_o the points' drifts, α the frame's angular drift):
+      ``J̇ v = Bᵀ Rᵀ (ż − ω × z)`` with ż = ü − α × u − ω × u̇,
+      ü = (P d̈ − (u̇ uᵀ + u u̇ᵀ) ḋ) / r − u̇ ṙ / r, d̈ = a_p − a_o and ṙ = uᵀ ḋ.
+
+    The direction is undefined with the target at the frame's origin (r = 0).
+
+    Args:
+        frame_id: the frame whose axis points.
+        axis: the pointing axis in the frame's coordinates (normalized here).
+        point: a fixed target point in world [m] (with ``target_frame`` None), or the target
+            point in ``target_frame``'s coordinates.
+        target_frame: a frame carrying the target point, or None for a fixed world point.
+    """
+
+    type_name = "look_at"
+    unit = "rad"
+
+    def __init__(
+        self,
+        name: str,
+        frame_id: int,
+        axis: np.ndarray,
+        point: np.ndarray,
+        target_frame: int | None = None,
+        **kwargs,
+    ) -> None:
+        super().__init__(name, 2, **kwargs)
+        self.origin = _FramePoint(frame_id)
+        self.axis = np.asarray(axis, float) / np.linalg.norm(axis)
+        self.basis = _perpendicular_basis(self.axis)
+        self.world_point = None if target_frame is not None else np.asarray(point, float)
+        self.goal = None if target_frame is None else _FramePoint(target_frame, point)
+
+    def _goal(self, state: RobotState) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+        """Target point p [m], its Jacobian (None when fixed), its velocity [m/s]."""
+        if self.goal is None:
+            return self.world_point, None, np.zeros(3)
+        return self.goal.position(state), self.goal.jacobian(state), self.goal.velocity(state)
+
+    def _direction(self, state: RobotState):
+        p, goal_jacobian, goal_velocity = self._goal(state)
+        offset = p - self.origin.position(state)
+        distance = float(np.linalg.norm(offset))
+        direction = offset / distance
+        return direction, distance, goal_jacobian, goal_velocity
+
+    def _frame_axes(self, state: RobotState) -> np.ndarray:
+        """R B: the two perpendicular axes in world (3 x 2)."""
+        return state.frame_placement(self.origin.frame_id).rotation @ self.basis
+
+    def coordinates(self, state: RobotState) -> np.ndarray:
+        direction, *_ = self._direction(state)
+        return self._frame_axes(state).T @ direction
+
+    def compute_jacobian(self, state: RobotState) -> np.ndarray:
+        direction, distance, goal_jacobian, _ = self._direction(state)
+        frame_jacobian = state.frame_jacobian(self.origin.frame_id)
+        offset_jacobian = -frame_jacobian[:3]
+        if goal_jacobian is not None:
+            offset_jacobian = offset_jacobian + goal_jacobian
+        projector = np.eye(3) - np.outer(direction, direction)
+        rate = projector @ offset_jacobian / distance + _skew(direction) @ frame_jacobian[3:]
+        return self._frame_axes(state).T @ rate
+
+    def compute_drift(self, state: RobotState) -> np.ndarray:
+        direction, distance, _, goal_velocity = self._direction(state)
+        frame_id = self.origin.frame_id
+        twist = state.frame_velocity(frame_id)
+        omega = twist[3:]
+        frame_drift = state.frame_drift(frame_id)
+        goal_drift = np.zeros(3) if self.goal is None else self.goal.drift(state)
+        offset_rate = goal_velocity - twist[:3]
+        offset_acceleration = goal_drift - frame_drift[:3]
+        distance_rate = float(direction @ offset_rate)
+        direction_rate = (offset_rate - direction * distance_rate) / distance
+        direction_acceleration = (
+            offset_acceleration
+            - direction * float(direction @ offset_acceleration)
+            - direction_rate * distance_rate
+            - direction * float(direction_rate @ offset_rate)
+        ) / distance - direction_rate * distance_rate / distance
+        z = direction_rate - _cross(omega, direction)
+        z_rate = (
+            direction_acceleration
+            - _cross(frame_drift[3:], direction)
+            - _cross(omega, direction_rate)
+        )
+        return self._frame_axes(state).T @ (z_rate - _cross(omega, z))
+
+    def compute_error(self, state: RobotState, reference: np.ndarray | None) -> np.ndarray:
+        return -self.coordinates(state)
+
+
+class DistanceTask(Task):
+    """Distance between two points on two frames [m]: 1 coordinate.
+
+    With p_a, p_b the points (world), d = p_b − p_a, r = ‖d‖ and u = d / r:
+
+    * ṙ = uᵀ ḋ, so ``J = uᵀ (J_b − J_a)``;
+    * r̈ = uᵀ d̈ + ‖P ḋ‖² / r with P = I − u uᵀ, so at zero joint acceleration
+      ``J̇ v = uᵀ (a_b − a_a) + ‖P ḋ‖² / r`` (a the points' drifts).
+
+    The error is x_ref − r. The distance has no direction, and no derivative, at r = 0.
+
+    Args:
+        frame_id, point: the first frame and the point on it (its coordinates) [m].
+        other_frame_id, other_point: the second.
+    """
+
+    type_name = "distance"
+    unit = "m"
+
+    def __init__(
+        self,
+        name: str,
+        frame_id: int,
+        other_frame_id: int,
+        point: np.ndarray | None = None,
+        other_point: np.ndarray | None = None,
+        **kwargs,
+    ) -> None:
+        super().__init__(name, 1, **kwargs)
+        self.first = _FramePoint(frame_id, point)
+        self.second = _FramePoint(other_frame_id, other_point)
+
+    def _offset(self, state: RobotState) -> tuple[np.ndarray, float]:
+        offset = self.second.position(state) - self.first.position(state)
+        distance = float(np.linalg.norm(offset))
+        return offset / distance, distance
+
+    def distance(self, state: RobotState) -> float:
+        return self._offset(state)[1]
+
+    def start_value(self, state: RobotState) -> np.ndarray:
+        return np.array([self.distance(state)])
+
+    def compute_jacobian(self, state: RobotState) -> np.ndarray:
+        direction, _ = self._offset(state)
+        return (direction @ (self.second.jacobian(state) - self.first.jacobian(state)))[None]
+
+    def compute_drift(self, state: RobotState) -> np.ndarray:
+        direction, distance = self._offset(state)
+        offset_rate = self.second.velocity(state) - self.first.velocity(state)
+        sliding = offset_rate - direction * float(direction @ offset_rate)
+        acceleration = self.second.drift(state) - self.first.drift(state)
+        return np.array([float(direction @ acceleration) + float(sliding @ sliding) / distance])
+
+    def compute_error(self, state: RobotState, reference: np.ndarray | None) -> np.ndarray:
+        return reference - self.distance(state)
+
+
 class EffortTask(Task):
     """Least joint effort in whatever freedom the levels above leave: U = ½ ‖Γ‖² [N m].
 

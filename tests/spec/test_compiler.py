@@ -479,6 +479,8 @@ def test_every_behavior_type_compiles_to_a_task_in_its_unit() -> None:
         "joint_limits": "rad",
         "obstacle": "m",
         "effort": "N m",
+        "look_at": "rad",
+        "distance": "m",
     }
 
 
@@ -490,3 +492,36 @@ def test_contacts_name_the_supports_of_a_floating_base(tmp_path) -> None:
     )
     assert result.contacts == ["right_foot"]
     assert [task.name for task in result.build_controller().supports] == ["support/right_foot"]
+
+
+def test_look_at_and_distance_name_their_second_frame(tmp_path) -> None:
+    path, lines, messages = refused(
+        tmp_path,
+        "  - {name: gaze, type: look_at, priority: 0, frame: head, at: rigth_hand}\n"
+        "  - {name: apart, type: distance, priority: 0, frame: left_hand, to: rigth_hand}\n",
+    )
+    first = len(HEADER.splitlines()) + 2
+    assert messages == [
+        f"{at(path, lines, first, 'rigth_hand')}: behaviors.0.at: unknown frame 'rigth_hand' "
+        "(did you mean 'right_hand', 'right_hand_link' or 'left_hand'?)",
+        f"{at(path, lines, first + 1, 'rigth_hand')}: behaviors.1.to: unknown frame "
+        "'rigth_hand' (did you mean 'right_hand', 'right_hand_link' or 'left_hand'?)",
+    ]
+
+
+def test_look_at_and_distance_compile_to_their_tasks(tmp_path) -> None:
+    from wbcspec.tasks import DistanceTask, LookAtTask
+
+    result = compiled(
+        tmp_path,
+        "  - {name: gaze, type: look_at, priority: 0, frame: head, axis: [0, 0, 2],\n"
+        "     at: right_hand, at_point: [0, 0, 0.1]}\n"
+        "  - {name: apart, type: distance, priority: 1, frame: left_hand, to: right_hand,\n"
+        "     target: {value: [0.3]}}\n",
+    )
+    gaze, apart = (level.tasks[0] for level in result.build_controller().levels)
+    assert isinstance(gaze, LookAtTask) and isinstance(apart, DistanceTask)
+    np.testing.assert_allclose(gaze.axis, [0.0, 0.0, 1.0])
+    np.testing.assert_allclose(gaze.goal.point, [0.0, 0.0, 0.1])
+    assert gaze.dim == 2 and apart.dim == 1
+    np.testing.assert_allclose(apart.target.value, [0.3])

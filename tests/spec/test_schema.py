@@ -208,7 +208,8 @@ BAD_CASES: dict[str, list[str]] = {
     ],
     "unknown_type.yaml": [
         "5:11: behaviors.0.type: unknown behavior type 'postion' (did you mean 'position'? "
-        "valid: position, orientation, pose, com, posture, joint_limits, obstacle, effort)",
+        "valid: position, orientation, pose, com, posture, joint_limits, obstacle, effort, "
+        "look_at, distance)",
     ],
     "wrong_type.yaml": [
         "2:11: duration: expected a number, got the string 'two seconds'",
@@ -296,7 +297,7 @@ def test_every_bad_file_is_refused_with_located_lines(path: Path) -> None:
         (
             "behaviors:\n  - {name: a, priority: 0}\n",
             "2:5: behaviors.0.type: required field is missing (one of: position, orientation, "
-            "pose, com, posture, joint_limits, obstacle, effort)",
+            "pose, com, posture, joint_limits, obstacle, effort, look_at, distance)",
         ),
         (
             "behaviors:\n  - [not, a, mapping]\n",
@@ -358,6 +359,36 @@ def test_every_bad_file_is_refused_with_located_lines(path: Path) -> None:
         (
             "behaviors: []\n",
             "1:12: behaviors: expected at least 1 item, got 0",
+        ),
+        (
+            "behaviors:\n  - {name: a, type: look_at, priority: 0, frame: f, axis: [0, 0, 0], "
+            "at: g}\n",
+            "2:59: behaviors.0.axis: the axis must not be zero",
+        ),
+        (
+            "behaviors:\n  - {name: a, type: look_at, priority: 0, frame: f, at: [1, 0, 1], "
+            "at_point: [0, 0, 1]}\n",
+            "2:78: behaviors.0.at_point: applies when 'at' names a frame, not when it is a point",
+        ),
+        (
+            "behaviors:\n  - {name: a, type: look_at, priority: 0, frame: f, at: 3}\n",
+            "2:57: behaviors.0.at: expected a point [x, y, z] in world [m] or the name of a robot "
+            "site or body; got the integer 3",
+        ),
+        (
+            "behaviors:\n  - {name: a, type: distance, priority: 0, frame: f, to: g, "
+            "target: {value: [-0.1]}}\n",
+            "2:78: behaviors.0.target.value.0: a distance must be positive (it has no direction "
+            "at 0), got -0.1",
+        ),
+        (
+            "behaviors:\n  - {name: a, type: distance, priority: 0, frame: f, to: g, "
+            "target: {value: [0.1, 0.2]}}\n",
+            "2:77: behaviors.0.target.value: expected 1 value (a distance [m]), got 2",
+        ),
+        (
+            "behaviors:\n  - {name: a, type: distance, priority: 0, frame: f, to: f}\n",
+            "2:58: behaviors.0.to: the two points are the same: their distance is always 0",
         ),
     ],
 )

@@ -31,8 +31,10 @@ from wbcspec.spec.yaml_source import YamlDocument
 from wbcspec.state import RobotState
 from wbcspec.tasks import (
     ComTask,
+    DistanceTask,
     EffortTask,
     JointLimitTask,
+    LookAtTask,
     ObstacleTask,
     OrientationTask,
     PointTask,
@@ -461,6 +463,47 @@ def build_effort(behavior, context: _Context) -> Task | None:
     )
 
 
+def build_look_at(behavior, context: _Context) -> Task | None:
+    frame_id = _frame(behavior, context)
+    target_frame = None
+    if isinstance(behavior.at, str):
+        robot = context.robot
+        if not context.known_name(("at",), "frame", behavior.at, robot.frame_names):
+            return None
+        target_frame = robot.frame_id(behavior.at)
+        point = np.asarray(behavior.at_point, dtype=float)
+    else:
+        point = np.asarray(behavior.at, dtype=float)
+    if frame_id is None:
+        return None
+    return LookAtTask(
+        behavior.name,
+        frame_id,
+        np.asarray(behavior.axis, dtype=float),
+        point,
+        target_frame,
+        **_common(behavior),
+    )
+
+
+def build_distance(behavior, context: _Context) -> Task | None:
+    frame_id = _frame(behavior, context)
+    robot = context.robot
+    if not context.known_name(("to",), "frame", behavior.to, robot.frame_names) or (
+        frame_id is None
+    ):
+        return None
+    return DistanceTask(
+        behavior.name,
+        frame_id,
+        robot.frame_id(behavior.to),
+        np.asarray(behavior.point, dtype=float),
+        np.asarray(behavior.to_point, dtype=float),
+        target=_vector_trajectory(behavior.target, 1),
+        **_common(behavior),
+    )
+
+
 # The supports of a floating base whose file names no `contacts`.
 DEFAULT_CONTACTS = ("left_foot", "right_foot")
 
@@ -473,6 +516,8 @@ TASK_BUILDERS: dict[str, Callable[[object, _Context], Task | None]] = {
     "joint_limits": build_joint_limits,
     "obstacle": build_obstacle,
     "effort": build_effort,
+    "look_at": build_look_at,
+    "distance": build_distance,
 }
 
 

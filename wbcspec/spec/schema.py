@@ -62,6 +62,7 @@ __all__ = [
     "BehaviorBase",
     "BehaviorFile",
     "ComBehavior",
+    "DistanceBehavior",
     "EffortBehavior",
     "FrequencyGains",
     "Gains",
@@ -74,6 +75,7 @@ __all__ = [
     "JointWaypoint",
     "JointWaypointsTarget",
     "KeyframeTarget",
+    "LookAtBehavior",
     "Obstacle",
     "ObstacleBehavior",
     "OrientationBehavior",
@@ -948,6 +950,92 @@ class EffortBehavior(BehaviorBase):
 
     type: Literal["effort"] = Field(description="Kind of behavior.")
     gains: AnyGains | None = Field(default=None, description="Ignored: effort has no feedback.")
+
+
+def _look_at_form(value: Any) -> str | None:
+    if isinstance(value, list):
+        return "point"
+    return "frame" if isinstance(value, str) else None
+
+
+LookAtGoal = _tagged_union(
+    {"point": Vec3, "frame": Name},
+    _look_at_form,
+    expected="a point [x, y, z] in world [m] or the name of a robot site or body",
+)
+
+
+class LookAtBehavior(BehaviorBase):
+    """Point an axis of a robot frame at a world point or at a point on another frame."""
+
+    type: Literal["look_at"] = Field(description="Kind of behavior.")
+    frame: Name = Field(description="Name of the robot site or body whose axis points.")
+    axis: Vec3 = Field(
+        default=[1.0, 0.0, 0.0],
+        description="The pointing axis in the frame's coordinates (normalised on load).",
+    )
+    at: LookAtGoal = Field(
+        description="What to point at: a point [x, y, z] in world [m], or the name of a robot "
+        "site or body (its origin, or 'at_point' on it)."
+    )
+    at_point: Vec3 = Field(
+        default=[0.0, 0.0, 0.0],
+        description="With 'at' a frame: the point looked at, as an offset in that frame [m].",
+    )
+
+    def _problems(self) -> list[Problem]:
+        problems = super()._problems()
+        normalised = _normalised(self.axis)
+        if normalised is None:
+            problems.append((("axis",), "the axis must not be zero"))
+        else:
+            self.axis = normalised
+        if isinstance(self.at, list) and "at_point" in self.model_fields_set:
+            problems.append(
+                (("at_point",), "applies when 'at' names a frame, not when it is a point")
+            )
+        return problems
+
+
+class DistanceBehavior(BehaviorBase):
+    """Keep the distance between points on two robot frames at a target [m]."""
+
+    type: Literal["distance"] = Field(description="Kind of behavior.")
+    frame: Name = Field(description="Name of the first robot site or body.")
+    point: Vec3 = Field(
+        default=[0.0, 0.0, 0.0], description="The point on the first frame, as an offset [m]."
+    )
+    to: Name = Field(description="Name of the second robot site or body.")
+    to_point: Vec3 = Field(
+        default=[0.0, 0.0, 0.0], description="The point on the second frame, as an offset [m]."
+    )
+    target: VectorTarget = Field(
+        default="hold",
+        description="Target distance [m]: 'value' is [d]; offsets, sine amplitudes and "
+        "waypoints are one number each.",
+    )
+
+    def _target_layout(self) -> tuple[int, str, int, str]:
+        return 1, "a distance [m]", 1, "a distance [m]"
+
+    def _problems(self) -> list[Problem]:
+        problems = super()._problems()
+        if self.frame == self.to and self.point == self.to_point:
+            problems.append((("to",), "the two points are the same: their distance is always 0"))
+        values = []
+        if isinstance(self.target, VectorValueTarget):
+            values = [(("target", "value", 0), self.target.value)]
+        elif isinstance(self.target, VectorWaypointsTarget) and not self.target.relative:
+            values = [
+                (("target", "waypoints", index, "value", 0), waypoint.value)
+                for index, waypoint in enumerate(self.target.waypoints)
+            ]
+        problems += [
+            (loc, f"a distance must be positive (it has no direction at 0), got {value[0]:g}")
+            for loc, value in values
+            if len(value) == 1 and value[0] <= 0.0
+        ]
+        return problems
 
 
 # Every behavior type is a subclass of BehaviorBase, keyed by its `type` literal, in the order the

@@ -88,6 +88,26 @@ behaviors:
     priority: 5
     weight: 0.1
     target: hold
+  - name: gaze
+    type: look_at
+    priority: 4
+    frame: head
+    axis: [1, 0, 0]
+    at: left_hand
+    at_point: [0.0, 0.0, 0.05]
+  - name: gaze_ahead
+    type: look_at
+    priority: 5
+    frame: head
+    at: [2.0, 0.0, 1.5]
+  - name: hands_apart
+    type: distance
+    priority: 4
+    frame: left_hand
+    to: right_hand
+    to_point: [0.0, 0.0, 0.02]
+    target:
+      value: [0.4]
   - name: effort
     type: effort
     priority: 6
