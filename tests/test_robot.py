@@ -485,3 +485,60 @@ def test_disabled_springs_and_dampers_are_not_modelled(tmp_path):
     d.qvel[:] = 1.0
     mujoco.mj_forward(robot.mj_model, d)
     assert not d.qfrc_passive.any()
+
+
+def test_a_joint_actuator_force_range_bounds_the_torque_limit(tmp_path):
+    path = tmp_path / "clamped.xml"
+    hinges = _HINGES.replace(
+        '<joint name="b" type="hinge" axis="0 1 0" range="-1 1"/>',
+        '<joint name="b" type="hinge" axis="0 1 0" range="-1 1" actuatorfrcrange="-7 7"/>',
+    )
+    path.write_text(
+        f"""<mujoco>{hinges}<actuator><motor joint="a" gear="2" ctrlrange="-10 10"/>
+        <motor joint="b" gear="2" ctrlrange="-10 10"/></actuator></mujoco>"""
+    )
+    robot = load_robot(path, "fixed")
+    assert robot.joint("a").torque_limit == pytest.approx(20.0)
+    assert robot.joint("b").torque_limit == pytest.approx(7.0)
+
+
+_OVERLAPPING_HIPS = """<mujoco>
+  <worldbody>
+    <geom name="floor" type="plane" size="0 0 0.05"/>
+    <body name="pelvis" pos="0 0 1">
+      <freejoint name="root"/>
+      <geom name="pelvis_geom" type="box" size="0.1 0.1 0.05"/>
+      <body name="hip_mount">
+        <geom name="mount_geom" type="sphere" size="0.02" pos="0 0.1 0"/>
+        <body name="thigh" pos="0 0.05 0">
+          <joint name="hip" type="hinge" axis="0 1 0" range="-1 1"/>
+          <geom name="thigh_geom" type="capsule" fromto="0 0 0.02 0 0 -0.4" size="0.05"/>
+          <body name="shin" pos="0 0 -0.4">
+            <joint name="knee" type="hinge" axis="0 1 0" range="-1 1"/>
+            <geom name="shin_geom" type="capsule" fromto="0 0 0 0 0 -0.4" size="0.04"/>
+          </body>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+</mujoco>"""
+
+
+def test_a_welded_root_does_not_collide_with_what_the_floating_model_filters(tmp_path):
+    """The thigh's geom reaches into the pelvis (its parent through a jointless mount): MuJoCo
+    filters that pair on a floating base; welded to the world it would not, unless told."""
+    path = tmp_path / "hips.xml"
+    path.write_text(_OVERLAPPING_HIPS)
+    counts = {}
+    for base in ("floating", "fixed"):
+        robot = load_robot(path, base)
+        d = mujoco.MjData(robot.mj_model)
+        mujoco.mj_forward(robot.mj_model, d)
+        counts[base] = d.ncon
+    assert counts == {"floating": 0, "fixed": 0}
+    spec = mujoco.MjSpec.from_string(_OVERLAPPING_HIPS)
+    spec.delete(spec.joint("root"))
+    model = spec.compile()
+    d = mujoco.MjData(model)
+    mujoco.mj_forward(model, d)
+    assert d.ncon > 0, "the model no longer overlaps: the test checks nothing"

@@ -364,6 +364,7 @@ def _read_spec(path: Path) -> mujoco.MjSpec:
 
 def _weld_root(spec: mujoco.MjSpec, free_joints: list) -> None:
     for joint in free_joints:
+        _keep_parent_contact_filter(spec, joint.parent)
         spec.delete(joint)
     for key in spec.keys:
         # A keyframe written for the floating robot carries the free joint's 7 + 6 numbers.
@@ -377,6 +378,31 @@ def _weld_root(spec: mujoco.MjSpec, free_joints: list) -> None:
         if geom.type == mujoco.mjtGeom.mjGEOM_PLANE:
             geom.contype = 0
             geom.conaffinity = 0
+
+
+def _keep_parent_contact_filter(spec: mujoco.MjSpec, root: mujoco.MjsBody) -> None:
+    """Keep the contacts the floating model filters out when its root is welded to the world.
+
+    MuJoCo skips contacts between a body and its parent (``filterparent``), counting bodies
+    joined without a joint as one; but never for bodies welded to the world. A welded root
+    would then collide with its own thighs or spine wherever the model lets their geoms
+    overlap (dm_control's CMU humanoid does by 5 cm), pushing on the robot with forces the
+    controller knows nothing of. Excluding those pairs keeps the floating model's contacts.
+    """
+    if spec.option.disableflags & mujoco.mjtDisableBit.mjDSBL_FILTERPARENT:
+        return
+    welded, jointed, pending = [], [], [root]
+    while pending:
+        body = pending.pop()
+        welded.append(body)
+        for child in body.bodies:
+            (jointed if child.joints else pending).append(child)
+    for body in welded:
+        for child in jointed:
+            if body.name and child.name:
+                exclude = spec.add_exclude()
+                exclude.bodyname1 = body.name
+                exclude.bodyname2 = child.name
 
 
 _SHAPES = {
@@ -643,6 +669,12 @@ def _build_robot(
         actuated[dof] = True
         actuator_dof[actuator] = dof
         actuator_gear[actuator] = gear
+    for mj_joint in range(m.njnt):
+        # A joint's actuatorfrcrange clamps the sum of its actuators' forces (URDF's effort).
+        if m.jnt_actfrclimited[mj_joint] and m.jnt_type[mj_joint] != mujoco.mjtJoint.mjJNT_FREE:
+            dof = int(m.jnt_dofadr[mj_joint])
+            limit = float(np.max(np.abs(m.jnt_actfrcrange[mj_joint])))
+            torque_limits[dof] = min(torque_limits[dof], limit)
 
     for joint_name, kind, joint_id, lower, upper, _ in pending_joints:
         joints.append(
