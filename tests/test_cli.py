@@ -240,7 +240,19 @@ def test_compare_a_chosen_controller(in_tmp_dir: Path) -> None:
 @pytest.mark.parametrize(
     ("args", "words"),
     [
-        (["run", ELBOW, "--duration", "-1"], ["--duration", "positive"]),
+        (["run", ELBOW, "--duration", "-1"], ["--duration", "(0, 3600]"]),
+        # The option is bounded like the file's own `duration` field.
+        (["run", ELBOW, "--duration", "1e12"], ["--duration", "(0, 3600]", "1e+12"]),
+        (["compare", "controllers", ELBOW, "--duration", "3601"], ["--duration", "3600"]),
+        (["run", ELBOW, "--metrics", ELBOW], ["--metrics", "is the behavior file"]),
+        (["run", ELBOW, "-o", ELBOW.with_suffix(".rrd"), "--metrics", ELBOW], ["--metrics"]),
+        (
+            ["run", ELBOW, "-o", "same.rrd", "--metrics", "same.rrd"],
+            ["--metrics", "is the file of -o"],
+        ),
+        (["compare", "controllers", ELBOW, "--json", ELBOW], ["--json", "the behavior file"]),
+        (["compare", "controllers", ELBOW, "--plot", ELBOW], ["--plot", "the behavior file"]),
+        (["bench", "--ticks", "1000000000000"], ["--ticks", "1000000"]),
         (["run", ELBOW, "--duration", "nan"], ["--duration"]),
         (["run", ELBOW, "--duration", "long"], ["--duration", "wbc run --help"]),
         (["run", ELBOW, "--controller", "fast"], ["fast", *CONTROLLERS]),
@@ -568,3 +580,115 @@ def test_help_shows_the_units_of_options(command: list[str]) -> None:
     result = wbc(*command, "--help")
     assert result.exit_code == 0, result.output
     assert "Simulated time [s]" in " ".join(result.output.split())
+
+
+# --- outputs, signals and concurrent runs ---------------------------------------------------
+
+
+def test_view_of_a_behavior_file_says_how_to_run_it(no_viewer_spawned: list) -> None:
+    line = single_line(wbc("view", ELBOW))
+    assert "is not a Rerun recording (.rrd)" in line and f"wbc run {ELBOW}" in line
+    assert "rerun " not in line
+    assert no_viewer_spawned == []
+
+
+def test_sigterm_stops_a_run_like_ctrl_c(in_tmp_dir: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import os
+    import signal
+
+    from wbcspec.simulator import Simulator
+
+    step = Simulator.step
+    steps = []
+
+    def terminated_step(self, torque):
+        steps.append(1)
+        if len(steps) == 20:
+            os.kill(os.getpid(), signal.SIGTERM)  # what `timeout` or a job scheduler sends
+        step(self, torque)
+
+    monkeypatch.setattr(Simulator, "step", terminated_step)
+    previous = signal.getsignal(signal.SIGTERM)
+    result = wbc("run", ELBOW, "--duration", "1", "-o", "cut.rrd", "--metrics", "m.json")
+    assert result.exit_code == 143, result.output
+    assert "terminated (SIGTERM): the recording holds what was simulated" in result.stderr
+    metrics = json.loads((in_tmp_dir / "m.json").read_text())
+    assert metrics["interrupted"] is True
+    # The tick that received the signal is the last one.
+    assert metrics["ticks"] == 20
+    chunks = list(RrdReader(in_tmp_dir / "cut.rrd").stream().to_chunks())
+    assert any(chunk.entity_path == "/behaviors/left_elbow/error" for chunk in chunks)
+    # The command gives SIGTERM back as it found it.
+    assert signal.getsignal(signal.SIGTERM) == previous
+    assert sorted(path.name for path in in_tmp_dir.iterdir()) == ["cut.rrd", "m.json"]
+
+
+def test_outputs_appear_only_when_complete(in_tmp_dir: Path, monkeypatch: pytest.MonkeyPatch):
+    """While a run simulates, neither its recording nor its metrics exist under their names."""
+    from wbcspec.simulator import Simulator
+
+    step = Simulator.step
+    seen = []
+
+    def watching_step(self, torque):
+        seen.append(sorted(path.name for path in in_tmp_dir.iterdir()))
+        step(self, torque)
+
+    monkeypatch.setattr(Simulator, "step", watching_step)
+    result = wbc("run", ELBOW, "--duration", SHORT, "-o", "r.rrd", "--metrics", "m.json")
+    assert result.exit_code == 0, result.output
+    assert all("r.rrd" not in names and "m.json" not in names for names in seen)
+    # The recording goes to a temporary file beside its final name.
+    assert any(name.startswith(".r.") and name.endswith(".partial.rrd") for name in seen[-1])
+    assert sorted(path.name for path in in_tmp_dir.iterdir()) == ["m.json", "r.rrd"]
+
+
+def test_a_name_taken_during_the_run_is_not_replaced(
+    in_tmp_dir: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Another run finishing first under the same names: neither output of it is replaced."""
+    from wbcspec.simulator import Simulator
+
+    step = Simulator.step
+
+    def racing_step(self, torque):
+        for name in ("runs/elbow_oscillation.rrd", "m.json"):
+            if not Path(name).exists():
+                Path(name).parent.mkdir(exist_ok=True)
+                Path(name).write_text("the other run's")
+        step(self, torque)
+
+    monkeypatch.setattr(Simulator, "step", racing_step)
+    result = wbc("run", ELBOW, "--duration", SHORT, "--metrics", "m.json")
+    # The default recording takes the next free name; an explicit output refuses.
+    assert (in_tmp_dir / "runs" / "elbow_oscillation.rrd").read_text() == "the other run's"
+    assert (in_tmp_dir / "runs" / "elbow_oscillation-1.rrd").stat().st_size > 0
+    assert result.exit_code == 1
+    assert "m.json was created by another process during the run" in result.stderr
+    assert (in_tmp_dir / "m.json").read_text() == "the other run's"
+
+
+def test_two_runs_at_once_write_two_valid_recordings(in_tmp_dir: Path) -> None:
+    import os
+    import subprocess
+    import sys
+
+    command = [
+        sys.executable,
+        "-m",
+        "wbcspec.cli",
+        "run",
+        str(ELBOW),
+        "--duration",
+        "0.3",
+        "--quiet",
+    ]
+    environment = {**os.environ, "PYTHONPATH": str(ROOT)}
+    runs = [subprocess.Popen(command, env=environment, stderr=subprocess.PIPE) for _ in range(2)]
+    for process in runs:
+        assert process.wait(timeout=300) == 0, process.stderr.read()
+    names = sorted(path.name for path in (in_tmp_dir / "runs").iterdir())
+    assert names == ["elbow_oscillation-1.rrd", "elbow_oscillation.rrd"]
+    for name in names:
+        chunks = list(RrdReader(in_tmp_dir / "runs" / name).stream().to_chunks())
+        assert any(chunk.entity_path == "/behaviors/left_elbow/error" for chunk in chunks)

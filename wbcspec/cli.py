@@ -7,9 +7,11 @@ import os
 # The controller works on matrices of a few dozen rows, where BLAS threads only add overhead.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
+import contextlib
 import hashlib
 import json
 import shutil
+import signal
 import subprocess
 import sys
 import warnings
@@ -29,6 +31,7 @@ from typer.core import TyperGroup
 from wbcspec import __version__
 from wbcspec.controller_names import CONTROLLERS
 from wbcspec.errors import SpecError, WbcError
+from wbcspec.outputs import OutputExistsError, PendingOutput
 from wbcspec.units import display_scale, display_unit
 
 
@@ -60,6 +63,8 @@ class _OneLineErrors(TyperGroup):
         except typer.Abort:
             _say_error("aborted")
             sys.exit(1)
+        finally:
+            _termination.disarm()
         sys.exit(code if isinstance(code, int) else 0)
 
 
@@ -281,19 +286,25 @@ def _fresh_path(path: Path) -> Path:
         counter += 1
 
 
-def _check_outputs(outputs: dict[str, Path | None], overwrite: bool) -> None:
+def _check_outputs(outputs: dict[str, Path | None], overwrite: bool, source: Path) -> None:
     """Check that the output files can be written before minutes of simulation are spent.
 
     Args:
         outputs: option name -> file (None when the option is not given).
         overwrite: existing files may be replaced.
+        source: the behavior file, which no output may be, even with --overwrite.
 
     Raises:
-        typer.Exit: a file exists (without --overwrite), is a directory, or cannot be written.
+        typer.Exit: a file is the behavior file or another output, exists (without
+            --overwrite), is a directory, or cannot be written.
     """
     given = [(option, path) for option, path in outputs.items() if path is not None]
     # Refusals first, so that a refused command leaves no folder behind.
+    taken = {_identity(source): "the behavior file"}
     for option, path in given:
+        other = taken.setdefault(_identity(path), f"the file of {option}")
+        if other != f"the file of {option}":
+            raise _fail(f"error: {option} {path} is {other}; give another file name", 2)
         if path.is_dir():
             raise _fail(f"error: {option} {path} is a directory; give a file name", 2)
         if path.exists() and not overwrite:
@@ -310,6 +321,65 @@ def _check_outputs(outputs: dict[str, Path | None], overwrite: bool) -> None:
             raise _fail(f"error: cannot write {option} {path}: {error.strerror}") from None
         if not existed:
             path.unlink()
+
+
+def _identity(path: Path) -> tuple:
+    """What tells two paths apart: the file itself where it exists (links, other spellings)."""
+    try:
+        status = path.stat()
+    except OSError:
+        return ("path", str(path.resolve()))
+    return ("file", status.st_dev, status.st_ino)
+
+
+def _pending(path: Path | None, overwrite: bool, numbered: bool = False) -> PendingOutput | None:
+    if path is None:
+        return None
+    try:
+        return PendingOutput(path, overwrite, numbered)
+    except OSError as error:
+        raise _fail(f"error: cannot write {path}: {error.strerror}") from None
+
+
+def _commit(pending: PendingOutput | None) -> Path | None:
+    """Move a complete output into place; the name it got."""
+    if pending is None:
+        return None
+    try:
+        return pending.commit()
+    except OutputExistsError as error:
+        raise _fail(f"error: {error.strerror}") from None
+    except OSError as error:
+        pending.discard()
+        raise _fail(f"error: cannot write {pending.final}: {error.strerror}") from None
+
+
+class _Termination:
+    """SIGTERM (what `timeout`, a job scheduler or `kill` sends) stops a run the way Ctrl-C does:
+    the run ends at its next tick, its outputs are written whole, and the command exits 143."""
+
+    def __init__(self) -> None:
+        self.requested = False
+        self.previous = None
+
+    def __call__(self, signum, frame) -> None:
+        self.requested = True
+
+    def arm(self) -> None:
+        """Handle SIGTERM from now on (until `disarm`, when the command ends)."""
+        self.requested = False
+        # Outside the main thread (ValueError) signals are not ours to handle.
+        if self.previous is None:
+            with contextlib.suppress(ValueError):
+                self.previous = signal.signal(signal.SIGTERM, self)
+
+    def disarm(self) -> None:
+        if self.previous is not None:
+            signal.signal(signal.SIGTERM, self.previous)
+            self.previous = None
+
+
+_termination = _Termination()
 
 
 def _recording_path(behavior: Path, output: Path | None, overwrite: bool, suffix: str = "") -> Path:
@@ -371,7 +441,14 @@ def _simulate(compiled, controller: str, duration, recording, prefix: str, quiet
             recorder.log_step(now, simulator.data, output)
 
     progress = None if quiet else _Progress(controller)
-    result = run_behavior(compiled, built, duration, observer=observer, progress=progress)
+    result = run_behavior(
+        compiled,
+        built,
+        duration,
+        observer=observer,
+        progress=progress,
+        stop=lambda: _termination.requested,
+    )
     if recorder is not None:
         recorder.flush()
     if progress is not None:
@@ -474,11 +551,14 @@ def _open_recording(path: Path | None, live: bool, compiled, controllers: list[s
     return recording
 
 
-def _write_json(path: Path, payload: dict) -> None:
+def _write_json(path: Path, payload: dict, overwrite: bool) -> None:
+    pending = _pending(path, overwrite)
     try:
-        path.write_text(json.dumps(payload, indent=2) + "\n")
+        pending.temporary.write_text(json.dumps(payload, indent=2) + "\n")
     except OSError as error:
+        pending.discard()
         raise _fail(f"error: cannot write {path}: {error.strerror}") from None
+    _commit(pending)
 
 
 def _report_run(metrics: dict) -> int:
@@ -491,15 +571,25 @@ def _report_run(metrics: dict) -> int:
         )
         code = 1
     if metrics.get("interrupted"):
-        _say_error("interrupted: the recording holds what was simulated")
-        code = 130
+        if _termination.requested:
+            _say_error("terminated (SIGTERM): the recording holds what was simulated")
+            code = 128 + signal.SIGTERM
+        else:
+            _say_error("interrupted: the recording holds what was simulated")
+            code = 130
     return code
 
 
 def _check_run_options(duration: float | None, no_record: bool, output: Path | None) -> None:
     """The checks `run` and `compare controllers` share, before anything is loaded."""
-    if duration is not None and not (duration > 0 and duration < float("inf")):
-        raise _fail(f"error: --duration must be a positive number of seconds, got {duration:g}", 2)
+    from wbcspec.spec.schema import MAX_DURATION  # the file's own `duration` bound
+
+    if duration is not None and not (0 < duration <= MAX_DURATION):
+        raise _fail(
+            f"error: --duration must be a number of seconds in (0, {MAX_DURATION:g}], "
+            f"got {duration:g}",
+            2,
+        )
     if no_record and output is not None:
         raise _fail("error: -o and --no-record exclude each other", 2)
 
@@ -550,17 +640,24 @@ def run(
     compiled = _compile_or_exit(file, quiet)
     name = controller or compiled.spec.controller
     path = None if no_record else _recording_path(file, output, overwrite)
-    _check_outputs({"-o": path, "--metrics": metrics}, overwrite)
+    _check_outputs({"-o": path, "--metrics": metrics}, overwrite, file)
+    _termination.arm()
+    pending = _pending(path, overwrite, numbered=output is None)
     recording = None
     if path is not None or live:
-        recording = _open_recording(path, live, compiled, [name])
+        recording = _open_recording(pending and pending.temporary, live, compiled, [name])
     try:
         result = _simulate(compiled, name, duration, recording, "", quiet)
+    except BaseException:
+        if pending is not None:
+            pending.discard()
+        raise
     finally:
         if recording is not None:
             recording.close()
+    path = _commit(pending)
     if metrics is not None:
-        _write_json(metrics, result.metrics)
+        _write_json(metrics, result.metrics, overwrite)
     if not quiet:
         out.print(_summary_table({name: result}))
         _say(_timing_line(name, result.metrics))
@@ -594,33 +691,47 @@ def compare_controllers(
     _check_run_options(duration, no_record, output)
     compiled = _compile_or_exit(file, quiet)
     path = None if no_record else _recording_path(file, output, overwrite, "-compare")
-    _check_outputs({"-o": path, "--json": json_path, "--plot": plot}, overwrite)
-    recording = _open_recording(path, False, compiled, names) if path is not None else None
+    _check_outputs({"-o": path, "--json": json_path, "--plot": plot}, overwrite, file)
+    _termination.arm()
+    pending = _pending(path, overwrite, numbered=output is None)
+    recording = None
+    if pending is not None:
+        recording = _open_recording(pending.temporary, False, compiled, names)
     results = {}
     try:
         for name in names:
             results[name] = _simulate(compiled, name, duration, recording, name, quiet)
             if results[name].interrupted:
                 break
+    except BaseException:
+        if pending is not None:
+            pending.discard()
+        raise
     finally:
         if recording is not None:
             recording.close()
+    path = _commit(pending)
     out.print(_summary_table(results))
     if not quiet:
         for name, result in results.items():
             _say(_timing_line(name, result.metrics))
     if json_path is not None:
         _write_json(
-            json_path, {"controllers": {name: result.metrics for name, result in results.items()}}
+            json_path,
+            {"controllers": {name: result.metrics for name, result in results.items()}},
+            overwrite,
         )
         _say(f"metrics: {json_path}")
     if plot is not None:
         from wbcspec.plot import plot_errors
 
+        pending_plot = _pending(plot, overwrite)
         try:
-            plot_errors(compiled, results, plot)
+            plot_errors(compiled, results, pending_plot.temporary)
         except OSError as error:
+            pending_plot.discard()
             raise _fail(f"error: cannot write {plot}: {error.strerror}") from None
+        _commit(pending_plot)
         _say(f"plot: {plot}")
     _say_recording(path)
     codes = [_report_run(result.metrics) for result in results.values()]
@@ -643,6 +754,15 @@ def _has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
+def _is_recording(path: Path) -> bool:
+    """Whether the file starts as an .rrd does (Rerun's magic bytes)."""
+    try:
+        with path.open("rb") as stream:
+            return stream.read(3) == b"RRF"
+    except OSError:
+        return False
+
+
 @app.command()
 def view(
     file: Annotated[Path, typer.Argument(help="Recording (.rrd) to open in the Rerun viewer.")],
@@ -650,6 +770,13 @@ def view(
     """Open a recording in the Rerun viewer that comes with rerun-sdk."""
     if not file.is_file():
         raise _fail(f"error: recording not found: {file}")
+    if not _is_recording(file):
+        hint = (
+            f"; to simulate it: wbc run {file}, then wbc view the .rrd it writes"
+            if file.suffix in (".yaml", ".yml")
+            else ""
+        )
+        raise _fail(f"error: {file} is not a Rerun recording (.rrd){hint}")
     viewer = _viewer()
     if viewer is None:
         raise _fail(
@@ -668,7 +795,10 @@ def view(
 def bench(
     base: Annotated[str, typer.Option(help="Humanoid base: fixed or floating.")] = "fixed",
     ticks: Annotated[
-        int, typer.Option(min=2000, help="Timed ticks (the README's figures use the default).")
+        int,
+        typer.Option(
+            min=2000, max=1_000_000, help="Timed ticks (the README's figures use the default)."
+        ),
     ] = 3000,
     json_output: Annotated[bool, typer.Option("--json", help="Print the figures as JSON.")] = False,
 ) -> None:

@@ -45,7 +45,7 @@ class RunResult:
         metrics: the JSON-ready metrics (see `metrics`).
         times: simulation time of every tick [s].
         behaviors: per behavior its error series.
-        interrupted: the run was stopped by Ctrl-C.
+        interrupted: the run was stopped by Ctrl-C or by ``stop``.
     """
 
     metrics: dict
@@ -63,6 +63,7 @@ def run_behavior(
     duration: float | None = None,
     observer: StepObserver | None = None,
     progress: Callable[[float, float], None] | None = None,
+    stop: Callable[[], bool] | None = None,
 ) -> RunResult:
     """Simulate the behavior under a controller at the control rate.
 
@@ -74,6 +75,7 @@ def run_behavior(
         observer: called after every tick with (time, simulator, output), before stepping
             (the recorder).
         progress: called about ten times a second of wall time with (simulated time, wall time).
+        stop: asked before every tick; True ends the run there as Ctrl-C does (`interrupted`).
 
     Returns:
         The run's metrics and error series; a run stopped by divergence or Ctrl-C still returns
@@ -114,6 +116,9 @@ def run_behavior(
     done = 0
     try:
         for tick in range(ticks):
+            if stop is not None and stop():
+                interrupted = True
+                break
             now = simulator.time
             q, v = simulator.state()
             if health.check_state(q, v, now):

@@ -12,6 +12,7 @@ from wbcspec.errors import Diagnostic, SourceLocation, SpecError
 from wbcspec.spec.yaml_source import MAX_FILE_SIZE, MAX_NESTING_DEPTH, load_yaml_source
 
 BAD = Path(__file__).parent / "bad"
+ROOT = Path(__file__).resolve().parent.parent.parent
 
 
 def refusal(path: Path) -> SpecError:
@@ -44,8 +45,43 @@ def test_too_large_file_is_refused_before_parsing(tmp_path: Path) -> None:
     # Invalid YAML: had it been parsed, the error would be a syntax error instead.
     path.write_bytes(b"[" * (MAX_FILE_SIZE + 1))
     assert str(refusal(path)) == (
-        f"{path}: file is too large ({MAX_FILE_SIZE + 1} bytes; the limit is {MAX_FILE_SIZE} bytes)"
+        f"{path}:1:{MAX_FILE_SIZE + 1}: file is too large ({MAX_FILE_SIZE + 1} bytes; the limit "
+        f"is {MAX_FILE_SIZE} bytes, passed here)"
     )
+
+
+def test_too_large_file_points_at_the_line_where_the_limit_falls(tmp_path: Path) -> None:
+    path = tmp_path / "too_large.yaml"
+    line = b"a" * 99 + b"\n"  # 100 bytes a line
+    path.write_bytes(line * (MAX_FILE_SIZE // 100 + 1))
+    limit_line, limit_column = divmod(MAX_FILE_SIZE, 100)
+    assert str(refusal(path)).startswith(f"{path}:{limit_line + 1}:{limit_column + 1}: ")
+
+
+def test_a_named_pipe_is_read_once(tmp_path: Path) -> None:
+    """A FIFO yields its text to one reader only: reading it twice would hang."""
+    import os
+    import threading
+
+    from wbcspec.spec.compiler import compile_behavior
+
+    fifo = tmp_path / "behavior.yaml"
+    os.mkfifo(fifo)
+    text = (ROOT / "behaviors" / "paper" / "elbow_oscillation.yaml").read_text()
+
+    def feed() -> None:
+        with open(fifo, "w") as stream:
+            stream.write(text)
+
+    compiled = []
+    writer = threading.Thread(target=feed, daemon=True)
+    reader = threading.Thread(target=lambda: compiled.append(compile_behavior(fifo)), daemon=True)
+    writer.start()
+    reader.start()
+    # A second read would wait for a writer forever: the reader must be done well before this.
+    reader.join(timeout=60)
+    assert not reader.is_alive(), "compiling the FIFO hangs: the file is read twice"
+    assert compiled[0].text == text
 
 
 def test_file_at_the_size_limit_is_accepted(tmp_path: Path) -> None:

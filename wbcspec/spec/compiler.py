@@ -797,7 +797,7 @@ def compile_behavior(path: Path | str) -> CompiledBehavior:
         raise SpecError(str(path), in_file_order(errors))
     compiled = CompiledBehavior(
         path=path,
-        text=path.read_text(encoding="utf-8"),
+        text=document.text,
         spec=spec,
         robot=robot,
         initial_q=q,

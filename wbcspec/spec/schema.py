@@ -57,6 +57,7 @@ __all__ = [
     "BEHAVIOR_TYPES",
     "JSON_SCHEMA_DIALECT",
     "JSON_SCHEMA_TITLE",
+    "MAX_DURATION",
     "AnyGains",
     "Behavior",
     "BehaviorBase",
@@ -100,6 +101,8 @@ JSON_SCHEMA_DIALECT = "https://json-schema.org/draft/2020-12/schema"
 JSON_SCHEMA_TITLE = "wbcspec behavior file"
 
 AXES_CHOICES = ("x", "y", "z", "xy", "xz", "yz", "xyz")
+# The longest simulation a file (or `--duration`) may ask for [s]: an hour at 1 kHz.
+MAX_DURATION = 3600
 _NAME_PATTERN = r"^[A-Za-z_][A-Za-z0-9_\-]*$"
 
 # Error types of the problems raised by our own validators; the converter recognises them.
@@ -1050,8 +1053,9 @@ BEHAVIOR_TYPES = tuple(_BEHAVIOR_MODELS)
 def _behavior_type(value: Any) -> str | None:
     if isinstance(value, BehaviorBase):
         return value.type
-    if isinstance(value, dict) and value.get("type") in _BEHAVIOR_MODELS:
-        return value["type"]
+    # A `type` written as a list or mapping is no type (and unhashable: not a dict key).
+    if isinstance(value, dict) and isinstance(value.get("type"), str):
+        return value["type"] if value["type"] in _BEHAVIOR_MODELS else None
     return None
 
 
@@ -1081,7 +1085,7 @@ class BehaviorFile(_Model):
     base: Literal["fixed", "floating"] = Field(
         default="fixed", description="Whether the robot's base is fixed or floating."
     )
-    duration: FiniteFloat = Field(gt=0, le=3600, description="Simulated duration [s].")
+    duration: FiniteFloat = Field(gt=0, le=MAX_DURATION, description="Simulated duration [s].")
     rate: FiniteFloat = Field(default=1000.0, ge=50, le=20000, description="Control rate [Hz].")
     controller: ControllerName = Field(
         default="dynamically_consistent",

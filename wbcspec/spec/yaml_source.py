@@ -97,10 +97,12 @@ class YamlDocument:
     Attributes:
         path: The file, as given to :func:`load_yaml_source`.
         data: The root mapping, made only of dict, list, str, int, float, bool and None.
+        text: The file's text, as read (the file is read once: it may be a pipe).
     """
 
     path: Path
     data: dict[str, Any]
+    text: str = ""
     _value_locations: dict[YamlPath, SourceLocation] = field(default_factory=dict, repr=False)
     _key_locations: dict[YamlPath, SourceLocation] = field(default_factory=dict, repr=False)
 
@@ -370,8 +372,6 @@ def _read_bytes(path: Path, file: str) -> bytes:
         raise refuse("file not found") from None
     except OSError as error:
         raise refuse(f"cannot read the file ({error.strerror or error})") from None
-    if size > MAX_FILE_SIZE:
-        raise refuse(f"file is too large ({size} bytes; the limit is {MAX_FILE_SIZE} bytes)")
     try:
         with path.open("rb") as stream:
             # Read one byte past the limit: a special file (pipe, /dev/zero) reports size 0.
@@ -379,7 +379,14 @@ def _read_bytes(path: Path, file: str) -> bytes:
     except OSError as error:
         raise refuse(f"cannot read the file ({error.strerror or error})") from None
     if len(raw) > MAX_FILE_SIZE:
-        raise refuse(f"file is too large (more than {MAX_FILE_SIZE} bytes)")
+        # Where the limit falls, so an editor jumps to the first byte past it.
+        line_start = raw.rfind(b"\n", 0, MAX_FILE_SIZE) + 1
+        column = len(raw[line_start:MAX_FILE_SIZE].decode("utf-8", errors="replace")) + 1
+        total = f"{size} bytes" if size > MAX_FILE_SIZE else f"more than {MAX_FILE_SIZE} bytes"
+        raise SpecError.single(
+            f"file is too large ({total}; the limit is {MAX_FILE_SIZE} bytes, passed here)",
+            location=SourceLocation(file, raw.count(b"\n", 0, MAX_FILE_SIZE) + 1, column),
+        )
     return raw
 
 
@@ -462,6 +469,7 @@ def load_yaml_source(path: Path) -> YamlDocument:
         return YamlDocument(
             path=path,
             data=data,
+            text=text,
             _value_locations=loader.value_locations,
             _key_locations=loader.key_locations,
         )
