@@ -361,6 +361,18 @@ def test_every_bad_file_is_refused_with_located_lines(path: Path) -> None:
             "1:12: behaviors: expected at least 1 item, got 0",
         ),
         (
+            "behaviors:\n  - {name: a, type: [position], priority: 0}\n",
+            "2:21: behaviors.0.type: expected one of: "
+            + ", ".join(BEHAVIOR_TYPES)
+            + "; got a list",
+        ),
+        (
+            "behaviors:\n  - {name: a, type: {a: 1}, priority: 0}\n",
+            "2:21: behaviors.0.type: expected one of: "
+            + ", ".join(BEHAVIOR_TYPES)
+            + "; got a mapping",
+        ),
+        (
             "behaviors:\n  - {name: a, type: look_at, priority: 0, frame: f, axis: [0, 0, 0], "
             "at: g}\n",
             "2:59: behaviors.0.axis: the axis must not be zero",
