@@ -75,7 +75,9 @@ class Helpers:
         """
         q = pin.neutral(robot.model)
         for joint in robot.joints:
-            q[joint.q_index] = rng.uniform(joint.lower + margin, joint.upper - margin)
+            # A joint without limits (URDF's continuous) turns within one revolution.
+            lower, upper = max(joint.lower, -np.pi), min(joint.upper, np.pi)
+            q[joint.q_index] = rng.uniform(lower + margin, upper - margin)
         if robot.floating:
             q[0:3] = rng.uniform(-1.0, 1.0, 3) + np.array([0.0, 0.0, 1.0])
             quaternion = rng.normal(size=4)

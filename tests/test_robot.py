@@ -14,6 +14,8 @@ With T = `Robot.velocity_map(q)` (qvel = T v):
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import mujoco
 import numpy as np
 import pinocchio as pin
@@ -33,8 +35,10 @@ CONFIGURATIONS = [
     ("tree", "floating"),
     ("springs", "fixed"),
     ("springs", "floating"),
+    ("biped", "fixed"),
+    ("biped", "floating"),
 ]
-TEST_MODELS = {"tree": "tree.xml", "springs": "springs.xml"}
+TEST_MODELS = {"tree": "tree.xml", "springs": "springs.xml", "biped": "biped.urdf"}
 
 
 @pytest.fixture(params=CONFIGURATIONS, ids=["-".join(c) for c in CONFIGURATIONS], scope="module")
@@ -159,20 +163,25 @@ def test_site_and_body_placements_match_mujoco(robot, helpers):
             helpers.assert_relative(placement.rotation, rotation, PARITY_TOLERANCE, 1.0, body)
 
 
-def test_site_jacobians_match_mujoco(robot, helpers):
+def test_site_and_body_jacobians_match_mujoco(robot, helpers):
     m = robot.mj_model
     state = RobotState(robot)
     linear, angular = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+    frames = [(site, pin.FrameType.OP_FRAME) for site in robot.site_names]
+    frames += [(body, pin.FrameType.BODY) for body in robot.body_names]
     for d, q, v, T in mujoco_states(robot, seed=4):
         state.update(q, v)
         ours, theirs = [], []
-        for site in robot.site_names:
-            mujoco.mj_jacSite(m, d, linear, angular, m.site(site).id)
-            ours.append(state.frame_jacobian(robot.frame_id(site)))
+        for name, kind in frames:
+            if kind == pin.FrameType.OP_FRAME:
+                mujoco.mj_jacSite(m, d, linear, angular, m.site(name).id)
+            else:
+                mujoco.mj_jacBody(m, d, linear, angular, m.body(name).id)
+            ours.append(state.frame_jacobian(robot.model.getFrameId(name, kind)))
             theirs.append(np.vstack([linear, angular]) @ T)
         scale = np.linalg.norm(np.vstack(theirs))
-        for site, jacobian, expected in zip(robot.site_names, ours, theirs, strict=True):
-            helpers.assert_relative(jacobian, expected, PARITY_TOLERANCE, scale, site)
+        for (name, _), jacobian, expected in zip(frames, ours, theirs, strict=True):
+            helpers.assert_relative(jacobian, expected, PARITY_TOLERANCE, scale, name)
 
 
 def test_centre_of_mass_matches_mujoco(robot, helpers):
@@ -542,3 +551,141 @@ def test_a_welded_root_does_not_collide_with_what_the_floating_model_filters(tmp
     d = mujoco.MjData(model)
     mujoco.mj_forward(model, d)
     assert d.ncon > 0, "the model no longer overlaps: the test checks nothing"
+
+
+# --- URDF ----------------------------------------------------------------------------------
+
+BIPED = Path(__file__).resolve().parent / "models" / "biped.urdf"
+URDF_JOINTS = [
+    "waist",
+    "sensor_slide",
+    "left_hip",
+    "left_knee",
+    "left_ankle",
+    "right_hip",
+    "right_knee",
+    "right_ankle",
+]
+URDF_EFFORTS = [40, 15, 120, 100, 50, 120, 100, 50]
+
+
+def lowest_point(model: mujoco.MjModel, data: mujoco.MjData, geoms) -> float:
+    """Lowest z of the geoms' bounding boxes [m] (after kinematics)."""
+    return min(
+        data.geom_xpos[g][2]
+        + data.geom_xmat[g].reshape(3, 3)[2] @ model.geom_aabb[g, :3]
+        - np.abs(data.geom_xmat[g].reshape(3, 3)[2]) @ model.geom_aabb[g, 3:]
+        for g in geoms
+    )
+
+
+@pytest.mark.parametrize("base", ["fixed", "floating"])
+def test_urdf_gets_a_motor_per_joint_with_its_effort_limit(base):
+    robot = load_robot(BIPED, base)
+    assert robot.joint_names == URDF_JOINTS
+    assert [joint.torque_limit for joint in robot.joints] == URDF_EFFORTS
+    assert robot.actuated[[joint.v_index for joint in robot.joints]].all()
+    m = robot.mj_model
+    np.testing.assert_array_equal(
+        np.abs(m.actuator_ctrlrange), np.array([URDF_EFFORTS, URDF_EFFORTS]).T
+    )
+    waist = robot.joint("waist")
+    assert (waist.lower, waist.upper) == (-np.inf, np.inf)  # continuous
+    assert robot.joint("sensor_slide").kind == "slide"
+    # Links on fixed joints stay bodies: their names are frames.
+    for frame in ("left_sole", "right_sole", "imu_mount"):
+        assert frame in robot.frame_names
+    assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+
+
+def test_urdf_floating_base_stands_on_an_added_floor():
+    robot = load_robot(BIPED, "floating")
+    m = robot.mj_model
+    assert m.jnt_type[0] == mujoco.mjtJoint.mjJNT_FREE and m.joint(0).name == "floating_base"
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    moving = np.flatnonzero(~robot.static_geoms)
+    assert lowest_point(m, d, moving) == pytest.approx(0.0, abs=1e-12)
+    floor = m.geom("floor").id
+    assert robot.static_geoms[floor] and m.geom_type[floor] == mujoco.mjtGeom.mjGEOM_PLANE
+    # Robot geoms collide with the floor, not with each other (the thighs overlap the pelvis).
+    collides = (m.geom_contype[:, None] & m.geom_conaffinity[None, :]) | (
+        m.geom_conaffinity[:, None] & m.geom_contype[None, :]
+    )
+    assert collides[np.ix_(moving, [floor])].all()
+    assert not collides[np.ix_(moving, moving)].any()
+    # Lowered onto the floor by a millimetre, only the soles touch it.
+    d.qpos[2] -= 1e-3
+    mujoco.mj_forward(m, d)
+    touching = {m.body(m.geom_bodyid[c.geom2]).name for c in d.contact[: d.ncon]}
+    touching |= {m.body(m.geom_bodyid[c.geom1]).name for c in d.contact[: d.ncon]}
+    assert touching == {"world", "left_foot", "right_foot"}
+
+
+def test_urdf_fixed_base_is_the_floating_one_welded():
+    fixed, floating = load_robot(BIPED, "fixed"), load_robot(BIPED, "floating")
+    assert fixed.nv == floating.nv - 6
+    assert fixed.joint_names == floating.joint_names
+    d_fixed, d_floating = mujoco.MjData(fixed.mj_model), mujoco.MjData(floating.mj_model)
+    mujoco.mj_forward(fixed.mj_model, d_fixed)
+    mujoco.mj_forward(floating.mj_model, d_floating)
+    np.testing.assert_allclose(d_fixed.xpos[1:], d_floating.xpos[1:], atol=1e-12)
+
+
+_CUBE_OBJ = "\n".join(
+    [f"v {x} {y} {z}" for x in (-0.05, 0.05) for y in (-0.05, 0.05) for z in (-0.05, 0.05)]
+    + ["f 1 3 4 2", "f 5 6 8 7", "f 1 2 6 5", "f 3 7 8 4", "f 1 5 7 3", "f 2 4 8 6"]
+)
+
+
+def _mesh_urdf(uri: str) -> str:
+    return f"""<robot name="meshy">
+  <link name="base"><inertial><mass value="1"/>
+    <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial>
+    <collision><geometry><mesh filename="{uri}"/></geometry></collision></link>
+  <link name="arm"><inertial><mass value="1"/>
+    <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial>
+    <collision><origin xyz="0 0 0.2"/><geometry><mesh filename="{uri}"/></geometry>
+    </collision></link>
+  <joint name="shoulder" type="revolute"><parent link="base"/><child link="arm"/>
+    <axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="5" velocity="1"/></joint>
+</robot>"""
+
+
+def test_urdf_package_meshes_are_found_beside_the_package(tmp_path):
+    package = tmp_path / "meshy_description"
+    (package / "urdf").mkdir(parents=True)
+    (package / "meshes").mkdir()
+    (package / "meshes" / "cube.obj").write_text(_CUBE_OBJ)
+    path = package / "urdf" / "meshy.urdf"
+    path.write_text(_mesh_urdf("package://meshy_description/meshes/cube.obj"))
+    robot = load_robot(path, "floating")
+    m = robot.mj_model
+    assert np.count_nonzero(m.geom_type == mujoco.mjtGeom.mjGEOM_MESH) == 2
+    assert robot.joint_names == ["shoulder"]
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    assert lowest_point(m, d, np.flatnonzero(~robot.static_geoms)) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_urdf_missing_package_mesh_is_named(tmp_path):
+    path = tmp_path / "meshy.urdf"
+    path.write_text(_mesh_urdf("package://nowhere_description/meshes/cube.obj"))
+    with pytest.raises(RobotError) as error:
+        load_robot(path, "fixed")
+    assert_one_line_robot_error(error, "package://nowhere_description/meshes/cube.obj")
+    assert "ROS_PACKAGE_PATH" in str(error.value)
+
+
+def test_urdf_friction_is_refused_with_the_rest(tmp_path):
+    path = tmp_path / "sticky.urdf"
+    path.write_text(
+        BIPED.read_text().replace(
+            '<limit lower="0.0" upper="2.2" effort="100" velocity="10"/>',
+            '<limit lower="0.0" upper="2.2" effort="100" velocity="10"/>'
+            '<dynamics damping="0.5" friction="0.2"/>',
+        )
+    )
+    with pytest.raises(RobotError) as error:
+        load_robot(path, "floating")
+    assert_one_line_robot_error(error, "'left_knee', 'right_knee' (remove frictionloss")

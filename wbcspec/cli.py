@@ -151,7 +151,9 @@ def robots() -> None:
 
 @app.command()
 def inspect(
-    robot: Annotated[str, typer.Argument(help="Bundled robot name or path to an MJCF file.")],
+    robot: Annotated[
+        str, typer.Argument(help="Bundled robot name or path to an MJCF or URDF file.")
+    ],
     base: Annotated[str, typer.Option(help="Base: fixed or floating.")] = "fixed",
 ) -> None:
     """Print a robot's joints (limits, torque limits), sites and bodies."""

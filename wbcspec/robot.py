@@ -18,6 +18,7 @@ State convention used everywhere in wbcspec is Pinocchio's:
 
 from __future__ import annotations
 
+import os
 import xml.etree.ElementTree as ElementTree
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -295,7 +296,7 @@ def resolve_robot_path(robot: str | Path, relative_to: Path | None = None) -> tu
         path = relative_to / path
     if path.is_file():
         return path.stem, path
-    if path.suffix.lower() == ".xml" or "/" in text or "\\" in text:
+    if path.suffix.lower() in (".xml", ".urdf") or "/" in text or "\\" in text:
         raise RobotError(f"robot file not found: {path}")
     from wbcspec.errors import unknown_name_message
 
@@ -348,18 +349,133 @@ def _first_line(error: Exception) -> str:
 
 
 def _read_spec(path: Path) -> mujoco.MjSpec:
+    """MuJoCo's specification of an MJCF or URDF file (a URDF is completed by `_complete_urdf`)."""
     if not path.is_file():
         raise RobotError(f"robot file not found: {path}")
     try:
-        ElementTree.parse(path)
+        root_tag = ElementTree.parse(path).getroot().tag
     except ElementTree.ParseError as error:
         raise RobotError(f"{path}: not an XML file: {error}") from None
     except (OSError, UnicodeDecodeError) as error:
         raise RobotError(f"{path}: cannot read: {error}") from None
+    is_urdf = root_tag == "robot"
     try:
-        return mujoco.MjSpec.from_file(str(path))
+        spec = mujoco.MjSpec.from_file(str(path))
     except Exception as error:
-        raise RobotError(f"{path}: not a valid MJCF model: {_first_line(error)}") from None
+        kind = "URDF" if is_urdf else "MJCF"
+        raise RobotError(f"{path}: not a valid {kind} model: {_first_line(error)}") from None
+    if is_urdf:
+        _complete_urdf(spec, path)
+    return spec
+
+
+URDF_FREE_JOINT = "floating_base"
+URDF_FLOOR = "floor"
+URDF_INTEGRATOR = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+
+
+def _complete_urdf(spec: mujoco.MjSpec, path: Path) -> None:
+    """Turn MuJoCo's reading of a URDF into a model wbcspec can simulate, in both bases.
+
+    A URDF describes links, joints and their limits, and nothing of a scene. Added here:
+
+    * mesh files named ``package://PKG/…`` are found in an ancestor folder of the URDF named
+      PKG (or holding a PKG folder), or under ``$ROS_PACKAGE_PATH``;
+    * links joined by fixed joints stay bodies of their own (``fusestatic`` off), so their
+      names (hands, soles, cameras) are frames a behavior can use;
+    * a torque motor on every revolute, continuous and prismatic joint, its ``ctrlrange`` the
+      joint's URDF ``effort`` limit (unbounded where the URDF gives none);
+    * a free joint ``floating_base`` on the root link (removed again for a fixed base), the
+      root lifted so that the lowest collision geometry touches z = 0 at the zero
+      configuration, and a floor plane ``floor`` there;
+    * collision geometry that collides with the floor and obstacles but not with itself
+      (a URDF does not say which links may touch, and neighbouring links' meshes often
+      overlap);
+    * MuJoCo's ``implicitfast`` integrator at its default 2 ms step.
+    """
+    spec.compiler.fusestatic = False
+    spec.option.integrator = URDF_INTEGRATOR
+    _resolve_package_meshes(spec, path)
+    for geom in spec.geoms:
+        geom.contype = 1
+        geom.conaffinity = 0
+    one_dof = (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)
+    for joint in spec.joints:
+        if joint.type not in one_dof:
+            continue
+        motor = spec.add_actuator()
+        motor.name = joint.name
+        motor.target = joint.name
+        motor.trntype = mujoco.mjtTrn.mjTRN_JOINT
+        effort = float(np.max(np.abs(joint.actfrcrange)))
+        if joint.actfrclimited != mujoco.mjtLimited.mjLIMITED_FALSE and effort > 0:
+            motor.ctrlrange = [-effort, effort]
+            motor.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    roots = list(spec.worldbody.bodies)
+    if len(roots) != 1:
+        raise RobotError(f"{path}: {len(roots)} root links; wbcspec controls one robot")
+    root = roots[0]
+    if not any(joint.type == mujoco.mjtJoint.mjJNT_FREE for joint in root.joints):
+        root.add_freejoint(name=URDF_FREE_JOINT)
+    try:
+        model = spec.compile()
+    except Exception as error:
+        raise RobotError(f"{path}: MuJoCo cannot compile the model: {_first_line(error)}") from None
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    lowest = min(
+        (
+            data.geom_xpos[geom][2]
+            + data.geom_xmat[geom].reshape(3, 3)[2] @ model.geom_aabb[geom, :3]
+            - np.abs(data.geom_xmat[geom].reshape(3, 3)[2]) @ model.geom_aabb[geom, 3:]
+            for geom in range(model.ngeom)
+        ),
+        default=0.0,
+    )
+    root.pos = [root.pos[0], root.pos[1], root.pos[2] - lowest]
+    floor = spec.worldbody.add_geom()
+    floor.name = URDF_FLOOR
+    floor.type = mujoco.mjtGeom.mjGEOM_PLANE
+    floor.size = [0.0, 0.0, 0.05]
+    floor.rgba = [0.8, 0.8, 0.8, 1.0]
+    floor.contype = 1
+    floor.conaffinity = 1
+
+
+def _resolve_package_meshes(spec: mujoco.MjSpec, path: Path) -> None:
+    """Replace ``package://PKG/rest`` mesh URIs by the files they name; list the missing."""
+    search = [*path.resolve().parents]
+    search += [
+        Path(folder) for folder in os.environ.get("ROS_PACKAGE_PATH", "").split(":") if folder
+    ]
+    missing = []
+    for mesh in spec.meshes:
+        uri = mesh.file
+        if uri.startswith("file://"):
+            mesh.file = uri[len("file://") :]
+            continue
+        if not uri.startswith("package://"):
+            continue
+        package, _, rest = uri[len("package://") :].partition("/")
+        candidates = [
+            candidate
+            for folder in search
+            for candidate in (
+                (folder / rest) if folder.name == package else None,
+                folder / package / rest,
+            )
+            if candidate is not None
+        ]
+        found = next((candidate for candidate in candidates if candidate.is_file()), None)
+        if found is None:
+            missing.append(uri)
+        else:
+            mesh.file = str(found)
+    if missing:
+        raise RobotError(
+            f"{path}: mesh files not found: {', '.join(missing)} (looked for each package "
+            "among the URDF's ancestor folders and in $ROS_PACKAGE_PATH)"
+        )
 
 
 def _weld_root(spec: mujoco.MjSpec, free_joints: list) -> None:
