@@ -17,12 +17,12 @@ from rerun.chunk import RrdReader
 
 from wbcspec.controller import Level, PrioritizedController, Stack
 from wbcspec.recording import (
+    CONTROLLER_COLORS,
     TIMELINE,
     Recording,
     RunRecorder,
     TaskMeta,
     controller_metadata,
-    default_blueprint,
 )
 from wbcspec.robot import Robot, load_robot
 from wbcspec.simulator import Simulator
@@ -169,17 +169,18 @@ def test_single_run_verifies_and_reads_back(robot: Robot, tmp_path: Path) -> Non
         "/levels/0/rank",
         "/levels/1/dropped",
         "/levels/1/min_singular_value",
+        "/levels/1/log10_min_singular_value",
         "/saturation",
-        f"/torques/{robot.joints[0].name}",
+        f"/joints/{robot.joints[0].name}/torque",
     ):
         assert entity in entities, entity
-    assert ("/behaviors/left_hand/target", False) in chunks
-    assert ("/behaviors/left_hand/current", False) in chunks
+    assert ("/scene/targets/left_hand", False) in chunks
+    assert ("/scene/targets/left_hand/current", False) in chunks
     assert any(entity.startswith("/__properties") for entity in entities)
 
     times, error = scalar_series(chunks, "/behaviors/left_hand/error")
     assert len(times) == STEPS
-    assert np.all(np.isfinite(error)) and error.max() < 0.05
+    assert np.all(np.isfinite(error)) and error.max() < 50.0  # [mm]
     # A behavior whose schedule has not begun is NaN until it starts.
     times, late = scalar_series(chunks, "/behaviors/right_hand/error")
     assert np.all(np.isnan(late[times < 0.05 - 1e-9]))
@@ -307,7 +308,7 @@ def test_markers_and_metadata(robot: Robot, tmp_path: Path) -> None:
             recorder.log_markers(0.01 * k, "support polygon", np.zeros((4, 3)) + k)
     verify(path)
     chunks = read_chunks(path)
-    batches = chunks[("/run/world/markers/support\\ polygon", False)]
+    batches = chunks[("/run/world/markers/support_polygon", False)]
     assert sum(batch.num_rows for batch in batches) == 5
     tasks, levels = controller_metadata(make_controller(robot))
     assert [task.name for task in tasks] == ["left_hand", "posture"]
@@ -323,13 +324,7 @@ def views(container) -> list:
     return found
 
 
-def test_blueprint_and_arguments(tmp_path: Path) -> None:
-    # Every view of a two-run blueprint shows both runs.
-    shown = views(default_blueprint(["a", "b"]).root_container)
-    assert [view.name for view in shown] == ["world", "behaviors", "levels and supports", "torques"]
-    for view in shown:
-        roots = {expression.split("/")[1] for expression in view.contents}
-        assert roots == {"a", "b"}, (view.name, view.contents)
+def test_arguments() -> None:
     with pytest.raises(ValueError):
         Recording(None)
 
@@ -377,3 +372,227 @@ def test_live_fallback_to_file(robot: Robot, tmp_path: Path, monkeypatch) -> Non
     verify(path)
     with pytest.raises(RuntimeError):
         Recording(None, live=True)
+
+
+# --- what the default layout shows -------------------------------------------------------------
+
+ROOT = Path(__file__).resolve().parents[1]
+BEHAVIOR_FILES = sorted((ROOT / "behaviors").glob("*/*.yaml"))
+SERIES_KINDS = {
+    "error": "behavior error",
+    "rank": "levels",
+    "dropped": "levels",
+    "log10_min_singular_value": "σ_min",
+    "normal_force": "N",
+    "friction_ratio": "ratio",
+    "position": "rad",
+    "position_limits": "rad",
+    "velocity": "rad/s",
+    "torque": "N m",
+    "torque_limits": "N m",
+    "saturation": "count",
+}
+
+
+def series_kind(expression: str) -> str:
+    return SERIES_KINDS[expression.removeprefix("+ ").rsplit("/", 1)[-1]]
+
+
+def record(robot: Robot, path: Path, runs: list[str], steps: int = 60, **kwargs) -> Recording:
+    recording = Recording(path, blueprint_runs=runs)
+    try:
+        for name in runs:
+            controller = make_controller(robot, name or "dynamically_consistent", **kwargs)
+            tasks, levels = controller_metadata(controller)
+            simulate(recording.run(name, robot, tasks, levels), robot, controller, steps=steps)
+    finally:
+        recording.close()
+    return recording
+
+
+def test_blueprint_one_unit_per_view_and_the_robot_framed(robot: Robot, tmp_path: Path) -> None:
+    recording = record(robot, tmp_path / "one.rrd", [""])
+    shown = views(recording.blueprint.root_container)
+    scenes = [view for view in shown if view.class_identifier == "3D"]
+    series = [view for view in shown if view.class_identifier == "TimeSeries"]
+    assert len(scenes) == 1
+    # One plot per behavior, titled with its priority and the CLI's unit.
+    titles = [view.name for view in series]
+    assert titles[:2] == ["P0 left_hand [mm]", "P1 posture [rad]"]
+    assert series[0].contents == ["+ /behaviors/left_hand/error"]
+    for view in series:
+        kinds = {series_kind(expression) for expression in view.contents}
+        assert len(kinds) == 1, (view.name, view.contents)
+    # Joints by limb, their limits beside them.
+    angles = next(view for view in series if view.name == "left arm [rad]")
+    assert "+ /joints/left_elbow/position" in angles.contents
+    assert "+ /joints/left_elbow/position_limits" in angles.contents
+    # The camera looks at the robot from about its size away, not from across a 10 m floor.
+    frame = recording.runs[0].frame
+    height = frame.upper[2] - frame.lower[2]
+    assert 1.0 < height < 2.0
+    assert 1.0 < np.linalg.norm(frame.eye - frame.look_target) < 4.0 * height
+    assert np.all(frame.floor_half < 2.0)
+
+
+def test_joints_recorded_with_their_limits(robot: Robot, tmp_path: Path) -> None:
+    path = tmp_path / "joints.rrd"
+    record(robot, path, [""], steps=120)
+    chunks = read_chunks(path)
+    joint = robot.joint("left_elbow")
+    times, position = scalar_series(chunks, "/joints/left_elbow/position")
+    assert len(times) == 120 and np.all(np.isfinite(position))
+    assert np.all((joint.lower <= position) & (position <= joint.upper))
+    for entity in ("/joints/left_elbow/velocity", "/joints/left_elbow/torque"):
+        assert len(scalar_series(chunks, entity)[0]) == 120
+    # The limits: lower and upper at the first and the last tick, two points of a line.
+    batches = chunks[("/joints/left_elbow/position_limits", False)]
+    limits = column(batches, "Scalars:scalars")
+    assert limits == [[joint.lower, joint.upper]] * 2
+    ends = [t.total_seconds() for t in column(batches, TIMELINE)]
+    assert ends == pytest.approx([0.0, times[-1]])
+    torque_limits = column(chunks[("/joints/left_elbow/torque_limits", False)], "Scalars:scalars")
+    assert torque_limits[0] == [-joint.torque_limit, joint.torque_limit]
+    assert not any("\\" in entity for entity, _ in chunks)
+
+
+def test_a_joint_at_its_limit_is_an_event(robot: Robot, tmp_path: Path) -> None:
+    """A torque drives the elbow into its upper limit: one event, with the joint and the side."""
+    path = tmp_path / "limit.rrd"
+    controller = make_controller(robot)
+    tasks, levels = controller_metadata(controller)
+    recording = Recording(path)
+    recorder = recording.run("", robot, tasks, levels, flush_every=50)
+    stack = Stack(robot, controller)
+    simulator = Simulator(robot)
+    simulator.reset(*robot.neutral())
+    elbow = robot.joint("left_elbow")
+    push = np.zeros(robot.nv)
+    push[elbow.v_index] = elbow.torque_limit
+    for _ in range(300):
+        q, v = simulator.state()
+        recorder.log_step(simulator.time, simulator.data, stack.tick(q, v, simulator.time))
+        simulator.step(push)
+    recording.close()
+    events = [event for event in recorder.limit_events if event[1] == "left_elbow"]
+    assert len(events) == 1 and events[0][2:] == ("upper", elbow.upper)
+    texts = [row[0] for row in column(read_chunks(path)[("/events", False)], "TextLog:text")]
+    assert f"left_elbow reached its upper limit {elbow.upper:g}" in texts
+
+
+def test_comparison_one_colour_per_controller(robot: Robot, tmp_path: Path) -> None:
+    """Every series and the robot of a run in its controller's colour; one 3D view per run."""
+    path = tmp_path / "two.rrd"
+    runs = list(CONTROLLER_COLORS)
+    recording = record(robot, path, runs)
+    chunks = read_chunks(path)
+    for name, color in CONTROLLER_COLORS.items():
+        packed = (color[0] << 24) | (color[1] << 16) | (color[2] << 8) | 255
+        styled = [
+            entity
+            for (entity, static), batches in chunks.items()
+            if static
+            and entity.startswith(f"/{name}/")
+            and "SeriesLines:names" in batches[0].schema.names
+            and not entity.endswith("_limits")
+            and "/reference/" not in entity
+        ]
+        assert f"/{name}/behaviors/left_hand/error" in styled
+        for entity in styled:
+            colors = column(chunks[(entity, True)], "SeriesLines:colors")
+            assert colors == [[packed]], entity
+    # The two robots differ in colour (each tinted with its controller's).
+    chest = [
+        column(chunks[(f"/{name}/world/torso_link/chest_geom", True)], "Ellipsoids3D:colors")
+        for name in runs
+    ]
+    assert chest[0] != chest[1]
+    shown = views(recording.blueprint.root_container)
+    scenes = [view for view in shown if view.class_identifier == "3D"]
+    assert [view.origin for view in scenes] == [f"/{name}" for name in runs]
+    assert [view.name for view in scenes] == [
+        "dynamically consistent (blue)",
+        "eq. (28) (orange)",
+    ]
+    for view in shown:
+        if view.class_identifier == "TimeSeries" and view.name.startswith("P"):
+            roots = {expression.split("/")[1] for expression in view.contents}
+            assert roots == set(runs), (view.name, view.contents)
+
+
+# --- wbc plot ----------------------------------------------------------------------------------
+
+
+def png_size(path: Path) -> tuple[int, int]:
+    header = path.read_bytes()[:24]
+    assert header[:8] == b"\x89PNG\r\n\x1a\n"
+    return int.from_bytes(header[16:20], "big"), int.from_bytes(header[20:24], "big")
+
+
+def wbc(*args: str):
+    from typer.testing import CliRunner
+
+    from wbcspec.cli import app
+
+    return CliRunner().invoke(app, [str(arg) for arg in args])
+
+
+@pytest.mark.parametrize("behavior_file", BEHAVIOR_FILES, ids=lambda path: path.stem)
+def test_wbc_plot_of_each_shipped_file(behavior_file: Path, tmp_path: Path) -> None:
+    """A short run's recording plots as a wide PNG with one axis per behavior of the file."""
+    from wbcspec.plot import plot_recording
+    from wbcspec.spec.compiler import compile_behavior
+
+    recording = tmp_path / "run.rrd"
+    result = wbc("run", behavior_file, "--duration", "0.03", "-o", recording, "--quiet")
+    assert result.exit_code == 0, result.output
+    behaviors = [
+        task.name
+        for level in compile_behavior(behavior_file).build_controller().levels
+        for task in level.tasks
+    ]
+    result = wbc("plot", recording, "-o", tmp_path / "errors.png")
+    assert result.exit_code == 0, result.output
+    assert f"({len(behaviors)} behaviors)" in result.stdout
+    width, height = png_size(tmp_path / "errors.png")
+    assert width >= 1600 and height > 100 * len(behaviors)
+    figure = plot_recording(recording, tmp_path / "again.png")
+    titles = [axis.get_title(loc="left") for axis in figure.axes]
+    assert [title.split()[1] for title in titles] == behaviors
+
+
+def test_wbc_plot_of_a_comparison_and_its_inactive_intervals(tmp_path: Path) -> None:
+    """Both controllers on every axis, in their colours; a barrier outside its zone is shaded."""
+    from wbcspec.plot import plot_recording
+
+    recording = tmp_path / "compare.rrd"
+    multitask = ROOT / "behaviors" / "paper" / "multitask.yaml"
+    result = wbc("compare", "controllers", multitask, "--duration", "0.03", "-o", recording)
+    assert result.exit_code == 0, result.output
+    figure = plot_recording(recording, tmp_path / "compare.png")
+    assert png_size(tmp_path / "compare.png")[0] >= 1600
+    for axis in figure.axes:
+        colors = [tuple(np.round(np.array(line.get_color()) * 255)) for line in axis.lines]
+        assert colors == [tuple(float(c) for c in color) for color in CONTROLLER_COLORS.values()]
+    keep_away = next(axis for axis in figure.axes if "keep_away" in axis.get_title(loc="left"))
+    assert keep_away.patches, "the barrier never enters its zone: its whole run is shaded"
+    assert any("never acted" in text.get_text() for text in keep_away.texts)
+    (legend,) = figure.legends  # one legend, outside the axes
+    assert [text.get_text() for text in legend.get_texts()][:2] == [
+        "dynamically consistent",
+        "eq. (28)",
+    ]
+
+
+def test_wbc_plot_refuses_what_is_not_a_recording(tmp_path: Path) -> None:
+    text = tmp_path / "notes.rrd"
+    text.write_text("not a recording\n")
+    result = wbc("plot", text)
+    assert result.exit_code == 1
+    assert result.stderr.strip().startswith(f"error: {text}: not a readable Rerun recording")
+    assert not (tmp_path / "notes.png").exists()
+    mine = tmp_path / "mine.png"
+    mine.write_text("a user's file\n")
+    result = wbc("plot", text, "-o", mine)
+    assert result.exit_code == 2 and "exists" in result.stderr
+    assert mine.read_text() == "a user's file\n"

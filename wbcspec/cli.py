@@ -437,7 +437,10 @@ def _simulate(compiled, controller: str, duration, recording, prefix: str, quiet
         from wbcspec.recording import controller_metadata
 
         tasks, levels = controller_metadata(built)
-        recorder = recording.run(prefix, compiled.robot, tasks, levels)
+        pushes = [(push.body, push.point) for push in compiled.pushes]
+        recorder = recording.run(
+            prefix, compiled.robot, tasks, levels, pushes=pushes, controller=controller
+        )
 
         def observer(now: float, simulator, output) -> None:
             recorder.log_step(now, simulator.data, output)
@@ -531,6 +534,32 @@ def _timing_line(name: str, metrics: dict) -> str:
     return line
 
 
+def _limits_line(name: str, metrics: dict) -> str | None:
+    """The joints that reached a limit of their range, when first and for how long."""
+    reached = metrics.get("joint_limits_reached") or []
+    if not reached:
+        return None
+    entries = ", ".join(
+        f"{entry['joint']} {entry['side']} ({entry['limit']:g}) at {entry['first_s']:.3f} s "
+        f"for {entry['time_at_limit_s']:.3f} s"
+        for entry in reached
+    )
+    return f"{name}: joint limits reached: {entries}"
+
+
+def _write_plot(plot: Path, compiled, results: dict, overwrite: bool) -> None:
+    from wbcspec.plot import plot_errors
+
+    pending_plot = _pending(plot, overwrite)
+    try:
+        plot_errors(compiled, results, pending_plot.temporary)
+    except OSError as error:
+        pending_plot.discard()
+        raise _fail(f"error: cannot write {plot}: {error.strerror}") from None
+    _commit(pending_plot)
+    _say(f"plot: {plot}")
+
+
 def _open_recording(path: Path | None, live: bool, compiled, controllers: list[str]):
     """The Recording of a command; its warnings (no live viewer, ...) as one line each."""
     from wbcspec.recording import Recording
@@ -610,6 +639,9 @@ DurationOption = Annotated[
 ]
 NoRecordOption = Annotated[bool, typer.Option("--no-record", help="Do not write a recording.")]
 OverwriteOption = Annotated[bool, typer.Option(help="Allow the outputs to replace existing files.")]
+PlotOption = Annotated[
+    Path | None, typer.Option(help="Write a PNG of the behaviors' errors over time.")
+]
 
 
 @app.command()
@@ -632,6 +664,7 @@ def run(
     ] = False,
     quiet: Annotated[bool, typer.Option(help="No progress or summary output.")] = False,
     overwrite: OverwriteOption = False,
+    plot: PlotOption = None,
 ) -> None:
     """Simulate a behavior file in MuJoCo and record it to Rerun."""
     if controller is not None and controller not in CONTROLLERS:
@@ -642,7 +675,7 @@ def run(
     compiled = _compile_or_exit(file, quiet)
     name = controller or compiled.spec.controller
     path = None if no_record else _recording_path(file, output, overwrite)
-    _check_outputs({"-o": path, "--metrics": metrics}, overwrite, file)
+    _check_outputs({"-o": path, "--metrics": metrics, "--plot": plot}, overwrite, file)
     _termination.arm()
     pending = _pending(path, overwrite, numbered=output is None)
     recording = None
@@ -663,6 +696,11 @@ def run(
     if not quiet:
         out.print(_summary_table({name: result}))
         _say(_timing_line(name, result.metrics))
+        if line := _limits_line(name, result.metrics):
+            _say(line)
+    if plot is not None:
+        _write_plot(plot, compiled, {name: result}, overwrite)
+    if not quiet:
         _say_recording(path)
     code = _report_run(result.metrics)
     if code:
@@ -677,7 +715,7 @@ def compare_controllers(
     ),
     output: OutputOption = None,
     json_path: Annotated[Path | None, typer.Option("--json", help="Write metrics as JSON.")] = None,
-    plot: Annotated[Path | None, typer.Option(help="Write a PNG of the errors over time.")] = None,
+    plot: PlotOption = None,
     duration: DurationOption = None,
     no_record: NoRecordOption = False,
     quiet: Annotated[bool, typer.Option(help="No progress output.")] = False,
@@ -717,6 +755,9 @@ def compare_controllers(
     if not quiet:
         for name, result in results.items():
             _say(_timing_line(name, result.metrics))
+        for name, result in results.items():
+            if line := _limits_line(name, result.metrics):
+                _say(line)
     if json_path is not None:
         _write_json(
             json_path,
@@ -725,20 +766,41 @@ def compare_controllers(
         )
         _say(f"metrics: {json_path}")
     if plot is not None:
-        from wbcspec.plot import plot_errors
-
-        pending_plot = _pending(plot, overwrite)
-        try:
-            plot_errors(compiled, results, pending_plot.temporary)
-        except OSError as error:
-            pending_plot.discard()
-            raise _fail(f"error: cannot write {plot}: {error.strerror}") from None
-        _commit(pending_plot)
-        _say(f"plot: {plot}")
+        _write_plot(plot, compiled, results, overwrite)
     _say_recording(path)
     codes = [_report_run(result.metrics) for result in results.values()]
     if any(codes):
         raise typer.Exit(max(codes))
+
+
+@app.command("plot")
+def plot_command(
+    file: Annotated[Path, typer.Argument(help="Recording (.rrd) of a run or a comparison.")],
+    output: Annotated[
+        Path | None, typer.Option("-o", "--output", help="PNG to write (default: FILE.png).")
+    ] = None,
+    overwrite: OverwriteOption = False,
+) -> None:
+    """Draw a recording's behavior errors over time (one axis per behavior) as a PNG."""
+    if not file.is_file():
+        raise _fail(f"error: recording not found: {file}")
+    if output is not None and output.suffix.lower() != ".png":
+        raise _fail(f"error: -o {output}: a plot's file name ends in .png", 2)
+    _check_outputs({"-o": output}, overwrite, file)
+    from wbcspec.plot import plot_recording
+
+    # Without -o: FILE.png, or FILE-1.png, … beside an earlier plot.
+    pending = _pending(output or file.with_suffix(".png"), overwrite, numbered=output is None)
+    try:
+        figure = plot_recording(file, pending.temporary)
+    except WbcError as error:
+        pending.discard()
+        raise _fail(f"error: {error}") from None
+    except OSError as error:
+        pending.discard()
+        raise _fail(f"error: cannot write {pending.final}: {error.strerror}") from None
+    target = _commit(pending)
+    _say(f"plot: {target} ({len(figure.axes)} behaviors)")
 
 
 def _viewer() -> str | None:

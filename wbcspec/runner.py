@@ -11,6 +11,7 @@ import mujoco
 import numpy as np
 
 from wbcspec.controller import ControllerName, ControlOutput, PrioritizedController, Stack
+from wbcspec.joint_limits import LimitWatch
 from wbcspec.simulator import Simulator
 from wbcspec.spec.compiler import CompiledBehavior, Push, support_bodies
 
@@ -100,6 +101,7 @@ def run_behavior(
     saturated_ticks = 0
     constrained_ticks = 0
     health = _RunHealth(robot, simulator.data)
+    limits = LimitWatch(health.names, health.lower, health.upper)
     interrupted = False
     root = robot.mj_body_id(robot.root_body)
     initial_height = float(simulator.data.xpos[root, 2])
@@ -123,6 +125,7 @@ def run_behavior(
             q, v = simulator.state()
             if health.check_state(q, v, now):
                 break
+            limits.update(now, q[health.q_index])
             began = wall_clock.perf_counter()
             try:
                 output = stack.tick(q, v, now)
@@ -202,6 +205,7 @@ def run_behavior(
         "constraint_active_fraction": constrained_ticks / done if done else 0.0,
         "joint_limit_violation_max": health.limit_violation,
         "joint_speed_max": health.fastest,
+        "joint_limits_reached": limits.events(compiled.control_dt),
         "simulator_warnings": health.warnings.counts(simulator.data),
         "behaviors": [_behavior_metrics(behavior, compiled.control_dt) for behavior in series],
     }

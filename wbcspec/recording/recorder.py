@@ -1,0 +1,797 @@
+"""One run's per-tick data: copied into buffers each tick, sent to Rerun as columns.
+
+A `RunRecorder`'s entities sit under ``/<prefix>/`` (nothing for a single run):
+
+* ``world/<body>``: the body's world pose per step (``Transform3D``), and under it, logged once
+  as static data, every visible MuJoCo geom of the body as a Rerun primitive
+  (``world/<body>/<geom>``, with the geom's local pose as a static transform). The world body's
+  geoms (floor, obstacles) are under ``world/world``; bodies welded to the world get a static pose.
+  The floor is drawn translucent and sized to the scene; in a comparison the robot's geoms are
+  tinted with the run's colour.
+* ``behaviors/<name>`` (static: type, unit, priority), ``behaviors/<name>/error`` (norm of the
+  error vector in the unit the CLI shows: mm for lengths), ``potential``, ``reference/<i>``
+  (reference components, hidden, for behaviors with a target and at most
+  `MAX_REFERENCE_COMPONENTS` coordinates). A behavior not evaluated at a step (its schedule has
+  not begun) is NaN there. A support ``support/left_foot`` is ``behaviors/support/left_foot``.
+* ``scene/targets/<name>`` (position, pose and CoM behaviors, every `MARKER_EVERY` steps): a
+  crosshair at the target and a line from it to the current point (``…/current``);
+  ``scene/paths/<name>`` and ``scene/waypoints/<name>`` (static, at the end): the reference
+  path as a line strip and a minimum-jerk target's waypoints; ``scene/zones/<name>/<obstacle>``
+  (static): an obstacle behavior's zone, the obstacle grown by its threshold, as a wireframe.
+* ``joints/<joint>/position`` [rad], ``velocity`` [rad/s], ``torque`` [N m] (commanded, after
+  saturation), ``position_limits`` and ``torque_limits`` (lower and upper, as two lines over
+  the run); ``saturation`` (joints saturated) and ``events``: a text entry when a joint reaches a
+  limit (within `LIMIT_TOLERANCE`).
+* ``levels/<priority>/rank``, ``dropped``, ``min_singular_value``, ``log10_min_singular_value``.
+* ``contacts``: contact forces as arrows at the contact points every `CONTACT_EVERY` steps,
+  scaled by `CONTACT_FORCE_SCALE` [m/N].
+* ``support/polygon`` (floating base): the convex hull of the robot's contact points with the
+  ground, ``support/com``: the centre of mass projected on the ground, and
+  ``support/capture_point``: ξ = c + ċ / ω₀ on the ground (ω₀ = √(g / h), h the CoM's height
+  above it) [m], every `CONTACT_EVERY` steps.
+* ``supports/<support>/normal_force`` [N], ``friction_ratio`` (‖f_t‖ / μ f_n, above 1 outside
+  the cone) and ``pulling`` (1 while the normal force pulls on the floor): the contact wrench
+  the controller expects at each support (floating base), every step.
+* ``pushes``: external forces applied by the simulator (scheduled pushes) as arrows along their
+  line of action, ending where it meets the robot's surface (outside the body), scaled by
+  `PUSH_FORCE_SCALE` [m/N], every step while one acts.
+* ``world/markers/<name>``: extra points from `RunRecorder.log_markers`.
+
+Per-step data is only copied into preallocated numpy buffers; every ``flush_every`` steps (and at
+the end) the buffers are sent with ``send_columns`` on the ``sim_time`` timeline (a duration in
+seconds). To record more per tick: a buffer in `__init__`, a copy in `log_step`, a send in
+`_send_steps` and its style in `_log_static` (and a path in the blueprint's view).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+import rerun as rr
+
+from wbcspec.controller import ControlOutput
+from wbcspec.joint_limits import limit_side
+from wbcspec.recording.blueprint import RunLayout
+from wbcspec.recording.meta import TaskMeta, limb_groups
+from wbcspec.recording.paths import part, root
+from wbcspec.recording.scene import (
+    body_names,
+    convex_hull_2d,
+    geom_color,
+    geom_name,
+    geom_shape,
+    scene_frame,
+    xyzw,
+    zone_shape,
+)
+from wbcspec.robot import Robot
+from wbcspec.simulator import contact_forces
+from wbcspec.units import display_scale, display_unit
+
+TIMELINE = "sim_time"
+FLUSH_EVERY = 500
+MARKER_EVERY = 20
+CONTACT_EVERY = 10
+CONTACT_FORCE_SCALE = 1e-3
+"""Arrow length per newton of contact force [m/N]."""
+PUSH_FORCE_SCALE = 2e-3
+"""Arrow length per newton of push [m/N]."""
+PUSH_REACH = 0.5
+"""A push arrow's line is searched for the robot's surface from this far outside [m]."""
+MAX_REFERENCE_COMPONENTS = 6
+"""Reference components are logged for behaviors of at most this dimension (not postures)."""
+POINT_TYPES = frozenset({"position", "com", "pose"})
+"""Behavior types whose first three coordinates are a point in the world."""
+CROSSHAIR_HALF = 0.1
+"""Half length of a target's crosshair arms [m]: they stick out of the hand they mark."""
+PATH_MOVES = 1e-3
+"""A reference that moves more than this is drawn as a path [m]."""
+LEVEL_QUANTITIES = ("rank", "dropped", "min_singular_value", "log10_min_singular_value")
+SUPPORT_QUANTITIES = ("normal_force", "friction_ratio", "pulling")
+
+_TARGET_COLOR = np.array([255, 40, 40, 255], dtype=np.uint8)
+_CURRENT_COLOR = np.array([[255, 230, 40, 255]], dtype=np.uint8)
+_PATH_COLOR = np.array([[255, 255, 255, 200]], dtype=np.uint8)
+_CONTACT_COLOR = np.array([[255, 200, 0, 255]], dtype=np.uint8)
+_MARKER_COLOR = np.array([[120, 255, 120, 255]], dtype=np.uint8)
+_SUPPORT_COLOR = np.array([[80, 255, 160, 255]], dtype=np.uint8)
+_CAPTURE_COLOR = np.array([[255, 120, 255, 255]], dtype=np.uint8)
+_PUSH_COLOR = np.array([[255, 60, 200, 255]], dtype=np.uint8)
+_LIMIT_COLOR = [150, 150, 150, 255]
+_VISIBLE_GROUPS = np.array([1, 1, 1, 0, 0, 0], dtype=np.uint8)
+
+
+@dataclass
+class _Arrows:
+    """Arrows sampled at some ticks (contact forces, pushes), until they are sent as columns.
+
+    Attributes:
+        shown: the last sample had arrows, so the next must be taken too, to clear them.
+    """
+
+    times: list[float] = field(default_factory=list)
+    origins: list[np.ndarray] = field(default_factory=list)
+    vectors: list[np.ndarray] = field(default_factory=list)
+    shown: bool = False
+
+    def append(self, time: float, origins: np.ndarray, vectors: np.ndarray) -> None:
+        self.times.append(time)
+        self.origins.append(origins)
+        self.vectors.append(vectors)
+        self.shown = len(origins) > 0
+
+    def clear(self) -> None:
+        self.times, self.origins, self.vectors = [], [], []
+
+
+@dataclass
+class _TaskSlot:
+    meta: TaskMeta
+    start: int
+    stop: int
+    keep_reference: bool = True
+    has_reference: bool = False
+    reference_styled: bool = False
+    path: list[np.ndarray] = field(default_factory=list)
+
+
+class RunRecorder:
+    """Buffers one run's per-step data and sends it in columns.
+
+    Call `log_step` once per control tick, with the MuJoCo data and the controller output of the
+    same instant (after computing the torque, before stepping the simulator), and `finish` at the
+    end (`Recording.close` does).
+
+    Args:
+        stream: the recording stream.
+        prefix: entity prefix of the run ("" for none).
+        robot: the simulated robot.
+        evaluations_meta: the behaviors to record.
+        levels_meta: priorities of the levels to record.
+        flush_every: steps buffered between two sends.
+        color: the run's colour (RGB) in a comparison: every series and the robot's geoms get
+            it; None keeps the viewer's and MuJoCo's colours.
+        label: the run's name in legends ("" for a single run: the series' own names).
+        pushes: (body, point in the body's frame [m]) of the pushes the run applies, so that
+            their arrows end at their point of application.
+        controller: the run's controller, recorded at ``run`` (with the label) for readers.
+    """
+
+    def __init__(
+        self,
+        stream: rr.RecordingStream,
+        prefix: str,
+        robot: Robot,
+        evaluations_meta: Sequence[TaskMeta],
+        levels_meta: Sequence[int],
+        *,
+        flush_every: int = FLUSH_EVERY,
+        color: tuple[int, int, int] | None = None,
+        label: str = "",
+        pushes: Sequence[tuple[str, np.ndarray]] = (),
+        controller: str = "",
+    ) -> None:
+        if flush_every < 1:
+            raise ValueError("flush_every must be positive")
+        self.stream = stream
+        self.prefix = prefix
+        self.root = root(prefix)
+        self.robot = robot
+        self.model = robot.mj_model
+        self.color = color
+        self.label = label
+        self.controller = controller
+        self._capacity = flush_every
+        m = self.model
+        self._body_paths = [f"{self.root}/world/{part(name)}" for name in body_names(m)]
+        self._moving_bodies = [
+            body
+            for body in range(1, m.nbody)
+            if m.body_weldid[body] != 0 or m.body_mocapid[body] >= 0
+        ]
+        # Every 1-DOF joint: its MuJoCo qpos and dof addresses, its limits and torque limit.
+        self._joints = list(robot.joints)
+        self._qpos_index = np.array(
+            [
+                m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j.name)]
+                for j in self._joints
+            ],
+            dtype=int,
+        )
+        self._dof_index = np.array([joint.v_index for joint in self._joints], dtype=int)
+        self._lower = np.array([joint.lower for joint in self._joints], dtype=float)
+        self._upper = np.array([joint.upper for joint in self._joints], dtype=float)
+        self._at_limit = np.zeros(len(self._joints), dtype=bool)
+        self.limit_events: list[tuple[float, str, str, float]] = []
+        """(time [s], joint, "lower" or "upper", limit) each time a joint reaches a limit."""
+        self._limits_first_time: float | None = None
+        self._last_time: float | None = None
+        self.tasks: list[_TaskSlot] = []
+        offset = 0
+        for meta in evaluations_meta:
+            keep = meta.dim <= MAX_REFERENCE_COMPONENTS
+            self.tasks.append(_TaskSlot(meta, offset, offset + meta.dim, keep_reference=keep))
+            offset += meta.dim
+        self._task_rows = [
+            (slot.meta.name, slot.start, slot.stop, k, slot.keep_reference)
+            for k, slot in enumerate(self.tasks)
+        ]
+        self.levels = list(levels_meta)
+        self._level_index = {priority: j for j, priority in enumerate(self.levels)}
+        self._push_points = {
+            robot.mj_body_id(body): np.asarray(point, dtype=float) for body, point in pushes
+        }
+
+        capacity = self._capacity
+        self._count = 0
+        self._step = 0
+        self._times = np.zeros(capacity)
+        self._xpos = np.zeros((capacity, m.nbody, 3))
+        self._xquat = np.zeros((capacity, m.nbody, 4))
+        self._qpos = np.zeros((capacity, m.nq))
+        self._qvel = np.zeros((capacity, m.nv))
+        self._torque = np.zeros((capacity, robot.nv))
+        self._saturated = np.zeros((capacity, robot.nv), dtype=bool)
+        self._error = np.full((capacity, offset), np.nan)
+        self._reference = np.full((capacity, offset), np.nan)
+        self._potential = np.full((capacity, len(self.tasks)), np.nan)
+        self._level_values = np.full((capacity, len(self.levels), 3), np.nan)
+        # The controller's expected support wrenches: per support its normal force [N], friction
+        # cone ratio and whether it pulls on the floor; allocated at the first floating tick.
+        self._support_names: tuple[str, ...] = ()
+        self._support_values: np.ndarray | None = None
+        self._contacts = _Arrows()
+        self._markers: dict[str, tuple[list[float], list[np.ndarray]]] = {}
+        # Support polygon, CoM projection and capture point (floating base), sampled with the
+        # contacts.
+        self._floating = robot.floating
+        self._static_geoms = robot.static_geoms
+        self._support_times: list[float] = []
+        self._support_polygons: list[np.ndarray] = []
+        self._com_points: list[np.ndarray] = []
+        self._capture_points: list[np.ndarray] = []
+        self._ground_height = 0.0
+        # Pushes: sampled every step while one acts, then cleared once.
+        self._pushes = _Arrows()
+        self._styled_markers: set[str] = set()
+        self._finished = False
+
+        data = mujoco.MjData(m)
+        mujoco.mj_kinematics(m, data)
+        self.frame = scene_frame(m, data)
+        self._log_static(data)
+
+    @property
+    def layout(self) -> RunLayout:
+        """What the default blueprint shows of this run."""
+        supports = tuple(
+            meta.name.removeprefix("support/") for meta in self.tasks_meta if meta.priority < 0
+        )
+        return RunLayout(
+            tasks=self.tasks_meta,
+            levels=self.levels,
+            limbs=limb_groups(self.robot),
+            supports=supports,
+            frame=self.frame,
+        )
+
+    @property
+    def tasks_meta(self) -> list[TaskMeta]:
+        return [slot.meta for slot in self.tasks]
+
+    # --- static data ------------------------------------------------------------------------
+
+    def _log_static(self, data: mujoco.MjData) -> None:
+        m = self.model
+        log = self.stream.log
+        for path in {self.root or "/", f"{self.root}/world"}:
+            log(path, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        # Bodies welded to the world never move: one static pose (independent of qpos).
+        moving = set(self._moving_bodies)
+        for body in range(1, m.nbody):
+            if body not in moving:
+                log(
+                    self._body_paths[body],
+                    rr.Transform3D(translation=data.xpos[body], quaternion=xyzw(data.xquat[body])),
+                    static=True,
+                )
+        for geom in range(m.ngeom):
+            shape = geom_shape(m, geom, self.frame, self.color)
+            if shape is None:
+                continue
+            path = f"{self._body_paths[int(m.geom_bodyid[geom])]}/{part(geom_name(m, geom))}"
+            pose = rr.Transform3D(translation=m.geom_pos[geom], quaternion=xyzw(m.geom_quat[geom]))
+            log(path, pose, shape, static=True)
+        self._log_zones(data)
+        # Styles, once: a name and colour per series, a colour and size per marker entity.
+        root, label = self.root, self.label
+        colors = None if self.color is None else [[*self.color, 255]]
+
+        def series(path: str, name: str, visible: bool = True, width: float | None = None) -> None:
+            style = rr.SeriesLines(
+                names=name,
+                colors=colors,
+                visible_series=[visible],
+                widths=None if width is None else [width],
+            )
+            log(path, style, static=True)
+
+        def markers(path: str, archetype, color, radius: float) -> None:
+            log(path, archetype.from_fields(colors=color, radii=radius), static=True)
+
+        log(
+            f"{root}/run",
+            rr.AnyValues(controller=self.controller or "-", label=label or "-"),
+            static=True,
+        )
+        for order, slot in enumerate(self.tasks):
+            meta = slot.meta
+            base = f"{root}/behaviors/{part(meta.name)}"
+            log(
+                base,
+                rr.AnyValues(
+                    name=meta.name,
+                    type=meta.type_name,
+                    unit=display_unit(meta.unit),
+                    priority=meta.priority,
+                    order=order,
+                ),
+                static=True,
+            )
+            series(f"{base}/error", label or meta.name, width=2.0)
+            series(f"{base}/potential", f"{meta.name} U", visible=False)
+            if meta.type_name in POINT_TYPES and meta.dim >= 3:
+                target = f"{root}/scene/targets/{part(meta.name)}"
+                # Three crosshair arms, then the error line: the colours go by strip.
+                crosshair = np.vstack([np.repeat(_TARGET_COLOR[None], 3, axis=0), _CURRENT_COLOR])
+                log(target, rr.LineStrips3D.from_fields(colors=crosshair, radii=0.004), static=True)
+                markers(f"{target}/current", rr.Points3D, _CURRENT_COLOR, 0.008)
+        for joint in self._joints:
+            base = f"{root}/joints/{part(joint.name)}"
+            series(f"{base}/position", f"{label} {joint.name}".strip())
+            series(f"{base}/velocity", f"{label} {joint.name}".strip())
+            series(f"{base}/torque", f"{label} {joint.name}".strip())
+            for limits in ("position_limits", "torque_limits"):
+                log(
+                    f"{base}/{limits}",
+                    rr.SeriesLines(
+                        names=[f"{joint.name} min", f"{joint.name} max"],
+                        colors=[_LIMIT_COLOR, _LIMIT_COLOR],
+                        widths=[1.0, 1.0],
+                    ),
+                    static=True,
+                )
+        series(f"{root}/saturation", f"{label} saturated joints".strip())
+        step = rr.components.InterpolationMode.StepAfter
+        for priority in self.levels:
+            base = f"{root}/levels/{part(str(priority))}"
+            for quantity in LEVEL_QUANTITIES:
+                short = {"min_singular_value": "σ_min", "log10_min_singular_value": "log₁₀ σ_min"}
+                name = f"{label} P{priority} {short.get(quantity, quantity)}".strip()
+                style = rr.SeriesLines(
+                    names=name,
+                    colors=colors,
+                    interpolation_mode=step if quantity in ("rank", "dropped") else None,
+                )
+                log(f"{base}/{quantity}", style, static=True)
+        markers(f"{root}/contacts", rr.Arrows3D, _CONTACT_COLOR, 0.004)
+        markers(f"{root}/pushes", rr.Arrows3D, _PUSH_COLOR, 0.012)
+        if self._floating:
+            markers(f"{root}/support/polygon", rr.LineStrips3D, _SUPPORT_COLOR, 0.004)
+            markers(f"{root}/support/com", rr.Points3D, _SUPPORT_COLOR, 0.02)
+            markers(f"{root}/support/capture_point", rr.Points3D, _CAPTURE_COLOR, 0.02)
+
+    def _log_zones(self, data: mujoco.MjData) -> None:
+        """Each obstacle behavior's zone around its obstacles, static, in the obstacles' pose."""
+        m = self.model
+        for slot in self.tasks:
+            meta = slot.meta
+            if meta.threshold is None or not meta.obstacle_geoms:
+                continue
+            for geom in meta.obstacle_geoms:
+                rgba = np.round(np.clip(geom_color(m, geom), 0, 1) * 255).astype(np.uint8)
+                rgba[3] = 160
+                shape = zone_shape(m, geom, meta.threshold, rgba[None])
+                if shape is None:
+                    continue
+                rotation = np.zeros(4)
+                mujoco.mju_mat2Quat(rotation, data.geom_xmat[geom])
+                self.stream.log(
+                    f"{self.root}/scene/zones/{part(meta.name)}/{part(geom_name(m, geom))}",
+                    rr.Transform3D(translation=data.geom_xpos[geom], quaternion=xyzw(rotation)),
+                    shape,
+                    static=True,
+                )
+
+    # --- per step ---------------------------------------------------------------------------
+
+    def log_step(self, time: float, data: mujoco.MjData, output: ControlOutput) -> None:
+        """Buffer one control tick (no Rerun call, except a send every ``flush_every`` steps)."""
+        i = self._count
+        self._times[i] = time
+        self._xpos[i] = data.xpos
+        self._xquat[i] = data.xquat
+        self._qpos[i] = data.qpos
+        self._qvel[i] = data.qvel
+        self._torque[i] = output.torque
+        self._saturated[i] = output.saturated
+        evaluations = output.evaluations
+        error, reference, potential = self._error[i], self._reference[i], self._potential[i]
+        for name, start, stop, k, keep_reference in self._task_rows:
+            evaluation = evaluations.get(name)
+            if evaluation is None:
+                continue
+            error[start:stop] = evaluation.error
+            potential[k] = evaluation.potential
+            if keep_reference and evaluation.reference is not None:
+                reference[start:stop] = evaluation.reference
+        values = self._level_values[i]
+        index = self._level_index
+        for level in output.levels:
+            j = index.get(level.priority)
+            if j is not None:
+                values[j] = (level.rank, level.dropped, level.min_singular_value)
+        supports = output.supports
+        if supports is not None:
+            if self._support_values is None:
+                self._support_names = tuple(
+                    name.removeprefix("support/") for name in supports.names
+                )
+                shape = (self._capacity, len(self._support_names), 3)
+                self._support_values = np.full(shape, np.nan)
+            row = self._support_values[i]
+            row[:, 0] = supports.wrenches[:, 2]
+            row[:, 1] = supports.friction_ratio
+            row[:, 2] = supports.unilateral_violation
+        if self._step % CONTACT_EVERY == 0:
+            if data.ncon or self._contacts.shown:
+                self._sample_contacts(time, data)
+            if self._floating:
+                self._sample_support(time, data)
+        if self._pushes.shown or data.xfrc_applied.any():
+            self._sample_pushes(time, data)
+        self._step += 1
+        self._count = i + 1
+        if self._count >= self._capacity:
+            self.flush()
+
+    def _sample_contacts(self, time: float, data: mujoco.MjData) -> None:
+        origins, forces = contact_forces(self.model, data)
+        self._contacts.append(time, origins, forces * CONTACT_FORCE_SCALE)
+
+    def _sample_support(self, time: float, data: mujoco.MjData) -> None:
+        """Support polygon: hull of the ground contacts; CoM and capture point on the ground."""
+        count = data.ncon
+        polygon = np.zeros((0, 3))
+        if count:
+            first = data.contact.geom1[:count]
+            second = data.contact.geom2[:count]
+            on_ground = self._static_geoms[first] != self._static_geoms[second]
+            points = np.array(data.contact.pos[:count], dtype=float).reshape(count, 3)[on_ground]
+            if len(points):
+                self._ground_height = float(points[:, 2].mean())
+                hull = convex_hull_2d(points[:, :2])
+                polygon = np.column_stack((hull, np.full(len(hull), self._ground_height)))
+                # Closed strip.
+                polygon = np.vstack((polygon, polygon[:1]))
+        com = np.array(data.subtree_com[0], dtype=float)
+        # The CoM's velocity: MuJoCo computes subtree velocities on demand only.
+        mujoco.mj_subtreeVel(self.model, data)
+        velocity = np.array(data.subtree_linvel[0], dtype=float)
+        height = com[2] - self._ground_height
+        gravity = -float(self.model.opt.gravity[2])
+        capture = com.copy()
+        if height > 0.0 and gravity > 0.0:
+            capture[:2] += velocity[:2] / math.sqrt(gravity / height)
+        com[2] = capture[2] = self._ground_height
+        self._support_times.append(time)
+        self._support_polygons.append(polygon)
+        self._com_points.append(com[None])
+        self._capture_points.append(capture[None])
+
+    def _sample_pushes(self, time: float, data: mujoco.MjData) -> None:
+        """Arrows for the external forces on bodies: along the line of action through the point
+        of application, ending where that line enters the robot (the arrow stays outside)."""
+        forces = data.xfrc_applied[:, :3]
+        pushed = np.flatnonzero(np.any(forces != 0.0, axis=1))
+        origins, vectors = [], []
+        for body in pushed.tolist():
+            force = np.array(forces[body], dtype=float)
+            vector = force * PUSH_FORCE_SCALE
+            point = self._push_points.get(body)
+            if point is not None:
+                point = data.xpos[body] + data.xmat[body].reshape(3, 3) @ point
+            else:
+                # The point of the line of action nearest the centre of mass: c + f x t / |f|^2.
+                torque = np.array(data.xfrc_applied[body, 3:], dtype=float)
+                point = data.xipos[body] + np.cross(force, torque) / float(force @ force)
+            direction = force / np.linalg.norm(force)
+            start = point - direction * (PUSH_REACH + np.linalg.norm(vector))
+            geom = np.zeros(1, dtype=np.int32)
+            # Static geoms (floor, obstacles) excluded: the first robot surface on the way in.
+            hit = mujoco.mj_ray(self.model, data, start, direction, _VISIBLE_GROUPS, 0, -1, geom)
+            reach = float(np.linalg.norm(point - start))
+            tip = start + direction * hit if 0.0 <= hit < reach else point
+            origins.append(tip - vector)
+            vectors.append(vector)
+        shape = (len(vectors), 3)
+        self._pushes.append(
+            time, np.array(origins).reshape(shape), np.array(vectors).reshape(shape)
+        )
+
+    def log_markers(self, time: float, name: str, points: np.ndarray) -> None:
+        """Buffer extra world points (support polygon, CoM projection, ...) at ``world/markers``."""
+        times, batches = self._markers.setdefault(name, ([], []))
+        times.append(time)
+        batches.append(np.array(points, dtype=float).reshape(-1, 3))
+
+    # --- sending ----------------------------------------------------------------------------
+
+    def flush(self) -> None:
+        """Send the buffered steps as columns on the ``sim_time`` timeline."""
+        n = self._count
+        if n:
+            self._send_steps(n)
+            self._error[:n] = np.nan
+            self._reference[:n] = np.nan
+            self._potential[:n] = np.nan
+            self._level_values[:n] = np.nan
+            if self._support_values is not None:
+                self._support_values[:n] = np.nan
+            self._count = 0
+        for name, arrows in (("contacts", self._contacts), ("pushes", self._pushes)):
+            if not arrows.times:
+                continue
+            origins = np.concatenate(arrows.origins)
+            self._send_batches(
+                f"{self.root}/{name}",
+                arrows.times,
+                arrows.vectors,
+                lambda vectors, lengths, origins=origins: rr.Arrows3D.columns(
+                    vectors=vectors, origins=origins
+                ).partition(lengths),
+            )
+            arrows.clear()
+        if self._support_times:
+            self._send_support()
+        for name, (times, batches) in self._markers.items():
+            if not times:
+                continue
+            path = f"{self.root}/world/markers/{part(name)}"
+            if name not in self._styled_markers:
+                self._styled_markers.add(name)
+                self.stream.log(
+                    path, rr.Points3D.from_fields(colors=_MARKER_COLOR, radii=0.01), static=True
+                )
+            self._send_batches(
+                path,
+                times,
+                batches,
+                lambda points, lengths: rr.Points3D.columns(positions=points).partition(lengths),
+            )
+        self._markers = {}
+
+    def finish(self) -> None:
+        """Send what is buffered, then what only the whole run gives: the limit lines' end, the
+        reference paths and the waypoints (static). Idempotent."""
+        self.flush()
+        if self._finished:
+            return
+        self._finished = True
+        if self._last_time is not None and self._last_time != self._limits_first_time:
+            self._send_limits(np.array([self._last_time]))
+        for slot in self.tasks:
+            meta = slot.meta
+            name = part(meta.name)
+            if slot.path:
+                path = np.concatenate(slot.path)
+                path = path[np.isfinite(path).all(axis=1)]
+                if len(path) > 1 and np.ptp(path, axis=0).max() > PATH_MOVES:
+                    self.stream.log(
+                        f"{self.root}/scene/paths/{name}",
+                        rr.LineStrips3D([path], colors=_PATH_COLOR, radii=0.002),
+                        static=True,
+                    )
+            knots = getattr(meta.trajectory, "_knots", None)
+            if knots is not None and meta.type_name in POINT_TYPES and meta.dim >= 3:
+                waypoints = np.asarray(knots[1], dtype=float)[:, :3]
+                self.stream.log(
+                    f"{self.root}/scene/waypoints/{name}",
+                    rr.Points3D(waypoints, colors=_TARGET_COLOR[None], radii=0.012),
+                    static=True,
+                )
+
+    def _send_support(self) -> None:
+        times = self._support_times
+        index = [rr.TimeColumn(TIMELINE, duration=np.asarray(times))]
+        strips = [polygon for polygon in self._support_polygons if len(polygon)]
+        lengths = np.array([1 if len(polygon) else 0 for polygon in self._support_polygons])
+        self.stream.send_columns(
+            f"{self.root}/support/polygon",
+            indexes=index,
+            columns=rr.LineStrips3D.columns(strips=strips).partition(lengths),
+        )
+        ones = np.ones(len(times), dtype=np.int64)
+        for name, points in (("com", self._com_points), ("capture_point", self._capture_points)):
+            self.stream.send_columns(
+                f"{self.root}/support/{name}",
+                indexes=index,
+                columns=rr.Points3D.columns(positions=np.concatenate(points)).partition(ones),
+            )
+        self._support_times, self._support_polygons = [], []
+        self._com_points, self._capture_points = [], []
+
+    def _send_batches(self, path: str, times: list[float], batches: list[np.ndarray], columns):
+        lengths = np.array([len(batch) for batch in batches], dtype=np.int64)
+        stacked = np.concatenate(batches) if lengths.sum() else np.zeros((0, 3))
+        self.stream.send_columns(
+            path,
+            indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(times))],
+            columns=columns(stacked, lengths),
+        )
+
+    def _scalars(self, path: str, times: np.ndarray, values: np.ndarray) -> None:
+        """One scalar (a column of n) or several (n x k) per row at the given times.
+
+        Building the column from a ScalarBatch with explicit offsets costs a few µs against
+        ~17 µs for rr.Scalars.columns, and a flush sends a few hundred.
+        """
+        values = np.ascontiguousarray(values, dtype=np.float64)
+        width = 1 if values.ndim == 1 else values.shape[1]
+        offsets = np.arange(len(times) + 1, dtype=np.int32) * width
+        batch = rr.components.ScalarBatch(values.reshape(-1))
+        self.stream.send_columns(
+            path,
+            indexes=[rr.TimeColumn(TIMELINE, duration=times)],
+            columns=[rr.ComponentColumn(rr.Scalars.descriptor_scalars(), batch, offsets=offsets)],
+        )
+
+    def _send_limits(self, times: np.ndarray) -> None:
+        """Each joint's position and torque limits at these times: two points make the line."""
+        rows = len(times)
+        for joint in self._joints:
+            base = f"{self.root}/joints/{part(joint.name)}"
+            position = np.tile([joint.lower, joint.upper], (rows, 1))
+            self._scalars(f"{base}/position_limits", times, position)
+            if joint.torque_limit > 0.0:
+                torque = np.tile([-joint.torque_limit, joint.torque_limit], (rows, 1))
+                self._scalars(f"{base}/torque_limits", times, torque)
+
+    def _send_steps(self, n: int) -> None:
+        send = self.stream.send_columns
+        root = self.root
+        times = self._times[:n].copy()
+        index = [rr.TimeColumn(TIMELINE, duration=times)]
+        offsets = np.arange(n + 1, dtype=np.int32)
+        translation_descriptor = rr.Transform3D.descriptor_translation()
+        quaternion_descriptor = rr.Transform3D.descriptor_quaternion()
+
+        def scalars(path: str, values: np.ndarray) -> None:
+            self._scalars(path, times, values)
+
+        xpos, xquat = self._xpos[:n], self._xquat[:n]
+        for body in self._moving_bodies:
+            # Same arrays as rr.Transform3D.columns(translation=, quaternion=), 3x cheaper.
+            translation = rr.components.Translation3DBatch(np.ascontiguousarray(xpos[:, body]))
+            quaternion = rr.components.RotationQuatBatch(xquat[:, body][:, [1, 2, 3, 0]])
+            send(
+                self._body_paths[body],
+                indexes=index,
+                columns=[
+                    rr.ComponentColumn(translation_descriptor, translation, offsets=offsets),
+                    rr.ComponentColumn(quaternion_descriptor, quaternion, offsets=offsets),
+                ],
+            )
+
+        error, reference = self._error[:n], self._reference[:n]
+        # The buffer holds the steps that end at the current one.
+        first_step = self._step - n
+        marker_rows = np.flatnonzero((first_step + np.arange(n)) % MARKER_EVERY == 0)
+        for k, slot in enumerate(self.tasks):
+            meta = slot.meta
+            base = f"{root}/behaviors/{part(meta.name)}"
+            task_error = error[:, slot.start : slot.stop]
+            norm = np.sqrt((task_error * task_error).sum(axis=1))
+            scalars(f"{base}/error", norm * display_scale(meta.unit))
+            scalars(f"{base}/potential", self._potential[:n, k])
+            task_reference = reference[:, slot.start : slot.stop]
+            if not slot.has_reference and slot.keep_reference:
+                slot.has_reference = bool(np.isfinite(task_reference).any())
+            if not slot.has_reference:
+                continue
+            for axis in range(meta.dim):
+                path = f"{base}/reference/{axis}"
+                if not slot.reference_styled:
+                    self.stream.log(
+                        path,
+                        rr.SeriesLines(names=f"{meta.name} ref[{axis}]", visible_series=[False]),
+                        static=True,
+                    )
+                scalars(path, task_reference[:, axis])
+            slot.reference_styled = True
+            if meta.type_name in POINT_TYPES and meta.dim >= 3 and len(marker_rows):
+                self._send_target(slot, times[marker_rows], task_reference, task_error, marker_rows)
+
+        qpos, qvel, torque = self._qpos[:n], self._qvel[:n], self._torque[:n]
+        positions = qpos[:, self._qpos_index]
+        velocities = qvel[:, self._dof_index]
+        for column, joint in enumerate(self._joints):
+            base = f"{root}/joints/{part(joint.name)}"
+            scalars(f"{base}/position", positions[:, column])
+            scalars(f"{base}/velocity", velocities[:, column])
+            scalars(f"{base}/torque", torque[:, joint.v_index])
+        if self._limits_first_time is None:
+            self._limits_first_time = float(times[0])
+            self._send_limits(times[:1])
+        self._last_time = float(times[-1])
+        self._send_limit_events(times, positions)
+        scalars(f"{root}/saturation", self._saturated[:n].sum(axis=1).astype(float))
+
+        values = self._level_values[:n]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            log_sigma = np.log10(values[:, :, 2])
+        for j, priority in enumerate(self.levels):
+            base = f"{root}/levels/{part(str(priority))}"
+            for q, quantity in enumerate(LEVEL_QUANTITIES[:3]):
+                scalars(f"{base}/{quantity}", values[:, j, q])
+            scalars(f"{base}/log10_min_singular_value", log_sigma[:, j])
+
+        if self._support_values is not None:
+            supports = self._support_values[:n]
+            for j, name in enumerate(self._support_names):
+                base = f"{root}/supports/{part(name)}"
+                for q, quantity in enumerate(SUPPORT_QUANTITIES):
+                    scalars(f"{base}/{quantity}", supports[:, j, q])
+
+    def _send_target(self, slot, times, reference, error, rows) -> None:
+        """Crosshair at the target and the error line to the current point, at marker rows."""
+        target = reference[rows, :3]
+        current = target - error[rows, :3]
+        # The current point is the target minus the error (e = x_ref − x).
+        active = np.isfinite(current).all(axis=1)
+        target, current = target[active], current[active]
+        arms = np.eye(3) * CROSSHAIR_HALF
+        strips = []
+        for point, now in zip(target, current, strict=True):
+            strips += [np.array([point - arm, point + arm]) for arm in arms]
+            strips.append(np.array([point, now]))
+        index = [rr.TimeColumn(TIMELINE, duration=times)]
+        lengths = active.astype(np.int64)
+        path = f"{self.root}/scene/targets/{part(slot.meta.name)}"
+        self.stream.send_columns(
+            path,
+            indexes=index,
+            columns=rr.LineStrips3D.columns(strips=strips).partition(lengths * 4),
+        )
+        self.stream.send_columns(
+            f"{path}/current",
+            indexes=index,
+            columns=rr.Points3D.columns(positions=current).partition(lengths),
+        )
+        slot.path.append(target)
+
+    def _send_limit_events(self, times: np.ndarray, positions: np.ndarray) -> None:
+        """A text entry at each tick where a joint reaches one of its limits."""
+        side = limit_side(positions, self._lower, self._upper)
+        reached = side != 0
+        previous = np.vstack((self._at_limit[None], reached[:-1]))
+        rows, columns = np.nonzero(reached & ~previous)
+        self._at_limit = reached[-1].copy()
+        if not len(rows):
+            return
+        texts = []
+        for row, column in zip(rows.tolist(), columns.tolist(), strict=True):
+            joint = self._joints[column]
+            which = "upper" if side[row, column] > 0 else "lower"
+            limit = joint.upper if which == "upper" else joint.lower
+            self.limit_events.append((float(times[row]), joint.name, which, limit))
+            texts.append(f"{joint.name} reached its {which} limit {limit:g}")
+        self.stream.send_columns(
+            f"{self.root}/events",
+            indexes=[rr.TimeColumn(TIMELINE, duration=times[rows])],
+            columns=rr.TextLog.columns(text=texts, level=["WARN"] * len(texts)),
+        )
