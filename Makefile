@@ -8,7 +8,7 @@ PIP := $(BIN)/python -m pip --quiet --disable-pip-version-check
 # The paper's experiments: behaviors/paper/<name>.yaml -> docs/figures/<name>.{json,png}.
 FIGURES := elbow_oscillation conflicting_posture multitask
 
-.PHONY: run test lint bench figures clean
+.PHONY: run test test-external lint bench figures clean
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info < (3, 11))' 2>/dev/null || \
@@ -26,6 +26,12 @@ run: $(STAMP)
 test: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest
+
+# The public models of tests/test_external_models.py that `make test` skips: dm_control's CMU
+# humanoid and example-robot-data's G1 URDF (the `external` extra, about 500 MB).
+test-external: $(STAMP)
+	$(PIP) install -e '.[dev,external]'
+	$(BIN)/python -m pytest tests/test_external_models.py -rs
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
