@@ -323,6 +323,20 @@ def test_inspect_a_robot_that_is_not_bundled(base: str) -> None:
         assert name in result.stdout
 
 
+def test_inspect_prints_the_timestep_its_rates_and_the_contact_geoms() -> None:
+    result = wbc("inspect", "humanoid", "--base", "floating")
+    assert result.exit_code == 0, result.output
+    assert (
+        "timestep 1 ms; control rates (whole steps): 1000, 500, 333.333, 250, 200, 166.667, …, "
+        "50 Hz; default 1000 Hz" in result.stdout
+    )
+    rows = {line.split("│")[1].strip(): line for line in result.stdout.splitlines() if "│" in line}
+    assert "world" in rows["floor"] and "plane" in rows["floor"]
+    assert (
+        "left_foot_link" in rows["left_foot_geom"] and "0.12 0.05 0.025" in rows["left_foot_geom"]
+    )
+
+
 UNSUPPORTED_MJCF = """<mujoco>
   <worldbody>
     <body name="link">

@@ -196,6 +196,43 @@ def inspect(
     out.print(bodies)
     if loaded.keyframe_names:
         _say("keyframes: " + ", ".join(loaded.keyframe_names))
+    _say(_rates_line(float(m.opt.timestep)))
+    out.print(_contact_geoms_table(loaded))
+
+
+def _rates_line(timestep: float) -> str:
+    """The simulator step and the control rates it allows (a file's `rate`)."""
+    from wbcspec.spec.compiler import allowed_rates, default_rate
+
+    rates = allowed_rates(timestep)
+    shown = ", ".join(f"{rate:.6g}" for rate in rates[:6])
+    if len(rates) > 6:
+        shown += f", …, {rates[-1]:.6g}"
+    return (
+        f"timestep {timestep * 1e3:g} ms; control rates (whole steps): {shown} Hz; "
+        f"default {default_rate(timestep):.6g} Hz"
+    )
+
+
+def _contact_geoms_table(loaded) -> Table:
+    """Geoms that can touch something (non-zero contype or conaffinity): the robot's and the
+    world's (floor, obstacles)."""
+    import mujoco
+
+    m = loaded.mj_model
+    table = Table("contact geom", "body", "shape", "size [m]", "contype/conaffinity")
+    for geom in range(m.ngeom):
+        if not (m.geom_contype[geom] or m.geom_conaffinity[geom]):
+            continue
+        body = int(m.geom_bodyid[geom])
+        table.add_row(
+            mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, geom) or f"geom {geom}",
+            loaded.body_names[body - 1] if body else "world",
+            mujoco.mjtGeom(int(m.geom_type[geom])).name.removeprefix("mjGEOM_").lower(),
+            " ".join(f"{x:.3g}" for x in m.geom_size[geom]),
+            f"{int(m.geom_contype[geom])}/{int(m.geom_conaffinity[geom])}",
+        )
+    return table
 
 
 # --- behavior files ------------------------------------------------------------------------
@@ -245,7 +282,7 @@ def check(
         spec = compiled.spec
         _say(
             f"{path}: {spec.name} on {compiled.robot.name} ({spec.base}), "
-            f"{spec.controller}, {spec.duration:g} s at {spec.rate:g} Hz"
+            f"{spec.controller}, {spec.duration:g} s at {compiled.rate:.6g} Hz"
         )
         table = Table("priority", "behaviors", "dim", "rank", "shadowed")
         if supports := compiled.contacts:

@@ -456,8 +456,9 @@ def test_a_rate_off_the_simulator_steps_is_refused_with_the_other_errors(tmp_pat
     )
     rate_line = lines.index("rate: 300") + 1
     assert errors == [
-        f"{at(path, lines, rate_line, '300')}: rate: the control period 1/300 s must be a whole "
-        "number of the simulator's 1 ms steps",
+        f"{at(path, lines, rate_line, '300')}: rate: 300 Hz is 3.333 of the simulator's 1 ms "
+        "steps: a control period must be a whole number of them; valid rates near it: 1000, "
+        "500, 333.333, 250, 200 Hz",
         f"{at(path, lines, rate_line + 2, 'left_hnd')}: behaviors.0.frame: unknown frame "
         "'left_hnd' (did you mean 'left_hand', 'left_hand_link' or 'left_shin_link'?)",
     ]
@@ -525,3 +526,69 @@ def test_look_at_and_distance_compile_to_their_tasks(tmp_path) -> None:
     np.testing.assert_allclose(gaze.goal.point, [0.0, 0.0, 0.1])
     assert gaze.dim == 2 and apart.dim == 1
     np.testing.assert_allclose(apart.target.value, [0.3])
+
+
+# --- timestep and rate --------------------------------------------------------------------
+
+HAND = "  - {name: hand, type: position, frame: left_hand, priority: 0}\n"
+
+
+@pytest.mark.parametrize(
+    ("extra", "rate", "substeps"),
+    [
+        ("", 1000.0, 1),  # the humanoid's own 1 ms step
+        ("timestep: 0.003\n", 1000.0 / 3.0, 1),  # no whole-step rate between 333 Hz and 1 kHz
+        ("timestep: 0.002\n", 500.0, 1),
+        ("timestep: 0.0005\n", 1000.0, 2),
+        ("timestep: 0.0003\n", 1000.0 / 1.2, 4),  # 3 steps would be 1111 Hz
+        ("timestep: 0.003\nrate: 333.33\n", 1000.0 / 3.0, 1),  # 333.33 Hz means one 3 ms step
+        ("timestep: 0.003\nrate: 166.6666666\n", 1000.0 / 6.0, 2),
+        ("rate: 250\n", 250.0, 4),
+    ],
+)
+def test_the_rate_is_a_whole_number_of_simulator_steps(tmp_path, extra, rate, substeps) -> None:
+    result = compiled(tmp_path, HAND, extra)
+    assert result.substeps == substeps
+    assert result.rate == pytest.approx(rate, rel=1e-12)
+    assert result.control_dt == pytest.approx(substeps * result.robot.mj_model.opt.timestep)
+
+
+def test_the_files_timestep_is_the_simulators(tmp_path) -> None:
+    from wbcspec.runner import run_behavior
+
+    result = compiled(tmp_path, HAND, "timestep: 0.0025\nrate: 200\n")
+    assert result.robot.mj_model.opt.timestep == 0.0025 and result.substeps == 2
+    metrics = run_behavior(result, duration=0.1).metrics
+    assert metrics["ticks"] == 20 and metrics["control_dt_s"] == pytest.approx(0.005)
+
+
+@pytest.mark.parametrize(
+    ("extra", "needle", "message"),
+    [
+        (
+            "timestep: 0.003\nrate: 333\n",
+            "333",
+            "rate: 333 Hz is 1.001 of the simulator's 3 ms steps: a control period must be a whole "
+            "number of them; valid rates near it: 333.333, 166.667, 111.111 Hz",
+        ),
+        (
+            "timestep: 0.003\nrate: 1000\n",
+            "1000",
+            "rate: 1000 Hz is outside the rates the simulator's 3 ms steps allow: from 55.5556 Hz "
+            "(6 steps) to 333.333 Hz (one step)",
+        ),
+        (
+            "rate: 20000\n",
+            "20000",
+            "rate: 20000 Hz is outside the rates the simulator's 1 ms steps allow: from 50 Hz "
+            "(20 steps) to 1000 Hz (one step)",
+        ),
+        ("rate: -1\n", "-1", "rate: -1 Hz is outside the rates"),
+        ("timestep: 0.5\n", "0.5", "timestep: must be <= 0.01, got 0.5"),
+    ],
+)
+def test_an_invalid_rate_lists_the_valid_ones(tmp_path, extra, needle, message) -> None:
+    path, lines, errors = refused(tmp_path, HAND, extra)
+    line = next(number for number, text in enumerate(lines, 1) if needle in text)
+    assert len(errors) == 1
+    assert errors[0].startswith(f"{at(path, lines, line, needle)}: {message}")

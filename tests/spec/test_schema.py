@@ -111,7 +111,7 @@ def test_defaults() -> None:
     spec, _ = load_behavior_spec(GOOD / "minimal.yaml")
     assert spec.robot == "humanoid"
     assert spec.base == "fixed"
-    assert spec.rate == 1000.0
+    assert spec.rate is None and spec.timestep is None  # the compiler picks the model's rate
     assert spec.controller == "dynamically_consistent"
     assert spec.obstacles == [] and spec.pushes == [] and spec.contacts is None
     (posture,) = spec.behaviors
@@ -266,7 +266,6 @@ BAD_CASES: dict[str, list[str]] = {
     ],
     "many_problems.yaml": [
         "3:11: duration: must be > 0, got -1",
-        "4:7: rate: must be <= 20000, got 100000",
         "10:13: behaviors.0.weight: must be a finite number, got .nan",
         "11:11: behaviors.1.name: must be a name made of letters, digits, '_' and '-', not "
         "starting with a digit or '-'; got the string '2nd'",

@@ -51,6 +51,12 @@ SUPPORT_STIFFNESS = 100.0
 SUPPORT_DAMPING = 20.0
 PUSH_TIME_TOLERANCE = 1e-9
 """[s]"""
+# Control rates [Hz]: never below MIN_RATE (a period over 20 ms makes a behavior's feedback a
+# coarse staircase); by default the fastest of whole simulator steps not above DEFAULT_MAX_RATE.
+MIN_RATE = 50.0
+DEFAULT_MAX_RATE = 1000.0
+# A written rate this close (relative) to a whole-step rate is that rate (333.33 Hz for 3 ms).
+RATE_TOLERANCE = 1e-4
 
 
 @dataclass(frozen=True)
@@ -132,6 +138,11 @@ class CompiledBehavior:
     @property
     def duration(self) -> float:
         return float(self.spec.duration)
+
+    @property
+    def rate(self) -> float:
+        """The control rate [Hz]: the file's, or the default for the simulator's step."""
+        return 1.0 / self.control_dt
 
     @property
     def contacts(self) -> list[str]:
@@ -714,9 +725,9 @@ def _initial_state(
     return q, v
 
 
-def _check_gains(spec: BehaviorFile, document: YamlDocument) -> list[Diagnostic]:
+def _check_gains(spec: BehaviorFile, rate: float, document: YamlDocument) -> list[Diagnostic]:
     warnings = []
-    limit = MAX_FREQUENCY_FRACTION_OF_RATE * spec.rate
+    limit = MAX_FREQUENCY_FRACTION_OF_RATE * rate
     # Critical damping at the highest frequency allowed: 2 ω_max [1/s].
     damping_limit = 2.0 * 2.0 * math.pi * limit
     for index, behavior in enumerate(spec.behaviors):
@@ -729,13 +740,67 @@ def _check_gains(spec: BehaviorFile, document: YamlDocument) -> list[Diagnostic]
                 _error(
                     document,
                     ("behaviors", index, "gains"),
-                    f"gains too stiff for the {spec.rate:g} Hz control rate: natural frequency "
+                    f"gains too stiff for the {rate:g} Hz control rate: natural frequency "
                     f"{frequency:.1f} Hz, damping {damping:.0f} 1/s (keep the frequency below "
                     f"{limit:.0f} Hz and the damping below {damping_limit:.0f} 1/s)",
                     "warning",
                 )
             )
     return warnings
+
+
+def allowed_rates(timestep: float) -> list[float]:
+    """The control rates a simulator step allows [Hz], fastest first: one control period of
+    n whole steps, 1 / (n timestep), down to `MIN_RATE`."""
+    slowest = max(1, math.floor(1.0 / (MIN_RATE * timestep) + 1e-9))
+    return [1.0 / (steps * timestep) for steps in range(1, slowest + 1)]
+
+
+def default_rate(timestep: float) -> float:
+    """The fastest rate of whole simulator steps not above `DEFAULT_MAX_RATE` [Hz]."""
+    steps = max(1, math.ceil(1.0 / (DEFAULT_MAX_RATE * timestep) - 1e-9))
+    return 1.0 / (steps * timestep)
+
+
+def _rate_list(rates: list[float]) -> str:
+    return ", ".join(f"{rate:.6g}" for rate in rates) + " Hz"
+
+
+def control_substeps(rate: float | None, timestep: float) -> int:
+    """Simulator steps per control period for a rate (None: `default_rate`): the one place
+    where a control rate is checked.
+
+    A rate within `RATE_TOLERANCE` (relative) of a whole-step rate is taken as that rate, so
+    that 333.33 Hz means three 3 ms steps.
+
+    Raises:
+        ValueError: the rate is no whole number of steps, or outside [MIN_RATE, 1 / timestep];
+            the message lists the valid rates near it.
+    """
+    step_words = f"the simulator's {timestep * 1e3:g} ms steps"
+    rates = allowed_rates(timestep)
+    if 1.0 / timestep < MIN_RATE:
+        raise ValueError(
+            f"{step_words} allow no control rate of {MIN_RATE:g} Hz or more (one step is "
+            f"{1.0 / timestep:.6g} Hz); set a shorter `timestep`"
+        )
+    if rate is None:
+        rate = default_rate(timestep)
+    if not rates[-1] * (1 - RATE_TOLERANCE) <= rate <= rates[0] * (1 + RATE_TOLERANCE):
+        raise ValueError(
+            f"{rate:g} Hz is outside the rates {step_words} allow: from {rates[-1]:.6g} Hz "
+            f"({len(rates)} steps) to {rates[0]:.6g} Hz (one step)"
+        )
+    steps = 1.0 / (rate * timestep)
+    nearest = max(1, round(steps))
+    if abs(nearest / steps - 1.0) <= RATE_TOLERANCE:
+        return nearest
+    index = min(range(len(rates)), key=lambda i: abs(rates[i] - rate))
+    near = rates[max(0, index - 2) : index + 3]
+    raise ValueError(
+        f"{rate:g} Hz is {steps:.4g} of {step_words}: a control period must be a whole number "
+        f"of them; valid rates near it: {_rate_list(near)}"
+    )
 
 
 def compile_behavior(path: Path | str) -> CompiledBehavior:
@@ -751,6 +816,9 @@ def compile_behavior(path: Path | str) -> CompiledBehavior:
         robot = load_robot(spec.robot, spec.base, _obstacles(spec), relative_to=path.parent)
     except RobotError as error:
         raise SpecError(str(path), [_error(document, ("robot",), str(error))]) from None
+    if spec.timestep is not None:
+        # The file's simulator step replaces the model's (the model is this run's own copy).
+        robot.mj_model.opt.timestep = spec.timestep
     if robot.floating and not _has_ground(robot):
         errors.append(
             _error(
@@ -781,18 +849,14 @@ def compile_behavior(path: Path | str) -> CompiledBehavior:
     except SpecError as error:
         errors.extend(error.diagnostics)
         levels, supports = [], []
-    rate = float(spec.rate)
     timestep = float(robot.mj_model.opt.timestep)
-    substeps = round(1.0 / (rate * timestep))
-    if substeps < 1 or abs(substeps * timestep * rate - 1.0) > 1e-6:
-        errors.append(
-            _error(
-                document,
-                ("rate",),
-                f"the control period 1/{rate:g} s must be a whole number of the simulator's "
-                f"{timestep * 1e3:g} ms steps",
-            )
-        )
+    try:
+        substeps = control_substeps(spec.rate, timestep)
+    except ValueError as error:
+        where = ("rate",) if spec.rate is not None else ("timestep",)
+        errors.append(_error(document, where if document.has(where) else ("robot",), str(error)))
+        substeps = 1
+    rate = 1.0 / (substeps * timestep)
     if errors:
         raise SpecError(str(path), in_file_order(errors))
     compiled = CompiledBehavior(
@@ -806,7 +870,7 @@ def compile_behavior(path: Path | str) -> CompiledBehavior:
         substeps=substeps,
         pushes=pushes,
         document=document,
-        warnings=_check_gains(spec, document),
+        warnings=_check_gains(spec, rate, document),
     )
     try:
         controller = PrioritizedController(
@@ -895,7 +959,10 @@ __all__ = [
     "CompiledBehavior",
     "LevelSummary",
     "Push",
+    "allowed_rates",
     "compile_behavior",
+    "control_substeps",
+    "default_rate",
     "support_bodies",
     "support_settings",
 ]

@@ -1086,7 +1086,15 @@ class BehaviorFile(_Model):
         default="fixed", description="Whether the robot's base is fixed or floating."
     )
     duration: FiniteFloat = Field(gt=0, le=MAX_DURATION, description="Simulated duration [s].")
-    rate: FiniteFloat = Field(default=1000.0, ge=50, le=20000, description="Control rate [Hz].")
+    rate: FiniteFloat | None = Field(
+        default=None,
+        description="Control rate [Hz]: a whole number of simulator steps per period, at least "
+        "50 Hz; default the fastest such rate not above 1000 Hz (`wbc inspect` lists them).",
+    )
+    timestep: Annotated[FiniteFloat, Field(ge=1e-5, le=0.01)] | None = Field(
+        default=None,
+        description="The simulator's step [s], replacing the model's (MuJoCo's `timestep`).",
+    )
     controller: ControllerName = Field(
         default="dynamically_consistent",
         description="How lower-priority behaviors are projected into the null space of "
