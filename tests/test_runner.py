@@ -65,8 +65,11 @@ def test_a_nan_torque_diverges_the_run_with_exit_code_1(
     assert metrics["ticks"] == 15
 
 
-def test_a_bad_value_in_mujoco_diverges_the_run(elbow, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_bad_value_in_mujoco_diverges_the_run(
+    elbow, monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
     """A step that leaves a huge velocity makes MuJoCo warn (and reset): the run diverges."""
+    monkeypatch.chdir(tmp_path)  # MuJoCo logs its warnings to MUJOCO_LOG.TXT here
     step = Simulator.step
     steps = []
 
