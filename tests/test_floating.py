@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
-from wbcspec.controller import Level, PrioritizedController
+from wbcspec.controller import ControllerSettings, Level, PrioritizedController
 from wbcspec.errors import SpecError
 from wbcspec.recording import Recording, controller_metadata, convex_hull_2d
 from wbcspec.runner import run_behavior
@@ -42,12 +42,19 @@ def supports(robot):
     ]
 
 
-def standing_stack(robot, helpers, controller=DC, support_tasks=None, levels=None):
-    """Feet as supports; left hand, right hand, CoM and posture below them, one per level."""
+def standing_stack(
+    robot, helpers, controller=DC, support_tasks=None, levels=None, contact_bounds=False
+):
+    """Feet as supports; left hand, right hand, CoM and posture below them, one per level.
+
+    The random states of these tests ask for wrenches far outside the contact bounds; without
+    them (``contact_bounds`` False) the split is the paper's, which is what most tests check.
+    """
     if levels is None:
         levels = helpers.hands_com_posture_levels(robot)
+    settings = ControllerSettings(contact_bounds=contact_bounds)
     return PrioritizedController(
-        robot, levels, controller, supports=support_tasks or supports(robot)
+        robot, levels, controller, supports=support_tasks or supports(robot), settings=settings
     )
 
 
@@ -193,14 +200,25 @@ def test_contact_wrenches_are_the_sole_weighted_least_norm(humanoid_floating, he
 
 
 def test_friction_ratios_are_the_tangential_over_the_normal_force(humanoid_floating, helpers):
-    """Each support's ratio is ‖f_t‖ / (μ f_n) of its expected wrench, with μ the settings'
-    friction coefficient, where it pushes on the floor; NaN, and a violation, where it pulls."""
+    """Each support's ratio is ‖f_t‖ / (μ f_n) of its expected wrench in the sole's axes (the
+    support frame's), with μ the model's friction, where it pushes on the floor; NaN, and a
+    violation, where it pulls."""
     for seed in SEEDS:
-        output, _, stack = bound_and_evaluated(humanoid_floating, helpers, seed)
-        forces = output.supports.wrenches[:, :3]
+        output, state, stack = bound_and_evaluated(humanoid_floating, helpers, seed)
+        rotations = [
+            state.frame_placement(task.translation.frame_id).rotation for task in stack.supports
+        ]
+        forces = np.array(
+            [
+                rotation.T @ wrench[:3]
+                for rotation, wrench in zip(rotations, output.supports.wrenches, strict=True)
+            ]
+        )
+        # The bundled humanoid's soles and floor: μ = 1.
+        assert [sole.friction for sole in stack._support_split.soles] == [1.0, 1.0]
         pushing = forces[:, 2] > 0.0
         tangential = np.linalg.norm(forces[:, :2], axis=1)
-        expected = np.where(pushing, tangential / (stack.settings.friction * forces[:, 2]), np.nan)
+        expected = np.where(pushing, tangential / forces[:, 2], np.nan)
         np.testing.assert_allclose(output.supports.friction_ratio, expected, rtol=1e-12)
         np.testing.assert_array_equal(output.supports.unilateral_violation, ~pushing)
 
@@ -244,8 +262,10 @@ def test_a_centre_of_mass_sent_down_faster_than_gravity_pulls_on_the_floor(
     assert np.isnan(supports.friction_ratio).all()
 
 
-def test_a_run_that_asks_the_feet_to_pull_counts_its_ticks(tmp_path):
-    """The run's metrics count the ticks on which the expected wrenches pull on the floor."""
+def test_a_run_that_asks_the_feet_to_pull_counts_its_ticks_or_gives_way(tmp_path):
+    """A CoM sent down at 3 g: with the contact bounds off the run counts the ticks on which the
+    expected wrenches pull on the floor; with them on (the default) no wrench pulls, and the CoM
+    level gives way instead (its scale below 1, the supports' kept)."""
     text = (STANDING / "balance.yaml").read_text()
     text = text.replace("duration: 10.0", "duration: 0.2").replace(
         "    target: hold\n  - name: posture",
@@ -255,8 +275,19 @@ def test_a_run_that_asks_the_feet_to_pull_counts_its_ticks(tmp_path):
     assert "offset: [0.0, 0.0, -0.3]" in text and "duration: 0.2" in text
     path = tmp_path / "drop.yaml"
     path.write_text(text.replace("../../schema", str(ROOT / "schema")))
-    metrics = run_behavior(compile_behavior(path)).metrics
+    compiled = compile_behavior(path)
+    unbounded = compiled.build_controller(settings=ControllerSettings(contact_bounds=False))
+    metrics = run_behavior(compiled, unbounded).metrics
     assert metrics["supports"]["unilateral_violation_ticks"] > 0
+    scales = []
+    metrics = run_behavior(
+        compiled, observer=lambda time, simulator, output: scales.append(output.supports.scale)
+    ).metrics
+    assert metrics["supports"]["unilateral_violation_ticks"] == 0
+    given_way = [scale for scale in scales if scale is not None]
+    assert given_way, "no tick gave way"
+    assert all(scale[0] == 1.0 for scale in given_way)
+    assert min(scale[1] for scale in given_way) < 1.0
 
 
 def test_convex_hull_of_contact_corners():
@@ -425,9 +456,10 @@ def test_a_force_off_the_centre_of_mass_comes_with_its_moment(humanoid_floating)
     assert not data.xfrc_applied.any()
 
 
-def test_the_same_push_tips_over_the_narrow_stance(tmp_path):
-    """From the `stand` keyframe's 18 cm stance the push of push.yaml is too much: the run says
-    the robot fell, after the push began (so `fell` can be true, and the wide stance matters)."""
+def test_the_same_push_tips_over_the_narrow_stance_without_contact_bounds(tmp_path):
+    """From the `stand` keyframe's 18 cm stance the push of push.yaml (20 N s, two thirds of the
+    capture-point bound sideways) tips the robot over with the least-norm split, after the push
+    began (so `fell` can be true); with admissible wrenches it stands, feet in place."""
     text = (STANDING / "push.yaml").read_text()
     stance = text[text.index("  base_position:") : text.index("pushes:")]
     assert "left_hip_roll: 0.15" in stance
@@ -435,6 +467,11 @@ def test_the_same_push_tips_over_the_narrow_stance(tmp_path):
     path.write_text(text.replace(stance, "").replace("../../schema", str(ROOT / "schema")))
     compiled = compile_behavior(path)
     (push,) = compiled.pushes
-    metrics = run_behavior(compiled).metrics
+    unbounded = compiled.build_controller(settings=ControllerSettings(contact_bounds=False))
+    metrics = run_behavior(compiled, unbounded).metrics
     assert metrics["fell"] is True
     assert metrics["fell_at_s"] > push.start
+    metrics = run_behavior(compiled).metrics
+    assert metrics["fell"] is False
+    assert metrics["supports"]["unilateral_violation_ticks"] == 0
+    assert max(metrics["supports"]["max_displacement_m"].values()) < 0.02

@@ -73,11 +73,13 @@ Cholesky factorization (`_exact_leading_levels`); and a level that takes every d
 such as a posture below them, is one least-squares solve whose Cholesky factorization also
 tests that it applies (`_fills_free_space`).
 
-**Floating base.** Supports (feet in flat contact) form level 0 with zero acceleration: every
-level below is then consistent with the contact constraint. The generalized force Γ the levels
-produce is realized by actuator torques and contact wrenches, Γ = Sᵀ τ + J_sᵀ f: the base rows
-fix f up to internal forces (the least-norm f is taken, its moments measured against a sole's half
-width), and τ = (Γ − J_sᵀ f) on the actuated joints; the unactuated base receives no torque.
+**Floating base.** Supports (feet in flat contact, or point contacts) form level 0 with zero
+acceleration: every level below is then consistent with the contact constraint. The generalized
+force Γ the levels produce is realized by actuator torques and contact wrenches,
+Γ = Sᵀ τ + J_sᵀ f: the base rows fix f up to internal forces, which `wbcspec.supports` chooses
+inside the friction, unilateral and centre-of-pressure bounds (the least-norm f whenever it is
+admissible), the levels giving way from the lowest up when no admissible f realizes them; then
+τ = (Γ − J_sᵀ f) on the actuated joints, and the unactuated base receives no torque.
 """
 
 from __future__ import annotations
@@ -92,7 +94,16 @@ import numpy as np
 from wbcspec.controller_names import CONTROLLERS, ControllerName
 from wbcspec.robot import Robot
 from wbcspec.state import RobotState
-from wbcspec.tasks import Task, TaskEvaluation
+from wbcspec.supports import (
+    MIN_NORMAL_FORCE,
+    Sole,
+    SoleError,
+    SupportForces,
+    SupportSplit,
+    find_sole,
+    support_frame_id,
+)
+from wbcspec.tasks import PoseTask, Task, TaskEvaluation
 
 # Rows and behaviors interpolated at one tick at the most (the tick then costs up to 2^3 stacks
 # from the first of them down); more partial activations at once enter by soft removal.
@@ -113,6 +124,13 @@ class ControllerSettings:
             its singular value were this one (see the module's notes).
         support_moment_arm: length ℓ [m] that trades a support's moments against its forces
             when the contact wrenches are distributed (about the sole's half width).
+        soles: per support its contact (sole footprint, friction, point or flat); empty: found
+            from the model's geometry (`wbcspec.supports.find_sole`), or a square sole of half
+            size ``support_moment_arm`` with ``friction`` where the geometry has none.
+        min_normal_force: smallest normal force [N] an admissible wrench gives a support.
+        contact_bounds: keep the support wrenches admissible (friction, unilateral, centre of
+            pressure, yaw; `wbcspec.supports`); False takes the least-norm split always and only
+            reports where it leaves the bounds.
     """
 
     rank_threshold: float = 1e-3
@@ -120,6 +138,9 @@ class ControllerSettings:
     friction: float = 1.0
     singular_floor: float = 0.05
     support_moment_arm: float = 0.05
+    soles: tuple[Sole, ...] = ()
+    min_normal_force: float = MIN_NORMAL_FORCE
+    contact_bounds: bool = True
 
 
 @dataclass
@@ -162,24 +183,6 @@ class LevelDiagnostics:
     dropped: int
     min_singular_value: float
     torque: np.ndarray
-
-
-@dataclass
-class SupportForces:
-    """Contact wrenches the controller expects at the supports, and their feasibility.
-
-    Attributes:
-        wrenches: per support [force; torque] in world axes at the support frame [N, N m].
-        friction_ratio: per support ‖f_tangential‖ / (μ f_normal) (> 1 leaves the cone); NaN
-            for a support that does not push on the floor (its violation flag says so).
-        unilateral_violation: per support, the normal force pulls on the floor.
-        names: the supports' names, in the order of the rows above.
-    """
-
-    wrenches: np.ndarray
-    friction_ratio: np.ndarray
-    unilateral_violation: np.ndarray
-    names: tuple[str, ...]
 
 
 @dataclass
@@ -320,11 +323,35 @@ class PrioritizedController:
         self._no_freedom.setflags(write=False)
         self._exact_identity = self._exact_eigenvalue * self._identity
         self._unit_minus_exact_identity = self._identity - self._exact_identity
-        arm = self.settings.support_moment_arm
-        self._support_metric = np.concatenate(
-            [np.array([1.0, 1.0, 1.0, arm, arm, arm])[: task.dim] for task in self.supports]
-            or [np.zeros(0)]
+        self._support_split = SupportSplit(
+            self._soles(robot),
+            [support_frame_id(task) for task in self.supports],
+            self._support_names,
+            self._base,
+            self.settings.support_moment_arm,
+            self.settings.min_normal_force,
+            self.settings.contact_bounds,
         )
+
+    def _soles(self, robot: Robot) -> list[Sole]:
+        """The supports' contacts: the settings', or each found from the model's geometry."""
+        settings = self.settings
+        if settings.soles:
+            if len(settings.soles) != len(self.supports):
+                raise ValueError(
+                    f"{len(settings.soles)} soles for {len(self.supports)} supports in the settings"
+                )
+            return list(settings.soles)
+        soles = []
+        for task in self.supports:
+            kind = "flat" if isinstance(task, PoseTask) else "point"
+            name = robot.model.frames[support_frame_id(task)].name
+            try:
+                soles.append(find_sole(robot.mj_model, name, kind))
+            except SoleError:
+                arm = settings.support_moment_arm
+                soles.append(Sole(kind, settings.friction, (arm, arm)))
+        return soles
 
     @property
     def rank_midpoint(self) -> float:
@@ -386,11 +413,14 @@ class PrioritizedController:
         ]
         total = level_torques.sum(axis=1) + mass_whitening @ free_force
         supports = None
+        contact_bound = False
         if self.supports:
             support_jacobian = np.vstack(
                 [evaluations[task.name].jacobian for task in self.supports]
             )
-            total, supports = self._realize_with_supports(support_jacobian, total)
+            total, supports, contact_bound = self._support_split.split(
+                state, support_jacobian, total, level_torques
+            )
         commanded = total
         commanded[self._base] = 0.0
         # np.minimum/np.maximum: np.clip's dispatch costs several times more on a short vector.
@@ -403,6 +433,7 @@ class PrioritizedController:
             levels=diagnostics,
             evaluations=evaluations,
             supports=supports,
+            bounds_active=contact_bound,
         )
 
     def _exact_leading_levels(
@@ -917,47 +948,6 @@ class PrioritizedController:
         _, vectors, _, inverse = kept
         own = scale * (stacked.command + whitened_jacobian @ bias_whitened - stacked.drift)
         return projected.T @ (vectors @ (inverse * (vectors.T @ own)))
-
-    def _realize_with_supports(
-        self, support_jacobian: np.ndarray, generalized: np.ndarray
-    ) -> tuple[np.ndarray, SupportForces]:
-        """Split Γ into actuator torques and support wrenches: Γ = Sᵀτ + J_sᵀ f.
-
-        The base rows, Γ_base = J_s,baseᵀ f, fix the net wrench on the robot; the internal wrenches
-        left free (the supports squeezing or twisting against each other) are chosen by the least
-        ``Σ ‖f_i‖² + ‖m_i‖² / ℓ²`` over the supports' forces f_i [N] and moments m_i [N m], with
-        ℓ = `ControllerSettings.support_moment_arm`. This is the least norm of forces spread over
-        a sole of half width ℓ: a moment about the line between the feet is carried by shifting
-        load from one foot to the other (lever: the stance width) rather than by each foot's
-        ankle alone (lever: ℓ), which would tip the feet onto their edges. Every choice gives the
-        same accelerations while the supports hold.
-
-        Args:
-            support_jacobian: the supports' stacked Jacobian J_s (level 0's rows).
-            generalized: Γ (n).
-        """
-        base = self._base
-        # Least weighted norm f = D u with J_bᵀ D u = Γ_b (J_b: the supports' base columns, full
-        # column rank when the supports hold the base): u = (J_bᵀ D)ᵀ (J_bᵀ D² J_b)⁻¹ Γ_b, where
-        # D = diag(1, 1, 1, ℓ, ℓ, ℓ) per support turns the weighted norm into ‖u‖.
-        scaled = support_jacobian[:, base].T * self._support_metric
-        gram = eigenpy.LLT(scaled @ scaled.T)
-        wrench = self._support_metric * (scaled.T @ gram.solve(generalized[base]))
-        torque = generalized - support_jacobian.T @ wrench
-        torque[base] = 0.0
-        wrenches = wrench.reshape(len(self.supports), -1)
-        normal = wrenches[:, 2]
-        tangential = np.hypot(wrenches[:, 0], wrenches[:, 1])
-        friction = self.settings.friction
-        pushing = normal > 0.0
-        ratio = np.full(len(normal), math.nan)
-        ratio[pushing] = tangential[pushing] / (friction * normal[pushing])
-        return torque, SupportForces(
-            wrenches=wrenches,
-            friction_ratio=ratio,
-            unilateral_violation=normal < 0.0,
-            names=self._support_names,
-        )
 
 
 @dataclass

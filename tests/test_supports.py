@@ -1,0 +1,224 @@
+"""Admissible contact wrenches on a floating base (`wbcspec.supports`).
+
+Notation: J_s the supports' stacked Jacobian, f the planned wrenches (`SupportForces.wrenches`),
+τ the commanded torque; the robot accelerates as v̇ = A⁻¹ (τ + J_sᵀ f − h) while its feet hold.
+Each bound is checked on f itself, in the sole's axes, with the margins of `wbcspec.supports`.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from wbcspec.controller import ControllerSettings, Level, PrioritizedController, Stack
+from wbcspec.runner import run_behavior
+from wbcspec.spec.compiler import Push, compile_behavior
+from wbcspec.state import RobotState
+from wbcspec.supports import BOUND_MARGIN, capture_bounds, support_polygon
+from wbcspec.tasks import ComTask, PoseTask, PostureTask
+from wbcspec.trajectories import Hold
+
+ROOT = Path(__file__).resolve().parent.parent
+STANDING = ROOT / "behaviors" / "standing"
+FEET = ("left_foot", "right_foot")
+
+
+def assert_admissible(output, state, controller, tolerance=1e-6):
+    """Every support's planned wrench inside its bounds (friction pyramid, minimum normal force,
+    centre of pressure in the shrunk sole, yaw moment), in its sole's axes."""
+    split = controller._support_split
+    forces = output.supports
+    for index, sole in enumerate(split.soles):
+        rotation = state.frame_placement(split.frame_ids[index]).rotation
+        force = rotation.T @ forces.wrenches[index, :3]
+        moment = rotation.T @ forces.wrenches[index, 3:]
+        normal = force[2]
+        scale = tolerance * max(1.0, abs(normal))
+        mu = BOUND_MARGIN * sole.friction / math.sqrt(2.0)
+        assert normal >= controller.settings.min_normal_force - scale, (index, force)
+        assert abs(force[0]) <= mu * normal + scale and abs(force[1]) <= mu * normal + scale
+        if sole.kind == "flat":
+            (x, y), (cx, cy) = sole.half_size, sole.centre
+            pressure = np.array([-moment[1], moment[0]]) / normal
+            assert abs(pressure[0] - cx) <= BOUND_MARGIN * x + 1e-6, (index, pressure)
+            assert abs(pressure[1] - cy) <= BOUND_MARGIN * y + 1e-6, (index, pressure)
+            assert abs(moment[2]) <= mu * BOUND_MARGIN * min(x, y) * normal + scale
+
+
+def feet(robot):
+    return [
+        PoseTask(
+            f"support/{name}", robot.frame_id(name), target=Hold(), stiffness=100.0, damping=20.0
+        )
+        for name in FEET
+    ]
+
+
+def balance_levels(robot, helpers):
+    """CoM at priority 0, then a posture over every joint (balance.yaml as a stack)."""
+    q_indices, v_indices = helpers.joint_indices(robot)
+    return [
+        Level(0, [ComTask("com", stiffness=100.0, damping=20.0, target=Hold())]),
+        Level(
+            1,
+            [
+                PostureTask(
+                    "posture",
+                    q_indices,
+                    v_indices,
+                    robot.nv,
+                    stiffness=40.0,
+                    damping=12.0,
+                    target=Hold(),
+                )
+            ],
+        ),
+    ]
+
+
+def pushed_state(robot, rng, speed):
+    """The `stand` keyframe with the base moving as after a push (speed [m/s], random heading)
+    and small joint velocities."""
+    q, v = robot.keyframe("stand")
+    heading = rng.uniform(0.0, 2.0 * math.pi)
+    v = v.copy()
+    v[:3] = speed * np.array([math.cos(heading), math.sin(heading), 0.0])
+    v[6:] = 0.05 * rng.normal(size=robot.nv - 6)
+    return q, v
+
+
+def test_least_norm_split_is_kept_whenever_admissible():
+    """On the states of a standing file's run, the bounded controller's torques equal the
+    least-norm split's (bounds off) to 1e-9 of the torque's scale on every tick where no bound
+    is active, and such ticks are most of them."""
+    compiled = compile_behavior(STANDING / "multitask.yaml")
+    states = []
+    run_behavior(
+        compiled,
+        duration=0.6,
+        observer=lambda time, simulator, output: states.append((*simulator.state(), time)),
+    )
+    bounded = Stack(compiled.robot, compiled.build_controller())
+    unbounded = Stack(
+        compiled.robot,
+        compiled.build_controller(
+            settings=ControllerSettings(
+                contact_bounds=False,
+                support_moment_arm=compiled.build_controller().settings.support_moment_arm,
+            )
+        ),
+    )
+    inactive = 0
+    for q, v, time in states:
+        with_bounds = bounded.tick(q, v, time)
+        without = unbounded.tick(q, v, time)
+        if with_bounds.bounds_active:
+            continue
+        inactive += 1
+        scale = np.linalg.norm(without.commanded)
+        assert np.linalg.norm(with_bounds.commanded - without.commanded) <= 1e-9 * scale, time
+        np.testing.assert_array_equal(with_bounds.supports.wrenches, without.supports.wrenches)
+    assert inactive >= 0.9 * len(states), (inactive, len(states))
+
+
+@pytest.mark.parametrize("speed", [0.3, 0.6, 1.0])
+def test_wrenches_stay_admissible_after_random_pushes(humanoid_floating, helpers, speed):
+    """From the keyframe with the CoM moving as after a push (random heading), the planned
+    wrench is inside every bound, and a bound is active once the push is large enough."""
+    robot = humanoid_floating
+    rng = np.random.default_rng(int(speed * 10))
+    active = 0
+    for _ in range(6):
+        stack = PrioritizedController(robot, balance_levels(robot, helpers), supports=feet(robot))
+        state = RobotState(robot)
+        state.update(*robot.keyframe("stand"), 0.0)
+        stack.compute(state)
+        state.update(*pushed_state(robot, rng, speed), 0.001)
+        output = stack.compute(state)
+        assert_admissible(output, state, stack)
+        active += output.bounds_active
+    if speed >= 0.6:
+        assert active > 0
+
+
+def test_levels_that_do_not_give_way_keep_their_accelerations(humanoid_floating, helpers):
+    """With a bound active and levels giving way, the supports and every level above the first
+    that gave way get exactly the accelerations of the unbounded hierarchy (to 1e-9): the force
+    of a level lies in the null space of the levels above it and of the supports."""
+    robot = humanoid_floating
+    rng = np.random.default_rng(3)
+    checked = 0
+    for _ in range(8):
+        levels = helpers.hands_com_posture_levels(robot)
+        bounded = PrioritizedController(robot, levels, supports=feet(robot))
+        reference = PrioritizedController(
+            robot,
+            helpers.hands_com_posture_levels(robot),
+            supports=feet(robot),
+            settings=ControllerSettings(contact_bounds=False),
+        )
+        state = RobotState(robot)
+        state.update(*robot.keyframe("stand"), 0.0)
+        bounded.compute(state)
+        reference.compute(state)
+        state.update(*pushed_state(robot, rng, 1.2), 0.001)
+        output = bounded.compute(state)
+        expected = reference.compute(state)
+        scale = output.supports.scale
+        assert_admissible(output, state, bounded)
+        if scale is None or scale.min() == 1.0:
+            continue
+        # Levels in the controller's order, the supports first; those above the first given way.
+        kept = int(np.argmax(scale < 1.0))
+        assert kept >= 1
+        support_jacobian = np.vstack([output.evaluations[f"support/{n}"].jacobian for n in FEET])
+        accelerations = []
+        for result in (output, expected):
+            force = result.commanded + support_jacobian.T @ result.supports.wrenches.ravel()
+            accelerations.append(state.inverse_mass_matrix @ (force - state.bias))
+        tasks = [bounded.supports] + [level.tasks for level in bounded.levels]
+        for index in range(kept):
+            for task in tasks[index]:
+                evaluation = output.evaluations[task.name]
+                got, want = (evaluation.jacobian @ a + evaluation.drift for a in accelerations)
+                size = np.linalg.norm(evaluation.jacobian, 2) * np.linalg.norm(accelerations[1])
+                assert np.linalg.norm(got - want) <= 1e-9 * size, (task.name, got, want)
+        checked += 1
+    assert checked >= 3, checked
+
+
+def test_a_pushed_run_keeps_every_bound_at_every_tick():
+    """A pelvis push of half the capture-point bound in a random direction: at every tick the
+    planned wrenches are admissible, and the robot stands with its feet in place."""
+    compiled = compile_behavior(STANDING / "balance.yaml")
+    controller = compiled.build_controller()
+    state = RobotState(compiled.robot)
+    state.update(compiled.initial_q, compiled.initial_v, 0.0)
+    mass = sum(inertia.mass for inertia in compiled.robot.model.inertias)
+    polygon = support_polygon(controller._support_split.footprint(state))
+    angle = float(np.random.default_rng(7).uniform(0.0, 360.0))
+    (bound,) = capture_bounds(mass, state.com, polygon, angles=(angle,))
+    direction = np.array([math.cos(math.radians(angle)), math.sin(math.radians(angle)), 0.0])
+    force = 0.5 * bound.impulse / 0.2 * direction
+    compiled.pushes = [Push("pelvis_link", force, 0.3, 0.2, np.zeros(3))]
+    checks = {"ticks": 0, "active": 0}
+
+    def check(time, simulator, output):
+        assert_admissible(output, controller_state(simulator), controller)
+        checks["ticks"] += 1
+        checks["active"] += output.bounds_active
+
+    own_state = RobotState(compiled.robot)
+
+    def controller_state(simulator):
+        own_state.update(*simulator.state(), 0.0)
+        return own_state
+
+    metrics = run_behavior(compiled, controller, duration=1.5, observer=check).metrics
+    assert checks["ticks"] == 1500 and checks["active"] > 0
+    assert metrics["fell"] is False
+    assert metrics["supports"]["unilateral_violation_ticks"] == 0
+    assert max(metrics["supports"]["max_displacement_m"].values()) < 0.01

@@ -1,0 +1,672 @@
+"""Contact wrenches a floating base can get from its supports: admissible, and realized by priority.
+
+The stack's generalized force Γ is realized by actuator torques and support wrenches,
+Γ = Sᵀ τ + J_sᵀ f. The base rows, J_s,baseᵀ f = Γ_base, fix the net wrench on the robot; with two
+flat feet 12 wrench components meet 6 equations, so 6 internal wrenches are free to choose.
+
+**Admissible wrench.** Per support, in its sole's axes (R the support frame's rotation,
+f_l = Rᵀ f, m_l = Rᵀ m about the frame's origin, which lies on the sole plane):
+
+* unilateral: f_z ≥ f_min (a small minimum normal force, so a foot never unloads to nothing);
+* friction, a pyramid inside the cone: |f_x|, |f_y| ≤ μ' f_z with μ' = κ μ / √2 (κ < 1 a margin);
+* centre of pressure p = (−m_y / f_z, m_x / f_z) inside the sole's rectangle shrunk by κ:
+  c_x − κ X ≤ p_x ≤ c_x + κ X and the same in y (X, Y its half sizes, c its centre);
+* yaw moment: |m_z| ≤ μ' κ min(X, Y) f_z, a conservative bound on what friction allows.
+
+A point contact has the first two only (a force, no moment). Every row is linear in f: G f ≤ g.
+
+**Split.** The least-norm split (the least Σ ‖f_i‖² + ‖m_i‖² / ℓ², a load spread over a sole of
+half width ℓ, `ControllerSettings.support_moment_arm`) is kept whenever it is admissible; the
+torques are then exactly those of the unbounded controller. Otherwise the wrench is the nearest
+admissible one in the same metric that still realizes the base rows: with f = D u, D = diag(1, 1,
+1, ℓ, ℓ, ℓ) per support,
+
+    minimize ‖u − u₀‖²   subject to   J_bᵀ D u = Γ_b,   G D u ≤ g,
+
+a small QP solved by `daqp` (a dual active-set solver for small dense problems), warm-started
+from the previous tick's active set.
+
+**Giving way.** When no admissible wrench realizes Γ_b, the levels give way from the lowest up.
+The force of every level below the supports lies in their dynamically consistent null space
+(J_s A⁻¹ Γ_k = 0), so scaling it, Γ(α) = Γ − Σ_k (1 − α_k) Γ_k, keeps the supports at rest, and
+since it lies in the null space of every level above it too, those keep their accelerations
+exactly. First what no level controls (the free space's damping and gravity compensation), then
+the lowest level, and so on: for each in turn α ∈ [0, 1] is maximized (a heavily weighted
+‖α − 1‖² beside the wrench's cost) with the levels below it at 0 and those above at 1. Only when
+even the supports' own force (α = 0 for every level) has no admissible wrench are the base rows
+given up, in least squares with the bounds kept.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import daqp
+import eigenpy
+import mujoco
+import numpy as np
+
+SupportKind = Literal["flat", "point"]
+
+# Margin κ on the friction pyramid and the sole's footprint: the planned wrench stays this far
+# inside what the floor and the sole allow, so model errors do not tip it over the edge.
+BOUND_MARGIN = 0.9
+# Smallest normal force a support is asked for [N].
+MIN_NORMAL_FORCE = 10.0
+# Weight of the level's scale against the wrench's distance (both in N): large, so that α is
+# maximized first, but not so large that the QP loses its conditioning.
+_GIVE_WAY_WEIGHT = 1e4
+# A bound counts as active when the planned wrench is within this of it [N, N m].
+_ACTIVE_TOLERANCE = 1e-6
+
+
+@dataclass(frozen=True)
+class Sole:
+    """A support's contact with the floor, in its frame's axes.
+
+    Attributes:
+        kind: "flat" (a sole: force and moment) or "point" (a force only).
+        friction: Coulomb friction coefficient μ between the sole and the floor.
+        half_size: (X, Y) half sizes of the sole's rectangle [m] (flat only).
+        centre: (c_x, c_y) of the rectangle in the frame's x-y plane [m] (flat only).
+    """
+
+    kind: SupportKind = "flat"
+    friction: float = 1.0
+    half_size: tuple[float, float] = (0.05, 0.05)
+    centre: tuple[float, float] = (0.0, 0.0)
+
+    @property
+    def dim(self) -> int:
+        return 6 if self.kind == "flat" else 3
+
+    def local_bounds(self, min_normal_force: float) -> tuple[np.ndarray, np.ndarray]:
+        """(G_l, g): the bounds G_l [f_l; m_l] ≤ g in the sole's axes (see the module's notes)."""
+        mu = BOUND_MARGIN * self.friction / math.sqrt(2.0)
+        rows = [
+            [0.0, 0.0, -1.0],
+            [1.0, 0.0, -mu],
+            [-1.0, 0.0, -mu],
+            [0.0, 1.0, -mu],
+            [0.0, -1.0, -mu],
+        ]
+        if self.kind == "point":
+            matrix = np.array(rows)
+        else:
+            x, y = (BOUND_MARGIN * size for size in self.half_size)
+            cx, cy = self.centre
+            yaw = mu * min(x, y)
+            matrix = np.zeros((11, 6))
+            matrix[:5, :3] = rows
+            # p_x = −m_y / f_z ≤ c_x + X  ⇔  −m_y − (c_x + X) f_z ≤ 0, and so on.
+            matrix[5, [4, 2]] = [-1.0, -(cx + x)]
+            matrix[6, [4, 2]] = [1.0, cx - x]
+            matrix[7, [3, 2]] = [1.0, -(cy + y)]
+            matrix[8, [3, 2]] = [-1.0, cy - y]
+            matrix[9, [5, 2]] = [1.0, -yaw]
+            matrix[10, [5, 2]] = [-1.0, -yaw]
+        limits = np.zeros(len(matrix))
+        limits[0] = -min_normal_force
+        return matrix, limits
+
+
+@dataclass
+class SupportForces:
+    """Contact wrenches the controller expects at the supports, and their feasibility.
+
+    Attributes:
+        wrenches: per support [force; torque] in world axes at the support frame [N, N m]
+            (a point contact's torque is zero).
+        friction_ratio: per support ‖f_t‖ / (μ f_n) in the sole's axes (> 1 leaves the cone);
+            NaN for a support that does not push on the floor (its violation flag says so).
+        unilateral_violation: per support, the normal force pulls on the floor.
+        names: the supports' names, in the order of the rows above.
+        centre_of_pressure: per support the centre of pressure in world coordinates [m] (a
+            point contact's own point; NaN where the support does not push).
+        bound_active: per support, one of its bounds (friction, minimum normal force, centre of
+            pressure, yaw moment) shaped the wrench.
+        scale: per level (in the controller's order, the supports first), the fraction α of
+            its force that was realized: 1 unless the level gave way.
+    """
+
+    wrenches: np.ndarray
+    friction_ratio: np.ndarray
+    unilateral_violation: np.ndarray
+    names: tuple[str, ...]
+    centre_of_pressure: np.ndarray | None = None
+    bound_active: np.ndarray | None = None
+    scale: np.ndarray | None = field(default=None)
+
+
+def support_frame_id(task) -> int:
+    """The Pinocchio frame of a support task (a pose task for a sole, a point task for a point)."""
+    translation = getattr(task, "translation", None)
+    return translation.frame_id if translation is not None else task.frame_id
+
+
+class _Solver:
+    """One `daqp` workspace for QPs of a fixed shape: set up once, then updated and warm-started."""
+
+    def __init__(self) -> None:
+        self._model = None
+        self._shape: tuple | None = None
+
+    def solve(self, hessian, linear, constraints, upper, lower, sense):
+        shape = (hessian.shape, constraints.shape, len(upper))
+        if self._model is None or shape != self._shape:
+            self._model = daqp.Model()
+            flag, _ = self._model.setup(hessian, linear, constraints, upper, lower, sense)
+            self._shape = shape
+            if flag < 0:
+                self._model = None
+                return None
+        else:
+            self._model.update(H=hessian, f=linear, A=constraints, bupper=upper, blower=lower)
+        x, _, exitflag, _ = self._model.solve()
+        if exitflag < 1:
+            # Infeasible (or failed): the next problem starts from scratch.
+            self._model = None
+            return None
+        return np.asarray(x)
+
+
+class SupportSplit:
+    """Splits Γ into actuator torques and admissible support wrenches (see the module's notes).
+
+    Args:
+        soles: per support its contact.
+        frame_ids: per support its Pinocchio frame.
+        names: per support its name.
+        base: the floating base's coordinates (a slice or indices).
+        moment_arm: ℓ [m] of the least-norm metric.
+        friction: μ of the friction ratio reported for a support whose sole says nothing else.
+        min_normal_force: f_min [N].
+        bounded: False keeps the least-norm split always (the wrenches only reported).
+    """
+
+    def __init__(
+        self,
+        soles: list[Sole],
+        frame_ids: list[int],
+        names: tuple[str, ...],
+        base,
+        moment_arm: float,
+        min_normal_force: float = MIN_NORMAL_FORCE,
+        bounded: bool = True,
+    ) -> None:
+        self.soles = soles
+        self.frame_ids = frame_ids
+        self.names = names
+        self.base = base
+        self.bounded = bounded
+        self.dims = [sole.dim for sole in soles]
+        self.offsets = np.cumsum([0, *self.dims])
+        self.metric = np.concatenate(
+            [
+                np.array([1.0, 1.0, 1.0, moment_arm, moment_arm, moment_arm])[:dim]
+                for dim in self.dims
+            ]
+            or [np.zeros(0)]
+        )
+        self._local = [sole.local_bounds(min_normal_force) for sole in soles]
+        self._bound_rows = np.cumsum([0, *(len(bounds[0]) for bounds in self._local)])
+        self._limits = np.concatenate([bounds[1] for bounds in self._local] or [np.zeros(0)])
+        self._friction = np.array([sole.friction for sole in soles])
+        self._wrench_solver = _Solver()
+        self._give_way_solver = _Solver()
+        self._least_squares_solver = _Solver()
+
+    def footprint(self, state) -> np.ndarray:
+        """World corners of every support's footprint at the state (`sole_corners`) [m]."""
+        corners = []
+        for sole, frame in zip(self.soles, self.frame_ids, strict=True):
+            placement = state.frame_placement(frame)
+            corners.append(sole_corners(sole, placement.rotation, placement.translation))
+        return np.vstack(corners)
+
+    def split(
+        self,
+        state,
+        support_jacobian: np.ndarray,
+        generalized: np.ndarray,
+        level_torques: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, SupportForces, bool]:
+        """(τ, the wrenches, whether a bound shaped them) for Γ = `generalized`.
+
+        Args:
+            state: the updated robot state (the support frames' placements).
+            support_jacobian: the supports' stacked Jacobian J_s (level 0's rows).
+            generalized: Γ (n).
+            level_torques: per level its generalized force (n x levels, the supports first);
+                Γ minus their sum is what no level controls. None: no level may give way. The
+                columns of the levels that give way are scaled in place, so that they show what
+                was realized and still add up, with the rest, to the torque.
+        """
+        base = self.base
+        # Least weighted norm f = D u with J_bᵀ D u = Γ_b (J_b: the supports' base columns, full
+        # column rank when the supports hold the base): u = (J_bᵀ D)ᵀ (J_bᵀ D² J_b)⁻¹ Γ_b, where
+        # D = diag(1, 1, 1, ℓ, ℓ, ℓ) per support turns the weighted norm into ‖u‖.
+        scaled = support_jacobian[:, base].T * self.metric
+        gram = eigenpy.LLT(scaled @ scaled.T)
+        wrench = self.metric * (scaled.T @ gram.solve(generalized[base]))
+        rotations = [state.frame_placement(frame).rotation for frame in self.frame_ids]
+        active = False
+        scale = None
+        bounds = limits = None
+        if self.bounded:
+            bounds = self._world_bounds(rotations)
+            limits = self._limits
+            if np.any(bounds @ wrench > limits):
+                active = True
+                generalized, wrench, scale = self._admissible(
+                    scaled, bounds, limits, wrench, generalized, level_torques
+                )
+        torque = generalized - support_jacobian.T @ wrench
+        torque[base] = 0.0
+        forces = self._report(state, rotations, wrench, bounds, limits, active)
+        forces.scale = scale
+        return torque, forces, active
+
+    def _world_bounds(self, rotations: list[np.ndarray]) -> np.ndarray:
+        """G: the bounds on the stacked world wrenches, G_l blockdiag(Rᵀ, Rᵀ) per support."""
+        total = self._bound_rows[-1]
+        bounds = np.zeros((total, self.offsets[-1]))
+        for index, ((local, _), rotation) in enumerate(zip(self._local, rotations, strict=True)):
+            rows = slice(self._bound_rows[index], self._bound_rows[index + 1])
+            start = self.offsets[index]
+            bounds[rows, start : start + 3] = local[:, :3] @ rotation.T
+            if self.dims[index] == 6:
+                bounds[rows, start + 3 : start + 6] = local[:, 3:] @ rotation.T
+        return bounds
+
+    def _admissible(
+        self,
+        scaled: np.ndarray,
+        bounds: np.ndarray,
+        limits: np.ndarray,
+        least_norm: np.ndarray,
+        generalized: np.ndarray,
+        level_torques: np.ndarray | None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """(Γ as realized, the admissible wrench, the levels' scales) when the least-norm split
+        is not admissible."""
+        metric = self.metric
+        size = len(metric)
+        base = self.base
+        inequalities = bounds * metric
+        target = least_norm / metric
+        equalities = scaled  # J_bᵀ D
+        rows = len(equalities)
+        constraints = np.vstack((equalities, inequalities))
+        lower = np.concatenate((np.zeros(rows), np.full(len(limits), -1e30)))
+        sense = np.zeros(len(constraints), dtype=np.int32)
+        sense[:rows] = 5
+        wanted = generalized[base]
+        upper = np.concatenate((wanted, limits))
+        lower[:rows] = wanted
+        solution = self._wrench_solver.solve(
+            np.eye(size), -target, constraints, upper, lower, sense
+        )
+        count = 0 if level_torques is None else level_torques.shape[1]
+        scale = np.ones(count) if count else None
+        if solution is not None:
+            return generalized, metric * solution, scale
+        if level_torques is not None:
+            # What may give way, lowest first: the free space, then the levels up to the first
+            # below the supports (column 0, the supports' own force, is never scaled here).
+            free = generalized - level_torques.sum(axis=1)
+            parts = [(None, free)] + [
+                (index, level_torques[:, index].copy()) for index in range(count - 1, 0, -1)
+            ]
+            realized = generalized.copy()
+            for index, part in parts:
+                contribution = part[base]
+                magnitude = float(np.linalg.norm(contribution))
+                realized = realized - part
+                if magnitude < 1e-12:
+                    if index is not None:
+                        scale[index] = 0.0
+                        level_torques[:, index] = 0.0
+                    continue
+                # x = [β; u], β = α ‖c‖: J_bᵀ D u − (c / ‖c‖) β = Γ_b without this part.
+                direction = contribution / magnitude
+                hessian = np.eye(size + 1)
+                hessian[0, 0] = _GIVE_WAY_WEIGHT
+                linear = np.concatenate(([-_GIVE_WAY_WEIGHT * magnitude], -target))
+                augmented = np.zeros((len(constraints), size + 1))
+                augmented[:, 1:] = constraints
+                augmented[:rows, 0] = -direction
+                wanted = realized[base]
+                upper = np.concatenate(([magnitude], wanted, limits))
+                lower_bounds = np.concatenate(([0.0], wanted, np.full(len(limits), -1e30)))
+                sense_bounds = np.concatenate(([0], sense)).astype(np.int32)
+                solution = self._give_way_solver.solve(
+                    hessian, linear, augmented, upper, lower_bounds, sense_bounds
+                )
+                if solution is not None:
+                    alpha = min(max(solution[0] / magnitude, 0.0), 1.0)
+                    if index is not None:
+                        scale[index] = alpha
+                        level_torques[:, index] *= alpha
+                    return realized + alpha * part, metric * solution[1:], scale
+                if index is not None:
+                    scale[index] = 0.0
+                    level_torques[:, index] = 0.0
+            generalized = realized
+        # Not even the supports' own force has an admissible wrench: the base rows are met in
+        # least squares (in N and N m, as the Jacobian gives them) with every bound kept.
+        wanted = generalized[base]
+        hessian = equalities.T @ equalities + 1e-6 * np.eye(size)
+        linear = -(equalities.T @ wanted) - 1e-6 * target
+        solution = self._least_squares_solver.solve(
+            hessian,
+            linear,
+            inequalities,
+            limits,
+            np.full(len(limits), -1e30),
+            np.zeros(len(limits), dtype=np.int32),
+        )
+        if solution is None:
+            return generalized, least_norm, scale
+        return generalized, metric * solution, scale
+
+    def _report(
+        self,
+        state,
+        rotations: list[np.ndarray],
+        wrench: np.ndarray,
+        bounds: np.ndarray | None,
+        limits: np.ndarray | None,
+        active: bool,
+    ) -> SupportForces:
+        count = len(self.soles)
+        wrenches = np.zeros((count, 6))
+        ratio = np.full(count, math.nan)
+        pulling = np.zeros(count, dtype=bool)
+        pressure = np.full((count, 3), math.nan)
+        bound_active = np.zeros(count, dtype=bool)
+        slack = None if not active else limits - bounds @ wrench
+        for index, (sole, rotation) in enumerate(zip(self.soles, rotations, strict=True)):
+            start = self.offsets[index]
+            wrenches[index, : self.dims[index]] = wrench[start : start + self.dims[index]]
+            force = rotation.T @ wrenches[index, :3]
+            normal = force[2]
+            pulling[index] = normal < 0.0
+            origin = state.frame_placement(self.frame_ids[index]).translation
+            if normal > 0.0:
+                ratio[index] = math.hypot(force[0], force[1]) / (sole.friction * normal)
+                if sole.kind == "point":
+                    pressure[index] = origin
+                else:
+                    moment = rotation.T @ wrenches[index, 3:]
+                    local = np.array([-moment[1] / normal, moment[0] / normal, 0.0])
+                    pressure[index] = origin + rotation @ local
+            if slack is not None:
+                rows = slice(self._bound_rows[index], self._bound_rows[index + 1])
+                bound_active[index] = bool(np.any(slack[rows] < _ACTIVE_TOLERANCE))
+        return SupportForces(
+            wrenches=wrenches,
+            friction_ratio=ratio,
+            unilateral_violation=pulling,
+            names=self.names,
+            centre_of_pressure=pressure,
+            bound_active=bound_active,
+        )
+
+
+# --- soles from the model's geometry --------------------------------------------------------
+
+# A support frame farther than this from its sole's plane is refused [m].
+SOLE_PLANE_TOLERANCE = 0.002
+# Geom vertices within this of the lowest one belong to the sole [m].
+_SOLE_THICKNESS = 0.001
+_ROUND = {
+    mujoco.mjtGeom.mjGEOM_SPHERE: "sphere",
+    mujoco.mjtGeom.mjGEOM_CAPSULE: "capsule",
+    mujoco.mjtGeom.mjGEOM_ELLIPSOID: "ellipsoid",
+    mujoco.mjtGeom.mjGEOM_CYLINDER: "cylinder",
+}
+
+
+class SoleError(ValueError):
+    """A support whose geometry is not the contact it is declared as (the message says why)."""
+
+
+def support_site_and_body(mj_model, name: str) -> tuple[np.ndarray, np.ndarray, int]:
+    """(position, rotation) of a support frame in its MuJoCo body, and that body's id."""
+    site = mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_SITE, name)
+    if site >= 0:
+        rotation = np.zeros(9)
+        mujoco.mju_quat2Mat(rotation, mj_model.site_quat[site])
+        return (
+            mj_model.site_pos[site].copy(),
+            rotation.reshape(3, 3),
+            int(mj_model.site_bodyid[site]),
+        )
+    body = mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_BODY, name)
+    return np.zeros(3), np.eye(3), int(body)
+
+
+def colliding_geoms(mj_model, body: int) -> list[int]:
+    """Geoms of a body that collide with something (non-zero contype or conaffinity)."""
+    return [
+        geom
+        for geom in range(mj_model.ngeom)
+        if mj_model.geom_bodyid[geom] == body
+        and (mj_model.geom_contype[geom] or mj_model.geom_conaffinity[geom])
+    ]
+
+
+def _geom_name(mj_model, geom: int) -> str:
+    name = mujoco.mj_id2name(mj_model, mujoco.mjtObj.mjOBJ_GEOM, geom)
+    return f"'{name}'" if name else f"#{geom}"
+
+
+def _geom_points(mj_model, geom: int) -> np.ndarray | None:
+    """A flat-faced geom's vertices in its body's coordinates (None for a round geom)."""
+    kind = mj_model.geom_type[geom]
+    size = mj_model.geom_size[geom]
+    if kind == mujoco.mjtGeom.mjGEOM_BOX:
+        signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+        local = signs * size
+    elif kind == mujoco.mjtGeom.mjGEOM_MESH:
+        mesh = mj_model.geom_dataid[geom]
+        start = mj_model.mesh_vertadr[mesh]
+        local = np.asarray(mj_model.mesh_vert[start : start + mj_model.mesh_vertnum[mesh]], float)
+    elif kind == mujoco.mjtGeom.mjGEOM_PLANE and size[0] > 0 and size[1] > 0:
+        signs = np.array([[x, y, 0.0] for x in (-1, 1) for y in (-1, 1)])
+        local = signs * size
+    else:
+        return None
+    rotation = np.zeros(9)
+    mujoco.mju_quat2Mat(rotation, mj_model.geom_quat[geom])
+    return mj_model.geom_pos[geom] + local @ rotation.reshape(3, 3).T
+
+
+def geom_friction(mj_model, geom: int) -> float:
+    """μ of a geom against the ground as MuJoCo combines them (the larger of the two), over the
+    static geoms it can touch; the geom's own where nothing static is found."""
+    own = float(mj_model.geom_friction[geom, 0])
+    static = np.flatnonzero(mj_model.body_weldid[mj_model.geom_bodyid] == 0)
+    touching = [
+        float(mj_model.geom_friction[other, 0])
+        for other in static.tolist()
+        if (mj_model.geom_contype[other] & mj_model.geom_conaffinity[geom])
+        or (mj_model.geom_contype[geom] & mj_model.geom_conaffinity[other])
+    ]
+    return min((max(own, floor) for floor in touching), default=own)
+
+
+def find_sole(
+    mj_model, name: str, kind: SupportKind = "flat", friction: float | None = None
+) -> Sole:
+    """The contact of the support frame `name`, found from its body's colliding geoms.
+
+    A flat support's sole is the lowest face, in the frame's axes, of its body's box, mesh or
+    plane geoms: the vertices within 1 mm of the lowest, whose bounding rectangle in the frame's
+    x-y plane is the footprint. The frame must lie on that face's plane (within
+    `SOLE_PLANE_TOLERANCE`). A point support takes friction from its body's geoms only.
+
+    Raises:
+        SoleError: no colliding geom; only round geoms (sphere, capsule, ellipsoid, cylinder)
+            for a flat support; a tilted face; a frame above or below its sole.
+    """
+    position, rotation, body = support_site_and_body(mj_model, name)
+    geoms = colliding_geoms(mj_model, body) if body >= 0 else []
+    if not geoms:
+        raise SoleError(f"support '{name}' has no colliding geom on its body to stand on")
+    mu = friction
+    if kind == "point":
+        if mu is None:
+            mu = min(geom_friction(mj_model, geom) for geom in geoms)
+        return Sole("point", mu)
+    flat = []
+    for geom in geoms:
+        points = _geom_points(mj_model, geom)
+        if points is not None:
+            flat.append((geom, (points - position) @ rotation))
+    if not flat:
+        found = ", ".join(
+            f"a {_ROUND.get(mj_model.geom_type[geom], 'round')} geom {_geom_name(mj_model, geom)}"
+            for geom in geoms
+        )
+        raise SoleError(
+            f"support '{name}' stands on {found}, not a flat sole (a box, mesh or plane face); "
+            "declare it as a point contact (type: point) to stand on it"
+        )
+    lowest = min(float(points[:, 2].min()) for _, points in flat)
+    sole_geoms = [
+        (geom, points[points[:, 2] <= lowest + _SOLE_THICKNESS])
+        for geom, points in flat
+        if points[:, 2].min() <= lowest + _SOLE_THICKNESS
+    ]
+    footprint = np.vstack([points for _, points in sole_geoms])
+    described = ", ".join(_geom_name(mj_model, geom) for geom, _ in sole_geoms)
+    low, high = footprint[:, :2].min(axis=0), footprint[:, :2].max(axis=0)
+    extent = high - low
+    if len(footprint) < 3 or extent.min() < 1e-3:
+        raise SoleError(
+            f"support '{name}': the lowest part of geom {described} in the frame's axes is an "
+            "edge or a corner, not a face parallel to the frame's x-y plane (tilt the frame or "
+            "the geom, or declare a point contact with type: point)"
+        )
+    if abs(lowest) > SOLE_PLANE_TOLERANCE:
+        where = "above" if lowest < 0.0 else "below"
+        raise SoleError(
+            f"support frame '{name}' is {abs(lowest) * 1e3:.1f} mm {where} its sole (the lowest "
+            f"face of geom {described}); put the frame on the sole"
+        )
+    if mu is None:
+        mu = min(geom_friction(mj_model, geom) for geom, _ in sole_geoms)
+    return Sole(
+        "flat",
+        mu,
+        (float(extent[0] / 2), float(extent[1] / 2)),
+        (float((low[0] + high[0]) / 2), float((low[1] + high[1]) / 2)),
+    )
+
+
+# --- the capture point ----------------------------------------------------------------------
+
+GRAVITY = 9.81
+
+
+def sole_corners(sole: Sole, rotation: np.ndarray, origin: np.ndarray) -> np.ndarray:
+    """World corners of a support's footprint (its rectangle; a point contact's own point) [m]."""
+    if sole.kind == "point":
+        return origin[None, :].copy()
+    (x, y), (cx, cy) = sole.half_size, sole.centre
+    local = np.array(
+        [[cx + sx * x, cy + sy * y, 0.0] for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
+    )
+    return origin + local @ rotation.T
+
+
+def support_polygon(corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(n, b): the support polygon, the convex hull of the corners' ground projections, as the
+    half-planes n_e · x ≤ b_e of its edges (n_e outward unit normals)."""
+    from wbcspec.recording import convex_hull_2d
+
+    hull = convex_hull_2d(corners[:, :2])
+    if len(hull) < 3:
+        raise ValueError("the supports' footprint has no area: no support polygon")
+    edges = np.roll(hull, -1, axis=0) - hull
+    # Counter-clockwise hull: the outward normal of edge e is e rotated by −90°.
+    normals = np.column_stack((edges[:, 1], -edges[:, 0]))
+    normals /= np.linalg.norm(normals, axis=1)[:, None]
+    return normals, np.einsum("ij,ij->i", normals, hull)
+
+
+def polygon_margin(polygon: tuple[np.ndarray, np.ndarray], point: np.ndarray) -> float:
+    """Signed distance [m] of a ground point to the polygon's nearest edge line (> 0 inside)."""
+    normals, offsets = polygon
+    return float(np.min(offsets - normals @ point[:2]))
+
+
+def distance_to_edge(
+    polygon: tuple[np.ndarray, np.ndarray], point: np.ndarray, direction: np.ndarray
+) -> float:
+    """How far [m] the ground point can move along the unit `direction` before it leaves the
+    polygon (0 when it is outside already)."""
+    normals, offsets = polygon
+    approach = normals @ direction
+    room = offsets - normals @ point[:2]
+    ahead = approach > 1e-12
+    return max(0.0, float(np.min(room[ahead] / approach[ahead])))
+
+
+@dataclass(frozen=True)
+class CaptureBound:
+    """The largest push a stance absorbs without stepping, in one horizontal direction.
+
+    With ω₀ = √(g / z_com), the instantaneous capture point ξ = x + ẋ / ω₀ must stay inside the
+    support polygon: a velocity change Δv moves ξ by Δv / ω₀, so the largest is Δv = ω₀ d with d
+    the distance from the CoM's ground projection to the polygon's edge along the push, and the
+    largest impulse m ω₀ d.
+
+    Attributes:
+        angle: the push's direction [deg], counter-clockwise from +x (0 forwards, 90 left).
+        distance: d [m].
+        velocity: Δv = ω₀ d [m/s].
+        impulse: m ω₀ d [N s].
+    """
+
+    angle: float
+    distance: float
+    velocity: float
+    impulse: float
+
+
+def capture_bounds(
+    mass: float,
+    com: np.ndarray,
+    polygon: tuple[np.ndarray, np.ndarray],
+    ground_height: float = 0.0,
+    angles: tuple[float, ...] = tuple(range(0, 360, 45)),
+) -> list[CaptureBound]:
+    """The capture-point bound (`CaptureBound`) in each direction of `angles` [deg]."""
+    omega = math.sqrt(GRAVITY / (com[2] - ground_height))
+    bounds = []
+    for angle in angles:
+        direction = np.array([math.cos(math.radians(angle)), math.sin(math.radians(angle))])
+        distance = distance_to_edge(polygon, com, direction)
+        bounds.append(
+            CaptureBound(float(angle), distance, omega * distance, mass * omega * distance)
+        )
+    return bounds
+
+
+__all__ = [
+    "BOUND_MARGIN",
+    "MIN_NORMAL_FORCE",
+    "CaptureBound",
+    "Sole",
+    "SoleError",
+    "SupportForces",
+    "SupportSplit",
+    "capture_bounds",
+    "find_sole",
+    "support_polygon",
+]
