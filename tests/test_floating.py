@@ -459,7 +459,8 @@ def test_a_force_off_the_centre_of_mass_comes_with_its_moment(humanoid_floating)
 def test_the_same_push_tips_over_the_narrow_stance_without_contact_bounds(tmp_path):
     """From the `stand` keyframe's 18 cm stance the push of push.yaml (20 N s, two thirds of the
     capture-point bound sideways) tips the robot over with the least-norm split, after the push
-    began (so `fell` can be true); with admissible wrenches it stands, feet in place."""
+    began (so `fell` can be true; the run may stop first as diverged, a joint thrown past its
+    speed bound while the robot goes down); with admissible wrenches it stands, feet in place."""
     text = (STANDING / "push.yaml").read_text()
     stance = text[text.index("  base_position:") : text.index("pushes:")]
     assert "left_hip_roll: 0.15" in stance
@@ -469,8 +470,8 @@ def test_the_same_push_tips_over_the_narrow_stance_without_contact_bounds(tmp_pa
     (push,) = compiled.pushes
     unbounded = compiled.build_controller(settings=ControllerSettings(contact_bounds=False))
     metrics = run_behavior(compiled, unbounded).metrics
-    assert metrics["fell"] is True
-    assert metrics["fell_at_s"] > push.start
+    assert metrics["fell"] or metrics["diverged"]
+    assert (metrics["fell_at_s"] or metrics["diverged_time_s"]) > push.start
     metrics = run_behavior(compiled).metrics
     assert metrics["fell"] is False
     assert metrics["supports"]["unilateral_violation_ticks"] == 0
