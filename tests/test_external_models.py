@@ -256,3 +256,24 @@ def test_the_urdf_humanoid_stands_five_seconds(tmp_path: Path) -> None:
     metrics = run_metrics(balance_file(tmp_path, model, "g1_urdf", duration=5.0))
     assert metrics["fell"] is False
     assert metrics["duration_s"] == pytest.approx(5.0)
+
+
+def write_behavior_files(folder: Path) -> list[Path]:
+    """The behavior files of these tests, for the installed models, into ``folder``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    written = []
+    for name, model in MODELS.items():
+        try:
+            written.append(reach_file(folder, model, name))
+            written.append(balance_file(folder, model, name, 5.0 if name == "g1_urdf" else 1.0))
+        except pytest.skip.Exception as skipped:
+            print(f"{name}: {skipped.msg}")
+    return written
+
+
+if __name__ == "__main__":
+    import sys
+
+    # `python tests/test_external_models.py FOLDER` writes the files the README's figures use.
+    for path in write_behavior_files(Path(sys.argv[1] if len(sys.argv) > 1 else "runs/external")):
+        print(path)
