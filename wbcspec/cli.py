@@ -262,6 +262,28 @@ def _print_warnings(compiled) -> None:
         _say_error(warning.format(str(compiled.path)))
 
 
+def _stack_table(compiled, summary) -> Table:
+    """A compiled stack's levels: priority, behaviors, dimension, rank and shadowing."""
+    table = Table("priority", "behaviors", "dim", "rank", "shadowed")
+    if supports := compiled.contacts:
+        # Each support holds its frame's position and orientation: 6 rows.
+        table.add_row("supports", ", ".join(supports), str(6 * len(supports)), "-", "-")
+    for row in summary:
+        table.add_row(
+            str(row.priority), ", ".join(row.behaviors), str(row.dim), str(row.rank), row.shadowed
+        )
+    return table
+
+
+def _print_phases(compiled) -> None:
+    """A sequence's phases: how each ends and its stack at the initial state."""
+    from wbcspec.sequence import describe_exits
+
+    for index, (name, summary) in enumerate(compiled.phase_summaries):
+        _say(f"phase {name}: {describe_exits(compiled.spec, index)}")
+        out.print(_stack_table(compiled, summary))
+
+
 @app.command()
 def check(
     files: Annotated[list[Path], typer.Argument(help="Behavior files to validate and compile.")],
@@ -284,19 +306,10 @@ def check(
             f"{path}: {spec.name} on {compiled.robot.name} ({spec.base}), "
             f"{spec.controller}, {spec.duration:g} s at {compiled.rate:.6g} Hz"
         )
-        table = Table("priority", "behaviors", "dim", "rank", "shadowed")
-        if supports := compiled.contacts:
-            # Each support holds its frame's position and orientation: 6 rows.
-            table.add_row("supports", ", ".join(supports), str(6 * len(supports)), "-", "-")
-        for row in compiled.summary:
-            table.add_row(
-                str(row.priority),
-                ", ".join(row.behaviors),
-                str(row.dim),
-                str(row.rank),
-                row.shadowed,
-            )
-        out.print(table)
+        if spec.phases:
+            _print_phases(compiled)
+        else:
+            out.print(_stack_table(compiled, compiled.summary))
         _print_warnings(compiled)
     if failed:
         raise typer.Exit(1)
@@ -493,6 +506,7 @@ def _simulate(compiled, controller: str, duration, recording, prefix: str, quiet
     )
     if recorder is not None:
         recorder.flush()
+        recorder.log_phases(result.metrics.get("phases", []))
     if progress is not None:
         progress.finish()
     return result
@@ -630,8 +644,18 @@ def _write_json(path: Path, payload: dict, overwrite: bool) -> None:
 
 
 def _report_run(metrics: dict) -> int:
-    """Exit code of a finished run: 1 when it diverged, 130 when Ctrl-C stopped it."""
+    """Exit code of a finished run: 1 when it diverged, 3 when a phase of its sequence timed
+    out, 130 when Ctrl-C stopped it."""
     code = 0
+    sequence = metrics.get("sequence")
+    if sequence is not None and sequence["outcome"] == "failed":
+        from wbcspec.sequence import SEQUENCE_FAILED_EXIT_CODE
+
+        _say_error(
+            f"error: {metrics['controller']}: the sequence failed: phase "
+            f"'{sequence['timed_out_phase']}' timed out"
+        )
+        code = SEQUENCE_FAILED_EXIT_CODE
     if metrics["diverged"]:
         _say_error(
             f"error: {metrics['controller']}: the simulation diverged at "
@@ -646,6 +670,13 @@ def _report_run(metrics: dict) -> int:
             _say_error("interrupted: the recording holds what was simulated")
             code = 130
     return code
+
+
+def _say_phases(metrics: dict) -> None:
+    from wbcspec.sequence import phase_line
+
+    if (line := phase_line(metrics)) is not None:
+        _say(line)
 
 
 def _check_run_options(duration: float | None, no_record: bool, output: Path | None) -> None:
@@ -735,6 +766,7 @@ def run(
         _say(_timing_line(name, result.metrics))
         if line := _limits_line(name, result.metrics):
             _say(line)
+        _say_phases(result.metrics)
     if plot is not None:
         _write_plot(plot, compiled, {name: result}, overwrite)
     if not quiet:

@@ -12,6 +12,7 @@ import numpy as np
 
 from wbcspec.controller import ControllerName, ControlOutput, PrioritizedController, Stack
 from wbcspec.joint_limits import LimitWatch
+from wbcspec.sequence import SequenceRun
 from wbcspec.simulator import Simulator
 from wbcspec.spec.compiler import CompiledBehavior, Push, support_bodies
 
@@ -87,6 +88,8 @@ def run_behavior(
         controller = compiled.build_controller(controller or compiled.spec.controller)
     controller_name = controller.controller
     stack = Stack(robot, controller)
+    # A sequence sets its tasks' schedules phase by phase (`wbcspec.sequence`).
+    sequence = SequenceRun(compiled, controller) if compiled.spec.phases else None
     simulator = Simulator(robot, substeps=compiled.substeps)
     simulator.reset(compiled.initial_q, compiled.initial_v)
     duration = compiled.duration if duration is None else duration
@@ -157,6 +160,8 @@ def run_behavior(
                 behavior.errors.append(
                     math.nan if evaluation is None else float(np.linalg.norm(evaluation.error))
                 )
+            if sequence is not None:
+                sequence.step(now, output, stack.state, simulator.data)
             if pushes:
                 _apply_pushes(simulator, pushes, now)
             if observer is not None:
@@ -172,6 +177,8 @@ def run_behavior(
             if progress is not None and (wall := wall_clock.perf_counter()) - last_report > 0.1:
                 last_report = wall
                 progress(simulator.time, wall - started)
+            if sequence is not None and sequence.finished:
+                break
     except KeyboardInterrupt:
         interrupted = True
     wall_time = wall_clock.perf_counter() - started
@@ -220,6 +227,9 @@ def run_behavior(
         }
     if pushes:
         metrics["pushes"] = [push.metrics(simulator.data) for push in pushes]
+    if sequence is not None:
+        reason = "diverged" if metrics["diverged"] else "interrupted" if interrupted else "duration"
+        metrics.update(sequence.metrics(simulated, reason))
     return RunResult(metrics, times, series, interrupted)
 
 

@@ -45,6 +45,7 @@ seconds). To record more per tick: a buffer in `__init__`, a copy in `log_step`,
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -624,6 +625,25 @@ class RunRecorder:
             )
         self._support_times, self._support_polygons = [], []
         self._com_points, self._capture_points = [], []
+
+    def log_phases(self, phases: Sequence[dict]) -> None:
+        """A sequence's phases as a text log at ``phases`` on the ``sim_time`` timeline: one
+        entry where each phase begins, and one where the last ends (the metrics' `phases`)."""
+        if not phases:
+            return
+        prefix = f"{self.prefix}: " if self.prefix else ""
+        times = [phase["start_s"] for phase in phases] + [phases[-1]["end_s"]]
+        texts = [f"{prefix}phase {phases[0]['name']} begins"]
+        texts += [
+            f"{prefix}phase {after['name']} begins ({before['name']} ended by {before['ended_by']})"
+            for before, after in itertools.pairwise(phases)
+        ]
+        texts.append(f"{prefix}phase {phases[-1]['name']} ended by {phases[-1]['ended_by']}")
+        self.stream.send_columns(
+            f"{self.root}/phases",
+            indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(times, dtype=float))],
+            columns=rr.TextLog.columns(text=texts, level=["INFO"] * len(texts)),
+        )
 
     def _send_batches(self, path: str, times: list[float], batches: list[np.ndarray], columns):
         lengths = np.array([len(batch) for batch in batches], dtype=np.int64)

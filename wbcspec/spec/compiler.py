@@ -26,6 +26,7 @@ from wbcspec.controller import (
 )
 from wbcspec.errors import Diagnostic, Severity, SpecError, in_file_order, unknown_name_message
 from wbcspec.robot import ObstacleGeometry, Robot, RobotError, load_robot
+from wbcspec.spec.phases import resolve as resolve_phases
 from wbcspec.spec.schema import BehaviorFile, load_behavior_spec, posture_value_problems
 from wbcspec.spec.yaml_source import YamlDocument
 from wbcspec.state import RobotState
@@ -130,6 +131,8 @@ class CompiledBehavior:
     document: YamlDocument
     summary: list[LevelSummary] = field(default_factory=list)
     warnings: list[Diagnostic] = field(default_factory=list)
+    # A sequence: per phase its name and its compiled stack at the initial state.
+    phase_summaries: list[tuple[str, list[LevelSummary]]] = field(default_factory=list)
 
     @property
     def name(self) -> str:
@@ -198,13 +201,19 @@ class _Context:
     document: YamlDocument
     index: int
     errors: list[Diagnostic]
+    # Where the behavior is written when not at ``behaviors.<index>`` (a phase's version).
+    prefix: tuple | None = None
+
+    @property
+    def where(self) -> tuple:
+        return self.prefix if self.prefix is not None else ("behaviors", self.index)
 
     def error(self, loc: tuple, message: str) -> None:
-        self.errors.append(_error(self.document, ("behaviors", self.index, *loc), message))
+        self.errors.append(_error(self.document, (*self.where, *loc), message))
 
     def known_name(self, loc: tuple, kind: str, name: str, choices: Sequence[str]) -> bool:
         """`_known_name` at the node ``loc`` below the behavior."""
-        where = ("behaviors", self.index, *loc)
+        where = (*self.where, *loc)
         return _known_name(self.errors, self.document, where, kind, name, choices)
 
 
@@ -537,11 +546,43 @@ def _build_stack(
 ) -> tuple[list[Level], list[Task]]:
     errors: list[Diagnostic] = []
     by_priority: dict[int, list[Task]] = {}
-    for index, behavior in enumerate(spec.behaviors):
-        context = _Context(robot, document, index, errors)
+    # Every version of every behavior of a sequence (just `behaviors` without phases).
+    failed: set[str] = set()
+    resolved = resolve_phases(spec)
+    # A version no phase has (a behavior the first phase changes at once) is checked, not run.
+    used = {version.task_name for stack in resolved.stacks for version in stack.values()}
+    if spec.phases:
+        from wbcspec.sequence import slot_names
+
+        slots = slot_names(resolved)
+        slot_versions: dict[str, dict[str, Task]] = {}
+    for index, version in enumerate(resolved.versions):
+        behavior = version.behavior
+        if behavior.name in failed:
+            continue  # a later version of a behavior already refused, with the same problem
+        context = _Context(robot, document, index, errors, version.loc)
         task = TASK_BUILDERS[behavior.type](behavior, context)
-        if task is not None:
-            by_priority.setdefault(behavior.priority, []).append(task)
+        if task is None:
+            failed.add(behavior.name)
+            continue
+        task.name = version.task_name
+        if spec.phases and version.task_name not in used:
+            continue
+        if spec.phases:
+            slot_versions.setdefault(slots[version.task_name], {})[version.task_name] = task
+            continue
+        by_priority.setdefault(behavior.priority, []).append(task)
+    if spec.phases:
+        from wbcspec.sequence import BehaviorSlot
+
+        for name, versions in slot_versions.items():
+            slot = BehaviorSlot(name, versions)
+            priority = next(
+                version.behavior.priority
+                for version in resolved.versions
+                if version.task_name in versions
+            )
+            by_priority.setdefault(priority, []).append(slot)
     supports = _build_supports(spec, robot, document, errors)
     if errors:
         raise SpecError(str(path), errors)
@@ -882,6 +923,11 @@ def compile_behavior(path: Path | str) -> CompiledBehavior:
         )
     except ValueError as error:
         raise SpecError(str(path), [Diagnostic(None, "base", str(error), "error")]) from None
+    if spec.phases:
+        from wbcspec.sequence import check_sequence
+
+        check_sequence(compiled, controller)
+        return compiled
     compiled.summary, shadow_warnings = _summarize(controller, compiled)
     compiled.warnings.extend(shadow_warnings)
     return compiled
@@ -902,9 +948,18 @@ def _own_rank(jacobian: np.ndarray, whitening: np.ndarray, threshold: float) -> 
 
 
 def _summarize(
-    controller: PrioritizedController, compiled: CompiledBehavior
+    controller: PrioritizedController,
+    compiled: CompiledBehavior,
+    locations: dict[str, tuple] | None = None,
+    phase: str | None = None,
 ) -> tuple[list[LevelSummary], list[Diagnostic]]:
-    """Ranks of every level at the initial state; warn about fully shadowed levels."""
+    """Ranks of every level at the initial state; warn about fully shadowed levels.
+
+    Args:
+        locations: per task name, where its behavior is written (default: its index in
+            `behaviors`).
+        phase: the phase whose stack the controller holds, named in the warnings.
+    """
     state = RobotState(compiled.robot)
     state.update(compiled.initial_q, compiled.initial_v, 0.0)
     # Evaluate every behavior as if it had started, so levels entering later are analysed too.
@@ -914,7 +969,10 @@ def _summarize(
     output = controller.compute(state)
     diagnostics = output.levels[len(output.levels) - len(controller.levels) :]
     summary, warnings = [], []
-    first_index = {behavior.name: i for i, behavior in enumerate(compiled.spec.behaviors)}
+    if locations is None:
+        locations = {
+            behavior.name: ("behaviors", i) for i, behavior in enumerate(compiled.spec.behaviors)
+        }
     evaluations = output.evaluations
     for level, diagnostic in zip(controller.levels, diagnostics, strict=True):
         jacobian = np.vstack([evaluations[task.name].jacobian for task in level.tasks])
@@ -939,12 +997,12 @@ def _summarize(
             LevelSummary(level.priority, level.names, level.dim, diagnostic.rank, shadowed)
         )
         if shadowed == "fully":
-            index = first_index[level.names[0]]
             warnings.append(
                 _error(
                     compiled.document,
-                    ("behaviors", index, "priority"),
-                    f"priority {level.priority} ({', '.join(level.names)}) is fully shadowed by "
+                    (*locations[level.names[0]], "priority"),
+                    ("" if phase is None else f"in phase '{phase}': ")
+                    + f"priority {level.priority} ({', '.join(level.names)}) is fully shadowed by "
                     f"higher levels at the initial state: rank 0 of {diagnostic.dim} "
                     f"(smallest normalized singular value {diagnostic.min_singular_value:.1e})",
                     "warning",

@@ -1073,6 +1073,10 @@ Behavior = Annotated[
 """Any behavior; the model is chosen by the ``type`` field."""
 
 
+# Phases are built of the behavior models above; `wbcspec.spec.phases` holds them and their checks.
+from wbcspec.spec.phases import Phase, sequence_problems  # noqa: E402
+
+
 class BehaviorFile(_Model):
     """A whole-body controller specification: a robot, a scenario and prioritized behaviors."""
 
@@ -1111,6 +1115,11 @@ class BehaviorFile(_Model):
     behaviors: list[Behavior] = Field(
         min_length=1, description="The behaviors, in any order (priority decides)."
     )
+    phases: list[Phase] = Field(
+        default=[],
+        description="A sequence: named phases, each changing the stack of the one listed before "
+        "it (the first changes 'behaviors') and ending on a condition.",
+    )
 
     @field_validator("behaviors")
     @classmethod
@@ -1143,7 +1152,7 @@ class BehaviorFile(_Model):
                 for position, name in enumerate(behavior.obstacles)
                 if name not in obstacle_names
             ]
-        return problems
+        return problems + sequence_problems(self)
 
 
 # --------------------------------------------------------------------------------------------
