@@ -592,3 +592,219 @@ def test_an_invalid_rate_lists_the_valid_ones(tmp_path, extra, needle, message) 
     line = next(number for number, text in enumerate(lines, 1) if needle in text)
     assert len(errors) == 1
     assert errors[0].startswith(f"{at(path, lines, line, needle)}: {message}")
+
+
+# --- the start state, reach and absurd values (checks that need the robot's geometry) ---------
+
+
+def warnings_of(result: CompiledBehavior) -> list[str]:
+    return [str(warning) for warning in result.warnings]
+
+
+def test_a_target_out_of_the_arms_reach_warns_at_the_target(tmp_path) -> None:
+    behaviors = (
+        "  - {name: far, type: position, frame: left_hand, priority: 0,\n"
+        "     target: {value: [1.5, 0.2, 1.0]}}\n"
+        "  - {name: near, type: position, frame: right_hand, priority: 1,\n"
+        "     target: {offset: [0.1, 0.0, 0.0]}}\n"
+    )
+    path, lines = write(tmp_path, behaviors)
+    (warning,) = warnings_of(compile_behavior(path))
+    match = re.fullmatch(
+        rf"{re.escape(at(path, lines, 5, '[1.5'))}: behaviors\.0\.target\.value: warning: target "
+        r"out of reach: (?P<distance>[0-9.]+) m from waist_yaw, but the chain from waist_yaw to "
+        r"'left_hand' is (?P<reach>[0-9.]+) m long \(the sum of its links\); the behavior will "
+        r"stop at the boundary",
+        warning,
+    )
+    assert match, warning
+    # The chain from the waist to the hand is about a metre, the target 1.5 m from the waist.
+    assert 0.8 < float(match["reach"]) < 1.2 < 1.4 < float(match["distance"]) < 1.6
+
+
+def test_reach_bounds_every_pose_the_chain_takes() -> None:
+    """The reach is an upper bound: random joint angles never carry the hand beyond it."""
+    from wbcspec.spec.checks import _reaches, _start_data
+
+    compiled = compile_behavior(
+        Path(__file__).resolve().parents[2] / "behaviors/paper/multitask.yaml"
+    )
+    robot = compiled.robot
+    rng = np.random.default_rng(3)
+    hand = robot.mj_body_id("left_hand_link")
+    data = _start_data(robot, compiled.initial_q, compiled.initial_v)
+    (reach,) = _reaches(robot, data, [], hand, data.xpos[hand])
+    distances = []
+    for _ in range(200):
+        q = compiled.initial_q.copy()
+        for joint in robot.joints:
+            q[joint.q_index] = rng.uniform(joint.lower, joint.upper)
+        moved = _start_data(robot, q, compiled.initial_v)
+        distances.append(np.linalg.norm(moved.xpos[hand] - reach.centre))
+    assert max(distances) <= reach.radius
+    assert max(distances) > 0.6 * reach.radius  # and not a loose one
+
+
+def test_a_standing_robot_reaches_from_its_feet(tmp_path) -> None:
+    behaviors = (
+        "  - {name: high, type: position, frame: left_hand, priority: 0,\n"
+        "     target: {value: [0.3, 0.2, 2.9]}}\n"
+        "  - {name: low, type: position, frame: right_hand, axes: z, priority: 0,\n"
+        "     target: {value: [0.1]}}\n"
+    )
+    (warning,) = warnings_of(compiled(tmp_path, behaviors, "base: floating\n"))
+    assert "behaviors.0.target.value: warning: target out of reach" in warning
+    assert "from left_foot, but the chain from left_foot to 'left_hand'" in warning
+
+
+def test_a_joint_at_its_limit_at_the_start_warns(tmp_path) -> None:
+    path, lines = write(
+        tmp_path,
+        "  - {name: p, type: posture, priority: 0}\n",
+        "initial:\n  joints: {left_elbow: 0.05}\n",
+    )
+    (warning,) = warnings_of(compile_behavior(path))
+    assert warning == (
+        f"{at(path, lines, 4, '0.05')}: initial.joints.left_elbow: warning: joint 'left_elbow' "
+        "starts at its upper limit (0.05, range [-2.6, 0.05]): MuJoCo's limit constraint acts "
+        "from the first step, a force no behavior knows of"
+    )
+
+
+def test_interpenetrating_bodies_at_the_start_are_listed_with_their_depth(tmp_path) -> None:
+    result = compiled(
+        tmp_path,
+        "  - {name: p, type: posture, priority: 0}\n",
+        "initial:\n  joints: {left_shoulder_roll: -0.3, left_elbow: 0.0}\n",
+    )
+    (warning,) = warnings_of(result)
+    assert ": initial: warning: robot bodies interpenetrate at the start: " in warning
+    pairs = dict(re.findall(r"(\w+/\w+) ([0-9.]+) mm", warning))
+    assert "left_forearm_link/left_thigh_link" in pairs
+    assert all(float(depth) > 1.0 for depth in pairs.values())
+    # The humanoid's bodies do not collide with each other: they pass through.
+    assert "(they collide)" not in warning
+
+
+def test_a_robot_started_under_the_floor_is_refused_at_its_position(tmp_path) -> None:
+    path, lines, errors = refused(
+        tmp_path,
+        "  - {name: p, type: posture, priority: 0}\n",
+        "base: floating\ninitial: {base_position: [0, 0, -5]}\n",
+    )
+    (error,) = errors
+    assert error.startswith(f"{at(path, lines, 4, '[0, 0, -5]')}: initial.base_position: ")
+    assert re.search(r"the robot starts 5\.\d+ m inside 'floor'", error)
+
+
+def test_gains_that_make_the_sampled_loop_diverge_are_refused(tmp_path) -> None:
+    from wbcspec.spec.compiler import sampled_loop_unstable
+
+    # Critically damped, the held command diverges from ω T = 1; undamped, it grows slowly at
+    # any rate, by more than 1 % a period from ω T = 0.2.
+    period = 1e-3
+    assert not sampled_loop_unstable((0.99 / period) ** 2, 2 * 0.99 / period, period)
+    assert sampled_loop_unstable((1.05 / period) ** 2, 2 * 1.05 / period, period)
+    assert not sampled_loop_unstable((0.1 / period) ** 2, 0.0, period)
+    assert sampled_loop_unstable((0.3 / period) ** 2, 0.0, period)
+    path, lines, errors = refused(
+        tmp_path,
+        "  - {name: p, type: posture, priority: 0, gains: {frequency: 20}}\n",
+        "rate: 50\n",
+    )
+    (error,) = errors
+    assert error.startswith(
+        f"{at(path, lines, 5, '{frequency')}: behaviors.0.gains: gains unstable at the 50 Hz "
+        "control rate: K_p dt² = 6.32 and K_d dt = 5.03"
+    )
+
+
+@pytest.mark.parametrize(
+    ("extra", "behavior", "needle", "field"),
+    [
+        ("", "target: {value: [1e308, 0, 0]}", "1e308", "behaviors.0.target.value.0"),
+        (
+            "",
+            "gains: {frequency: 2, damping_ratio: 1e308}",
+            "1e308",
+            "behaviors.0.gains.damping_ratio",
+        ),
+        (
+            "",
+            "target: {sine: {amplitude: [0.1, 0, 0], frequency: 1e9}}",
+            "1e9",
+            "behaviors.0.target.sine.frequency",
+        ),
+        ("", "point: [0, 0, 1e6]", "1e6", "behaviors.0.point.2"),
+        (
+            "base: floating\npushes:\n  - {body: torso_link, force: [1e12, 0, 0], start: 0, duration: 0.1}\n",
+            "",
+            "1e12",
+            "pushes.0.force.0",
+        ),
+        (
+            "base: floating\npushes:\n  - {body: torso_link, force: [10, 0, 0], start: 0, duration: 0.1, point: [1e9, 0, 0]}\n",
+            "",
+            "1e9",
+            "pushes.0.point.0",
+        ),
+        (
+            "base: floating\ninitial: {base_position: [0, 0, 1e308]}\n",
+            "",
+            "1e308",
+            "initial.base_position.2",
+        ),
+    ],
+)
+def test_absurd_magnitudes_are_refused_at_their_number(tmp_path, extra, behavior, needle, field):
+    hand = (
+        "{name: h, type: position, frame: left_hand, priority: 0"
+        + (f", {behavior}" if behavior else "")
+        + "}"
+    )
+    path, lines, errors = refused(tmp_path, f"  - {hand}\n", extra)
+    line = next(number for number, text in enumerate(lines, 1) if needle in text)
+    (error,) = errors
+    assert error.startswith(f"{at(path, lines, line, needle)}: {field}: must be <= "), error
+
+
+# --- contacts ---------------------------------------------------------------------------------
+
+
+def test_no_contacts_on_a_floating_base_is_refused_at_the_key(tmp_path) -> None:
+    path, lines, errors = refused(
+        tmp_path, "  - {name: p, type: posture, priority: 0}\n", "base: floating\ncontacts: []\n"
+    )
+    (error,) = errors
+    assert error.startswith(
+        f"{at(path, lines, 4, '[]')}: contacts: a floating base needs at least one support: "
+        "list the frames in flat contact with the floor (sites: pelvis, chest,"
+    )
+    assert "; bodies: pelvis_link, torso_link," in error
+
+
+def test_default_contacts_missing_from_the_robot_are_reported_at_the_base(tmp_path) -> None:
+    model = Path(__file__).resolve().parents[1] / "models" / "tree.xml"
+    path, lines, errors = refused(
+        tmp_path, "  - {name: p, type: posture, priority: 0}\n", f"robot: {model}\nbase: floating\n"
+    )
+    (error,) = errors
+    assert error == (
+        f"{at(path, lines, 4, 'floating')}: base: a floating base stands on the default contacts "
+        "left_foot, right_foot, but tree has no frame 'left_foot': list the frames its feet stand "
+        "on under 'contacts' (sites: base_site, tip, thumb_tip, foot; bodies: base_link, "
+        "arm_link, forearm_link, slider_link, thumb_link, leg_link)"
+    )
+
+
+def test_an_unknown_contact_lists_sites_apart_from_bodies(tmp_path) -> None:
+    path, lines, errors = refused(
+        tmp_path, "  - {name: p, type: posture, priority: 0}\n", "base: floating\ncontacts: [zzz]\n"
+    )
+    (error,) = errors
+    assert error.startswith(
+        f"{at(path, lines, 4, 'zzz')}: contacts.0: unknown frame 'zzz' (sites: "
+    )
+    sites, bodies = error.split("(sites: ")[1].split("; bodies: ")
+    assert "left_foot" in sites and "left_foot_link" not in sites
+    assert "left_foot_link" in bodies

@@ -24,8 +24,18 @@ from wbcspec.controller import (
     Level,
     PrioritizedController,
 )
-from wbcspec.errors import Diagnostic, Severity, SpecError, in_file_order, unknown_name_message
+from wbcspec.errors import (
+    Diagnostic,
+    Severity,
+    SpecError,
+    format_name_list,
+    in_file_order,
+    nearest_names,
+    quoted,
+    unknown_name_message,
+)
 from wbcspec.robot import ObstacleGeometry, Robot, RobotError, load_robot
+from wbcspec.spec.checks import start_problems
 from wbcspec.spec.phases import resolve as resolve_phases
 from wbcspec.spec.schema import BehaviorFile, load_behavior_spec, posture_value_problems
 from wbcspec.spec.yaml_source import YamlDocument
@@ -56,6 +66,8 @@ PUSH_TIME_TOLERANCE = 1e-9
 # coarse staircase); by default the fastest of whole simulator steps not above DEFAULT_MAX_RATE.
 MIN_RATE = 50.0
 DEFAULT_MAX_RATE = 1000.0
+# A level's sampled loop whose error grows by more than this fraction a period is refused.
+MAX_GROWTH_PER_PERIOD = 0.01
 # A written rate this close (relative) to a whole-step rate is that rate (333.33 Hz for 3 ms).
 RATE_TOLERANCE = 1e-4
 
@@ -608,11 +620,40 @@ def _build_supports(
             )
         return []
     names = _contact_names(spec)
+    if not names:
+        errors.append(
+            _error(
+                document,
+                ("contacts",),
+                "a floating base needs at least one support: list the frames in flat contact "
+                f"with the floor ({_frame_kinds(robot)})",
+            )
+        )
+    missing_defaults = [name for name in names if name not in robot.frame_names]
+    if spec.contacts is None and missing_defaults:
+        # No `contacts` key: the defaults are the file's only in spirit, say so where it is.
+        errors.append(
+            _error(
+                document,
+                ("base",),
+                f"a floating base stands on the default contacts {', '.join(DEFAULT_CONTACTS)}, "
+                f"but {robot.name} has no frame {quoted(missing_defaults[0])}: list the frames "
+                f"its feet stand on under 'contacts' ({_frame_kinds(robot)})",
+            )
+        )
+        return []
     supports = []
     for position, name in enumerate(names):
-        if not _known_name(
-            errors, document, ("contacts", position), "frame", name, robot.frame_names
-        ):
+        if name not in robot.frame_names:
+            hint = nearest_names(name, robot.frame_names)
+            words = f"did you mean {' or '.join(map(quoted, hint))}?" if hint else ""
+            errors.append(
+                _error(
+                    document,
+                    ("contacts", position),
+                    f"unknown frame {quoted(name)} ({words or _frame_kinds(robot)})",
+                )
+            )
             continue
         frame_id = robot.frame_id(name)
         supports.append(
@@ -625,6 +666,12 @@ def _build_supports(
             )
         )
     return supports
+
+
+def _frame_kinds(robot: Robot) -> str:
+    """The robot's frames by kind, for a message: its sites, then its bodies."""
+    sites = format_name_list(robot.site_names) or "none"
+    return f"sites: {sites}; bodies: {format_name_list(robot.body_names)}"
 
 
 def _colliding_geoms(model, body: int) -> list[int]:
@@ -776,7 +823,18 @@ def _check_gains(spec: BehaviorFile, rate: float, document: YamlDocument) -> lis
             continue
         stiffness, damping = behavior.gains.stiffness_damping()
         frequency = math.sqrt(stiffness) / (2.0 * math.pi)
-        if frequency > limit or damping > damping_limit:
+        if sampled_loop_unstable(stiffness, damping, 1.0 / rate):
+            warnings.append(
+                _error(
+                    document,
+                    ("behaviors", index, "gains"),
+                    f"gains unstable at the {rate:g} Hz control rate: K_p dt² = "
+                    f"{stiffness / rate**2:.3g} and K_d dt = {damping / rate:.3g} make the "
+                    "level's loop, sampled once a period, diverge (keep the frequency below "
+                    f"{limit:.0f} Hz and the damping below {damping_limit:.0f} 1/s)",
+                )
+            )
+        elif frequency > limit or damping > damping_limit:
             warnings.append(
                 _error(
                     document,
@@ -788,6 +846,22 @@ def _check_gains(spec: BehaviorFile, rate: float, document: YamlDocument) -> lis
                 )
             )
     return warnings
+
+
+def sampled_loop_unstable(stiffness: float, damping: float, period: float) -> bool:
+    """Whether a unit-mass level with these gains diverges when its command is held over each
+    control period (the acceleration a = −K_p e − K_d ė is computed once a period).
+
+    Over a period T the held acceleration moves (e, ė) by the matrix
+    [[1 − K_p T²/2, T − K_d T²/2], [−K_p T, 1 − K_d T]]; the loop diverges when an eigenvalue
+    leaves the unit circle. Holding the command adds a lag that an undamped loop turns into a
+    slow growth at any rate, so the loop counts as diverging when its error grows by more than
+    `MAX_GROWTH_PER_PERIOD` a period: critically damped from ω T = 1.004, undamped from
+    ω T = 0.2.
+    """
+    kp, kd = stiffness * period**2, damping * period
+    step = np.array([[1.0 - kp / 2.0, 1.0 - kd / 2.0], [-kp, 1.0 - kd]])
+    return bool(np.max(np.abs(np.linalg.eigvals(step))) > 1.0 + MAX_GROWTH_PER_PERIOD)
 
 
 def allowed_rates(timestep: float) -> list[float]:
@@ -911,8 +985,13 @@ def compile_behavior(path: Path | str) -> CompiledBehavior:
         substeps=substeps,
         pushes=pushes,
         document=document,
-        warnings=_check_gains(spec, rate, document),
     )
+    gain_problems = _check_gains(spec, rate, document)
+    start = start_problems(compiled, document, compiled.contacts)
+    refused = [problem for problem in gain_problems + start if problem.severity == "error"]
+    if refused:
+        raise SpecError(str(path), in_file_order(refused))
+    compiled.warnings = [problem for problem in gain_problems + start if problem not in refused]
     try:
         controller = PrioritizedController(
             robot,
@@ -922,7 +1001,7 @@ def compile_behavior(path: Path | str) -> CompiledBehavior:
             settings=support_settings(robot, supports),
         )
     except ValueError as error:
-        raise SpecError(str(path), [Diagnostic(None, "base", str(error), "error")]) from None
+        raise SpecError(str(path), [_error(document, ("base",), str(error))]) from None
     if spec.phases:
         from wbcspec.sequence import check_sequence
 

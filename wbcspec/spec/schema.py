@@ -227,8 +227,27 @@ def _number_or_list(value: Any) -> str | None:
 Name = Annotated[str, Field(min_length=1)]
 NonNegative = Annotated[FiniteFloat, Field(ge=0)]
 Positive = Annotated[FiniteFloat, Field(gt=0)]
-Vec3 = Annotated[list[FiniteFloat], Field(min_length=3, max_length=3)]
-Vector = Annotated[list[FiniteFloat], Field(min_length=1)]
+# Physically sane magnitudes. A number far beyond them (1e308) would make a gain, a target or a
+# force non-finite in the controller or the simulator, so the file is refused at that number.
+MAX_MAGNITUDE = 1e3
+"""[m or rad] positions, targets, offsets and angles (a kilometre, 160 turns)."""
+MAX_BODY_OFFSET = 10.0
+"""[m] a point given in a robot frame (humanoid bodies are well under a metre)."""
+MAX_PUSH_FORCE = 1e4
+"""[N] per component of a push: about ten times a heavy humanoid's weight."""
+MAX_FREQUENCY = 200.0
+"""[Hz] of a sine target, like the gains' natural frequency."""
+Bounded = Annotated[FiniteFloat, Field(ge=-MAX_MAGNITUDE, le=MAX_MAGNITUDE)]
+Vec3 = Annotated[list[Bounded], Field(min_length=3, max_length=3)]
+BodyOffset = Annotated[
+    list[Annotated[FiniteFloat, Field(ge=-MAX_BODY_OFFSET, le=MAX_BODY_OFFSET)]],
+    Field(min_length=3, max_length=3),
+]
+Force = Annotated[
+    list[Annotated[FiniteFloat, Field(ge=-MAX_PUSH_FORCE, le=MAX_PUSH_FORCE)]],
+    Field(min_length=3, max_length=3),
+]
+Vector = Annotated[list[Bounded], Field(min_length=1)]
 Quaternion = Annotated[
     list[FiniteFloat],
     Field(min_length=4, max_length=4),
@@ -237,15 +256,16 @@ Quaternion = Annotated[
 Rgba = Annotated[list[Annotated[FiniteFloat, Field(ge=0, le=1)]], Field(min_length=4, max_length=4)]
 Axes = Literal["x", "y", "z", "xy", "xz", "yz", "xyz"]
 
+SineFrequency = Annotated[FiniteFloat, Field(gt=0, le=MAX_FREQUENCY)]
 JointValues = _tagged_union(
-    {"list": Vector, "mapping": dict[str, FiniteFloat]},
+    {"list": Vector, "mapping": dict[str, Bounded]},
     lambda value: (
         "list" if isinstance(value, list) else "mapping" if isinstance(value, dict) else None
     ),
     expected="a list of numbers (one per joint) or a mapping of joint name to number",
 )
 Frequencies = _tagged_union(
-    {"number": Positive, "list": Annotated[list[Positive], Field(min_length=1)]},
+    {"number": SineFrequency, "list": Annotated[list[SineFrequency], Field(min_length=1)]},
     _number_or_list,
     expected="a positive number or a list of positive numbers [Hz]",
 )
@@ -303,7 +323,7 @@ class Initial(_Model):
         description="Name of a keyframe of the robot model to start from (applied before "
         "'joints').",
     )
-    joints: dict[str, FiniteFloat] = Field(
+    joints: dict[str, Bounded] = Field(
         default_factory=dict,
         description="Initial joint values: MuJoCo joint name -> value [rad] (or [m] for slide "
         "joints). Overrides the keyframe.",
@@ -331,7 +351,7 @@ class Obstacle(_Model):
     name: Name = Field(description="Unique name, referred to by 'obstacle' behaviors.")
     shape: Literal["sphere", "box", "capsule"] = Field(description="Geometric shape.")
     position: Vec3 = Field(description="Center [x, y, z] in world [m].")
-    size: list[Positive] = Field(
+    size: list[Annotated[FiniteFloat, Field(gt=0, le=100)]] = Field(
         min_length=1,
         max_length=3,
         description="Sizes [m]: sphere [radius]; box [hx, hy, hz] half sizes; capsule "
@@ -364,10 +384,10 @@ class Push(_Model):
     """An external force applied to a robot body for a while (a disturbance)."""
 
     body: Name = Field(description="Name of the robot body that is pushed.")
-    force: Vec3 = Field(description="Force [fx, fy, fz] in world axes [N].")
+    force: Force = Field(description="Force [fx, fy, fz] in world axes [N].")
     start: NonNegative = Field(description="Time at which the push starts [s].")
     duration: Positive = Field(description="How long the push lasts [s].")
-    point: Vec3 = Field(
+    point: BodyOffset = Field(
         default=[0.0, 0.0, 0.0],
         description="Point of application as an offset in the body frame [m].",
     )
@@ -406,7 +426,7 @@ class FrequencyGains(Gains):
     form: ClassVar[str] = "frequency"
     frequency: FiniteFloat = Field(gt=0, le=200, description="Natural frequency f [Hz].")
     damping_ratio: FiniteFloat = Field(
-        default=1.0, ge=0, description="Damping ratio zeta (1 is critical damping)."
+        default=1.0, ge=0, le=100, description="Damping ratio zeta (1 is critical damping)."
     )
 
     def stiffness_damping(self) -> tuple[float, float]:
@@ -770,7 +790,7 @@ class PositionBehavior(BehaviorBase):
 
     type: Literal["position"] = Field(description="Kind of behavior.")
     frame: Name = Field(description="Name of a robot site or body.")
-    point: Vec3 = Field(
+    point: BodyOffset = Field(
         default=[0.0, 0.0, 0.0], description="The controlled point, as an offset in the frame [m]."
     )
     axes: Axes = Field(default="xyz", description="World axes that are controlled.")
@@ -815,7 +835,7 @@ class PoseBehavior(BehaviorBase):
 
     type: Literal["pose"] = Field(description="Kind of behavior.")
     frame: Name = Field(description="Name of a robot site or body.")
-    point: Vec3 = Field(
+    point: BodyOffset = Field(
         default=[0.0, 0.0, 0.0], description="The controlled point, as an offset in the frame [m]."
     )
     target: VectorTarget = Field(
@@ -909,7 +929,7 @@ class JointLimitsBehavior(BehaviorBase):
     joints: JointSelection = Field(
         default="all", description="Guarded joints: 'all' or a list of MuJoCo joint names."
     )
-    margin: Positive = Field(
+    margin: Annotated[FiniteFloat, Field(gt=0, le=10)] = Field(
         default=0.15, description="Distance from a limit at which the behavior acts [rad]."
     )
     gains: AnyGains = Field(
@@ -933,7 +953,9 @@ class ObstacleBehavior(BehaviorBase):
     obstacles: list[Name] = Field(
         min_length=1, description="Names of obstacles defined under 'obstacles'."
     )
-    threshold: Positive = Field(description="Distance below which the behavior acts [m].")
+    threshold: Annotated[FiniteFloat, Field(gt=0, le=10)] = Field(
+        description="Distance below which the behavior acts [m]."
+    )
     gains: AnyGains = Field(
         default=_BARRIER_GAINS,
         description="Barrier gains: {stiffness, damping} or {frequency, damping_ratio} "
@@ -981,7 +1003,7 @@ class LookAtBehavior(BehaviorBase):
         description="What to point at: a point [x, y, z] in world [m], or the name of a robot "
         "site or body (its origin, or 'at_point' on it)."
     )
-    at_point: Vec3 = Field(
+    at_point: BodyOffset = Field(
         default=[0.0, 0.0, 0.0],
         description="With 'at' a frame: the point looked at, as an offset in that frame [m].",
     )
@@ -1005,11 +1027,11 @@ class DistanceBehavior(BehaviorBase):
 
     type: Literal["distance"] = Field(description="Kind of behavior.")
     frame: Name = Field(description="Name of the first robot site or body.")
-    point: Vec3 = Field(
+    point: BodyOffset = Field(
         default=[0.0, 0.0, 0.0], description="The point on the first frame, as an offset [m]."
     )
     to: Name = Field(description="Name of the second robot site or body.")
-    to_point: Vec3 = Field(
+    to_point: BodyOffset = Field(
         default=[0.0, 0.0, 0.0], description="The point on the second frame, as an offset [m]."
     )
     target: VectorTarget = Field(
