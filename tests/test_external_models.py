@@ -264,6 +264,40 @@ def test_the_urdf_humanoid_stands_five_seconds(tmp_path: Path) -> None:
     assert metrics["duration_s"] == pytest.approx(5.0)
 
 
+ROBOTS_FOLDER = "cmeel.prefix/share/example-robot-data/robots/"
+# More URDFs of example-robot-data: loaded, or refused in one line that says why.
+OTHER_URDFS = {
+    # Meshes with no enclosed volume: the URDF's inertias are used, so they compile.
+    "alex_description/urdf/alex_nub_hands.urdf": None,
+    "talos_data/robots/talos_reduced.urdf": "'arm_left_1_joint', 'arm_left_2_joint'",
+    "panda_description/urdf/panda.urdf": "joint #0 ('panda_finger_joint2' and 'panda_finger_joint1')",
+    "baxter_description/urdf/baxter.urdf": "meshes MuJoCo cannot read",
+}
+
+
+@pytest.mark.parametrize("relative_path", sorted(OTHER_URDFS))
+def test_other_urdfs_load_or_say_why_not(relative_path: str) -> None:
+    model = ExternalModel(
+        package="example-robot-data",
+        relative_path=ROBOTS_FOLDER + relative_path,
+        rate=500.0,
+        hand=("", (0.0, 0.0, 0.0)),
+        contacts=("", ""),
+        base_position=(0.0, 0.0, 0.0),
+        joint_names=(),
+        data_package=True,
+    )
+    result = wbc("inspect", model.path(), "--base", "floating")
+    expected = OTHER_URDFS[relative_path]
+    if expected is None:
+        assert result.exit_code == 0, result.output
+        return
+    assert result.exit_code == 1
+    lines = [line for line in result.output.splitlines() if line.strip()]
+    assert len(lines) == 1 and "Traceback" not in result.output, result.output
+    assert expected in lines[0], lines[0]
+
+
 def write_behavior_files(folder: Path) -> list[Path]:
     """The behavior files of these tests, for the installed models, into ``folder``."""
     folder.mkdir(parents=True, exist_ok=True)

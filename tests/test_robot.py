@@ -689,3 +689,54 @@ def test_urdf_friction_is_refused_with_the_rest(tmp_path):
     with pytest.raises(RobotError) as error:
         load_robot(path, "floating")
     assert_one_line_robot_error(error, "'left_knee', 'right_knee' (remove frictionloss")
+
+
+def test_urdf_mass_is_the_inertials_alone(tmp_path):
+    """A link without <inertial> weighs nothing whatever its geometry (URDF's rule; MuJoCo
+    would give it the mass of its box)."""
+    (tmp_path / "cube.obj").write_text(_CUBE_OBJ)
+    text = _mesh_urdf("cube.obj").replace(
+        "</robot>",
+        """<link name="bumper"><collision><geometry><box size="0.2 0.2 0.2"/></geometry>
+    </collision></link>
+  <joint name="bumper_joint" type="fixed"><parent link="base"/><child link="bumper"/>
+    <origin xyz="0 0 -0.2"/></joint>
+</robot>""",
+    )
+    path = tmp_path / "bumped.urdf"
+    path.write_text(text)
+    robot = load_robot(path, "floating")
+    m = robot.mj_model
+    assert m.body("bumper").mass == 0.0
+    assert m.body_subtreemass[0] == pytest.approx(2.0)  # base and arm, 1 kg each
+
+
+def test_urdf_meshes_mujoco_cannot_read_are_listed(tmp_path):
+    for name in ("a.dae", "b.DAE"):
+        (tmp_path / name).write_text("<COLLADA/>")
+    text = _mesh_urdf("a.dae")
+    text = text.replace(
+        '<origin xyz="0 0 0.2"/><geometry><mesh filename="a.dae"/>',
+        '<origin xyz="0 0 0.2"/><geometry><mesh filename="b.DAE"/>',
+    )
+    path = tmp_path / "collada.urdf"
+    path.write_text(text)
+    with pytest.raises(RobotError) as error:
+        load_robot(path, "fixed")
+    assert_one_line_robot_error(error, "a.dae")
+    assert "b.DAE" in str(error.value) and "STL or OBJ" in str(error.value)
+
+
+def test_an_unnamed_equality_is_told_by_what_it_ties(tmp_path):
+    """A URDF <mimic> becomes an unnamed joint equality in MuJoCo."""
+    path = tmp_path / "mimic.urdf"
+    path.write_text(
+        BIPED.read_text().replace(
+            '<limit lower="0.0" upper="2.2" effort="100" velocity="10"/>\n  </joint>\n  <link name="left_foot">',
+            '<limit lower="0.0" upper="2.2" effort="100" velocity="10"/>\n'
+            '    <mimic joint="left_hip" multiplier="-1"/>\n  </joint>\n  <link name="left_foot">',
+        )
+    )
+    with pytest.raises(RobotError) as error:
+        load_robot(path, "floating")
+    assert_one_line_robot_error(error, "joint #0 ('left_knee' and 'left_hip')")

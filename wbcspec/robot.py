@@ -370,6 +370,8 @@ def _read_spec(path: Path) -> mujoco.MjSpec:
 
 
 URDF_FREE_JOINT = "floating_base"
+# Mesh file formats MuJoCo decodes.
+MESH_FORMATS = (".stl", ".obj", ".msh")
 URDF_FLOOR = "floor"
 URDF_INTEGRATOR = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
 
@@ -388,14 +390,21 @@ def _complete_urdf(spec: mujoco.MjSpec, path: Path) -> None:
     * a free joint ``floating_base`` on the root link (removed again for a fixed base), the
       root lifted so that the lowest collision geometry touches z = 0 at the zero
       configuration, and a floor plane ``floor`` there;
+    * a link's mass and inertia from its ``<inertial>`` alone (MuJoCo would otherwise give a
+      link without one the mass of its geometry);
     * collision geometry that collides with the floor and obstacles but not with itself
       (a URDF does not say which links may touch, and neighbouring links' meshes often
       overlap);
     * MuJoCo's ``implicitfast`` integrator at its default 2 ms step.
     """
     spec.compiler.fusestatic = False
+    # URDF: a link's mass and inertia are its <inertial> (none: zero), never its geometry's.
+    spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
     spec.option.integrator = URDF_INTEGRATOR
     _resolve_package_meshes(spec, path)
+    for mesh in spec.meshes:
+        # Nothing reads a mesh's inertia then; as a shell, a flat or open mesh compiles too.
+        mesh.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL
     for geom in spec.geoms:
         geom.contype = 1
         geom.conaffinity = 0
@@ -476,6 +485,14 @@ def _resolve_package_meshes(spec: mujoco.MjSpec, path: Path) -> None:
             f"{path}: mesh files not found: {', '.join(missing)} (looked for each package "
             "among the URDF's ancestor folders and in $ROS_PACKAGE_PATH)"
         )
+    unreadable = [
+        mesh.file for mesh in spec.meshes if Path(mesh.file).suffix.lower() not in MESH_FORMATS
+    ]
+    if unreadable:
+        raise RobotError(
+            f"{path}: meshes MuJoCo cannot read: {', '.join(unreadable)} (convert them to STL or "
+            "OBJ and point the URDF at the copies)"
+        )
 
 
 def _weld_root(spec: mujoco.MjSpec, free_joints: list) -> None:
@@ -551,9 +568,13 @@ class _Problems:
         self.model = m
         self.groups: dict[tuple[str, str], list[str]] = {}
 
-    def add(self, kind: mujoco.mjtObj, index: int, what: str, remedy: str) -> None:
-        name = mujoco.mj_id2name(self.model, kind, index) or f"#{index}"
-        self.groups.setdefault((what, remedy), []).append(f"'{name}'")
+    def add(
+        self, kind: mujoco.mjtObj, index: int, what: str, remedy: str, unnamed: str = ""
+    ) -> None:
+        """One element: its name, or ``unnamed`` (else its index) when it has none."""
+        name = mujoco.mj_id2name(self.model, kind, index)
+        label = f"'{name}'" if name else (unnamed or f"#{index}")
+        self.groups.setdefault((what, remedy), []).append(label)
 
     def message(self) -> str:
         """All the groups in one line: ``what: 'a', 'b' (remedy); …``."""
@@ -562,6 +583,27 @@ class _Problems:
             for (what, remedy), names in self.groups.items()
         ]
         return "; ".join(parts)
+
+
+def _equality_description(m: mujoco.MjModel, equality: int) -> str:
+    """An unnamed equality constraint told by what it ties (a URDF <mimic> has no name)."""
+    kind = mujoco.mjtEq(int(m.eq_type[equality]))
+    # Connect and weld constraints name their object type (body or site); the others do not.
+    object_type = int(m.eq_objtype[equality])
+    object_kind = (
+        mujoco.mjtObj(object_type)
+        if object_type
+        else {
+            mujoco.mjtEq.mjEQ_JOINT: mujoco.mjtObj.mjOBJ_JOINT,
+            mujoco.mjtEq.mjEQ_TENDON: mujoco.mjtObj.mjOBJ_TENDON,
+        }.get(kind, mujoco.mjtObj.mjOBJ_BODY)
+    )
+    names = [
+        mujoco.mj_id2name(m, object_kind, int(m.eq_obj1id[equality])),
+        mujoco.mj_id2name(m, object_kind, int(m.eq_obj2id[equality])),
+    ]
+    tied = " and ".join(f"'{name}'" for name in names if name)
+    return f"{kind.name.removeprefix('mjEQ_').lower()} #{equality} ({tied})"
 
 
 def _check_representable(m: mujoco.MjModel, path: Path) -> None:
@@ -642,6 +684,7 @@ def _check_representable(m: mujoco.MjModel, path: Path) -> None:
             equality,
             "equality constraints (closed loops and couplings)",
             "remove them",
+            unnamed=_equality_description(m, equality),
         )
     for flex in range(m.nflex):
         problems.add(mujoco.mjtObj.mjOBJ_FLEX, flex, "flex (deformable) elements", "remove them")
