@@ -740,3 +740,24 @@ def test_an_unnamed_equality_is_told_by_what_it_ties(tmp_path):
     with pytest.raises(RobotError) as error:
         load_robot(path, "floating")
     assert_one_line_robot_error(error, "joint #0 ('left_knee' and 'left_hip')")
+
+
+def test_inspect_shows_springs_dampers_and_force_free_tendons():
+    from typer.testing import CliRunner
+
+    from wbcspec import cli
+
+    springs = Path(__file__).resolve().parent / "models" / "springs.xml"
+    result = CliRunner().invoke(cli.app, ["inspect", str(springs)], env={"COLUMNS": "200"})
+    assert result.exit_code == 0, result.output
+    cells = [
+        [cell.strip() for cell in line.strip().strip("│").split("│")]
+        for line in result.stdout.splitlines()
+        if line.startswith("│")
+    ]
+    # joint, kind, v index, lower, upper, torque limit, armature, spring, damping
+    rows = {row[0]: row[-2:] for row in cells if len(row) == 9}
+    assert rows["shoulder"] == ["12", "1.5"]
+    assert rows["extend"] == ["200", "4"]
+    assert rows["hip"] == ["-", "-"]
+    assert "tendons: 1, exerting no force" in result.stdout

@@ -156,7 +156,7 @@ def inspect(
     ],
     base: Annotated[str, typer.Option(help="Base: fixed or floating.")] = "fixed",
 ) -> None:
-    """Print a robot's joints (limits, torque limits), sites and bodies."""
+    """Print a robot's joints (limits, torque limits, springs, dampers), sites and bodies."""
     from wbcspec.robot import load_robot
 
     _check_base(base)
@@ -169,8 +169,21 @@ def inspect(
         f"{loaded.name} ({loaded.path}), base {loaded.base}: nq {loaded.nq}, nv {loaded.nv}, "
         f"{int(loaded.actuated.sum())} actuated, mass {mass:.1f} kg"
     )
-    joints = Table("joint", "kind", "v index", "lower", "upper", "torque limit", "armature")
+    joints = Table(
+        "joint",
+        "kind",
+        "v index",
+        "lower",
+        "upper",
+        "torque limit",
+        "armature",
+        "spring",
+        "damping",
+    )
+    springs = dict(zip(loaded.spring_v_indices.tolist(), loaded.spring_stiffness, strict=True))
     for joint in loaded.joints:
+        stiffness = springs.get(joint.v_index, 0.0)
+        damping = loaded.joint_damping[joint.v_index]
         joints.add_row(
             joint.name,
             joint.kind,
@@ -179,8 +192,13 @@ def inspect(
             f"{joint.upper:.3f}",
             f"{joint.torque_limit:g}" if joint.torque_limit else "-",
             f"{joint.armature:g}",
+            f"{stiffness:g}" if stiffness else "-",
+            f"{damping:g}" if damping else "-",
         )
     out.print(joints)
+    tendons = loaded.mj_model.ntendon  # a loaded robot's tendons are the force-free ones
+    if tendons:
+        _say(f"tendons: {tendons}, exerting no force")
     sites = Table("site", "body", "position in body [m]")
     m = loaded.mj_model
     for index, name in enumerate(loaded.site_names):
