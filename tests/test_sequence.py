@@ -388,3 +388,18 @@ def test_wbc_check_prints_each_phase_with_its_stack(monkeypatch, tmp_path) -> No
     assert "phase hold: after 0.5 s → retreat" in lines
     # One table per phase: the hand and the posture, with their ranks.
     assert sum("│ 0        │ hand      │ 3   │ 3    │ no       │" in line for line in lines) == 3
+
+
+def test_readme_gives_the_reach_then_retreat_phases_as_run() -> None:
+    result = run_behavior(compile_behavior(EXAMPLES / "reach_then_retreat.yaml"))
+    assert result.metrics["sequence"]["outcome"] == "completed"
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    for index, phase in enumerate(result.metrics["phases"]):
+        hand = next(entry for entry in phase["behaviors"] if entry["name"] == "hand")
+        label = "`examples/reach_then_retreat.yaml`" if index == 0 else ""
+        row = (
+            f"| {label} | {phase['name']} | {phase['start_s']:.3f}-{phase['end_s']:.3f} | "
+            f"`{phase['ended_by']}` | hand {hand['max_error'] * 1e3:.3g} / "
+            f"{hand['final_error'] * 1e3:.3g} mm |"
+        )
+        assert row in readme, row

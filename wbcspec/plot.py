@@ -23,6 +23,7 @@ AXIS_HEIGHT_IN = 1.9
 HEADER_IN = 1.1
 FONT_SIZE = 13
 INACTIVE_COLOR = "0.6"
+PHASE_BAND_COLOR = "tab:blue"
 
 
 def runs_from_results(results: dict) -> list[RunErrors]:
@@ -66,13 +67,40 @@ def _intervals(times: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]
     return [(times[a], times[b] + step) for a, b in zip(starts, stops, strict=True)]
 
 
-def plot_runs(title: str, runs: list[RunErrors], path: Path):
+def _mark_phases(axes, phases: list[dict]) -> None:
+    """A sequence's phases: a dashed line at each transition, the phase names above the top
+    axis, every other phase on a light band."""
+    from matplotlib.transforms import blended_transform_factory
+
+    for index, phase in enumerate(phases):
+        start, end = phase["start_s"], phase["end_s"]
+        for axis in axes:
+            if index:
+                axis.axvline(start, color="0.3", linestyle="--", linewidth=1.0)
+            if index % 2:
+                axis.axvspan(start, end, color=PHASE_BAND_COLOR, alpha=0.12, linewidth=0)
+        top = axes[0]
+        top.text(
+            (start + end) / 2.0,
+            1.02,
+            phase["name"],
+            transform=blended_transform_factory(top.transData, top.transAxes),
+            ha="center",
+            va="bottom",
+            fontsize=12,
+            color="0.25",
+        )
+
+
+def plot_runs(title: str, runs: list[RunErrors], path: Path, phases: list[dict] | None = None):
     """Write the figure as a PNG; returns the matplotlib figure (closed), one axis per behavior.
 
     Args:
         title: the figure's title (the behavior file's name).
         runs: one or more runs of the same behaviors (supports, priority < 0, are left out).
         path: PNG file to write.
+        phases: a sequence's phases as the metrics list them (name, start_s, end_s), marked
+            on every axis.
     """
     import matplotlib
 
@@ -134,6 +162,8 @@ def plot_runs(title: str, runs: list[RunErrors], path: Path):
             axis.set_ylabel(f"|e| [{first.unit}]")
             axis.grid(True, alpha=0.3)
             axis.margins(x=0)
+        if phases:
+            _mark_phases(axes, phases)
         axes[-1].set_xlabel("time [s]")
         figure.suptitle(f"{title}: behavior errors", fontsize=16, x=0.01, ha="left")
         labels = list(handles)
@@ -152,7 +182,9 @@ def plot_runs(title: str, runs: list[RunErrors], path: Path):
 
 def plot_errors(compiled, results: dict, path: Path):
     """The figure of a run or a comparison (controller name -> `RunResult`), as a PNG."""
-    return plot_runs(compiled.name, runs_from_results(results), path)
+    first = next(iter(results.values()))
+    phases = first.metrics.get("phases")
+    return plot_runs(compiled.name, runs_from_results(results), path, phases)
 
 
 def plot_recording(recording: Path, path: Path):

@@ -46,7 +46,10 @@ phases:
     until:
       - elapsed: 0.5
   - name: retreat
-    blend: 0.3
+    # The waypoints start where the hand is, at rest: the new command equals the old one at
+    # the switch, so it needs no blend (a blend would follow a mix of the two references and
+    # lag the new one by up to 6 mm).
+    blend: 0.0
     change:
       - name: hand
         target:
