@@ -761,3 +761,27 @@ def test_inspect_shows_springs_dampers_and_force_free_tendons():
     assert rows["extend"] == ["200", "4"]
     assert rows["hip"] == ["-", "-"]
     assert "tendons: 1, exerting no force" in result.stdout
+
+
+def test_urdf_massless_moving_links_are_listed(tmp_path):
+    """Two revolute joints through a link with no <inertial> (a "virtual" link): MuJoCo cannot
+    move a body without mass; every such link is named with what to do."""
+    hip = """<joint name="left_hip" type="revolute">
+    <origin xyz="0 0.1 -0.06" rpy="0.05 0 0"/>
+    <parent link="pelvis"/>
+    <child link="left_thigh"/>"""
+    assert hip in BIPED.read_text()
+    split = """<joint name="left_hip_roll" type="revolute">
+    <origin xyz="0 0.1 -0.06"/><parent link="pelvis"/><child link="left_hip_virtual"/>
+    <axis xyz="1 0 0"/><limit lower="-0.5" upper="0.5" effort="80" velocity="10"/>
+  </joint>
+  <link name="left_hip_virtual"/>
+  <joint name="left_hip" type="revolute">
+    <origin xyz="0 0 0" rpy="0.05 0 0"/>
+    <parent link="left_hip_virtual"/>
+    <child link="left_thigh"/>"""
+    path = tmp_path / "virtual.urdf"
+    path.write_text(BIPED.read_text().replace(hip, split))
+    with pytest.raises(RobotError) as error:
+        load_robot(path, "floating")
+    assert_one_line_robot_error(error, "links that move but weigh nothing: 'left_hip_virtual' (")

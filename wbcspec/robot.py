@@ -426,6 +426,13 @@ def _complete_urdf(spec: mujoco.MjSpec, path: Path) -> None:
     root = roots[0]
     if not any(joint.type == mujoco.mjtJoint.mjJNT_FREE for joint in root.joints):
         root.add_freejoint(name=URDF_FREE_JOINT)
+    massless = _massless_moving_links(spec)
+    if massless:
+        raise RobotError(
+            f"{path}: links that move but weigh nothing: {', '.join(massless)} (MuJoCo needs "
+            "mass on every moving body: give each an <inertial>, or put the joints of a chain of "
+            "massless links on the one link that carries the mass)"
+        )
     try:
         model = spec.compile()
     except Exception as error:
@@ -449,6 +456,20 @@ def _complete_urdf(spec: mujoco.MjSpec, path: Path) -> None:
     floor.rgba = [0.8, 0.8, 0.8, 1.0]
     floor.contype = 1
     floor.conaffinity = 1
+
+
+def _massless_moving_links(spec: mujoco.MjSpec) -> list[str]:
+    """Links with a joint whose mass, with the links fixed to them, is zero (a URDF's "virtual"
+    links that split a multi-axis joint into revolute ones)."""
+
+    def welded_mass(body: mujoco.MjsBody) -> float:
+        return body.mass + sum(welded_mass(child) for child in body.bodies if not child.joints)
+
+    return [
+        f"'{body.name}'"
+        for body in spec.bodies
+        if body.joints and body.name != "world" and welded_mass(body) <= 0.0
+    ]
 
 
 def _resolve_package_meshes(spec: mujoco.MjSpec, path: Path) -> None:
