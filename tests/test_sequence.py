@@ -403,3 +403,68 @@ def test_readme_gives_the_reach_then_retreat_phases_as_run() -> None:
             f"{hand['final_error'] * 1e3:.3g} mm |"
         )
         assert row in readme, row
+
+
+def test_a_transition_blending_many_behaviors_at_once_is_a_warning(tmp_path) -> None:
+    adds = "".join(
+        f"      - {{name: {name}, type: position, frame: {name}, priority: 2}}\n"
+        for name in ("left_hand", "head", "chest", "left_foot")
+    )
+    path = write(
+        tmp_path, f"  - name: a\n    until: [{{elapsed: 0.1}}]\n  - name: b\n    add:\n{adds}"
+    )
+    # (The posture at priority 1 also shadows them: a warning of its own.)
+    (warning,) = [w for w in compile_behavior(path).warnings if "blends" in w.message]
+    assert str(warning) == (
+        f"{located(path, BASE_LINES + 3, 'b')}: phases.1.name: warning: entering phase 'b' from "
+        "'a' blends 4 behaviors in or out at once; the controller interpolates 3 at a time and "
+        "lets the others in or out by soft removal, whose torque can step at the blend's end "
+        "(split the change over two phases)"
+    )
+
+
+def test_torque_is_continuous_when_a_behavior_enters_and_leaves(tmp_path) -> None:
+    """Added with a target 3 cm away, a behavior blends in with the controller's schedule
+    blend: the same bound as for a change, from the torque step of an unblended entry."""
+    phases = (
+        "  - name: still\n"
+        "    until: [{elapsed: 0.2}]\n"
+        "  - name: reach\n"
+        "    blend: BLEND\n"
+        "    add: [{name: left, type: position, frame: left_hand, priority: 0,\n"
+        "           gains: {frequency: 3.0}, target: {offset: [0.03, 0.0, 0.0]}}]\n"
+        "    until: [{elapsed: 0.3}]\n"
+        "  - name: rest\n"
+        "    blend: BLEND\n"
+        "    remove: [left]\n"
+        "    until: [{elapsed: 0.3}]\n"
+    )
+    changes = {}
+    for blend in (0.0, 0.2):
+        folder = tmp_path / str(blend)
+        folder.mkdir()
+        result, ticks = run_recorded(write(folder, phases.replace("BLEND", str(blend))))
+        assert [phase["ended_by"] for phase in result.metrics["phases"]] == ["elapsed"] * 3
+        times = np.array([tick[0] for tick in ticks])
+        torques = np.array([tick[1] for tick in ticks])
+        changes[blend] = (times, np.linalg.norm(np.diff(torques, axis=0), axis=1))
+    times, instant = changes[0.0]
+    entry = int(np.argmin(np.abs(times - 0.2)))
+    step = float(instant[entry])
+    assert step > 0.5 * (2.0 * np.pi * 3.0) ** 2 * 0.03
+    _, blended = changes[0.2]
+    steady = float(np.max(blended[: entry - 1]))
+    assert np.max(blended) <= 15.0 / 8.0 * 0.001 / 0.2 * step + 2.0 * steady + 1e-9
+
+
+def test_a_push_absorbed_ends_the_wait(tmp_path) -> None:
+    compiled = compile_behavior(EXAMPLES / "push_recovery.yaml")
+    result = run_behavior(compiled)
+    brace, recover = result.metrics["phases"]
+    push = compiled.pushes[0]
+    # Not before the push is over and the capture point has been back inside for the dwell.
+    assert brace["ended_by"] == "push_absorbed"
+    assert brace["end_s"] >= push.start + push.duration + 0.3 - 1e-9
+    assert recover["ended_by"] == "error_below:posture"
+    assert result.metrics["fell"] is False
+    assert result.metrics["sequence"]["outcome"] == "completed"

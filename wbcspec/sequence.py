@@ -39,7 +39,7 @@ from typing import Any
 
 import numpy as np
 
-from wbcspec.controller import ControlOutput, Level, PrioritizedController
+from wbcspec.controller import MAX_BLENDS, ControlOutput, Level, PrioritizedController
 from wbcspec.errors import Diagnostic, SpecError, in_file_order, unknown_name_message
 from wbcspec.spec.phases import END, resolve, transitions
 from wbcspec.state import RobotState
@@ -537,8 +537,38 @@ def check_sequence(compiled, controller: PrioritizedController) -> None:
                         f"'{exit_.error_below.behavior}' stays where they leave it",
                     )
                 )
+    compiled.warnings.extend(_blend_warnings(spec, resolved, slots, document))
     if errors:
         raise SpecError(str(compiled.path), in_file_order(errors))
+
+
+def _blend_warnings(spec, resolved, slots: dict[str, str], document) -> list[Diagnostic]:
+    """A warning for each transition that adds and removes more behaviors at once than the
+    controller interpolates (`MAX_BLENDS`): the others enter or leave by soft removal, whose
+    torque can step at the blend's end (cross-fades of a changed behavior do not count)."""
+    from wbcspec.spec.compiler import _error
+
+    members = [{slots[v.task_name] for v in stack.values()} for stack in resolved.stacks]
+    warnings = []
+    for source, edges in enumerate(transitions(spec)):
+        for target, _ in edges:
+            if target is None:
+                continue
+            changing = len(members[source] ^ members[target])
+            if changing > MAX_BLENDS and spec.phases[target].blend > 0.0:
+                warnings.append(
+                    _error(
+                        document,
+                        ("phases", target, "name"),
+                        f"entering phase '{spec.phases[target].name}' from "
+                        f"'{spec.phases[source].name}' blends {changing} behaviors in or out at "
+                        f"once; the controller interpolates {MAX_BLENDS} at a time and lets the "
+                        "others in or out by soft removal, whose torque can step at the blend's "
+                        "end (split the change over two phases)",
+                        "warning",
+                    )
+                )
+    return warnings
 
 
 def _sub_controller(controller: PrioritizedController, names: list[str]) -> PrioritizedController:
