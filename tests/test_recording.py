@@ -596,3 +596,34 @@ def test_wbc_plot_refuses_what_is_not_a_recording(tmp_path: Path) -> None:
     result = wbc("plot", text, "-o", mine)
     assert result.exit_code == 2 and "exists" in result.stderr
     assert mine.read_text() == "a user's file\n"
+
+
+def test_limit_watch_reports_each_joint_and_side_once() -> None:
+    from wbcspec.joint_limits import LIMIT_TOLERANCE, LimitWatch
+
+    watch = LimitWatch(["a", "b"], np.array([-1.0, -0.5]), np.array([1.0, 0.5]))
+    for tick, positions in enumerate([(0.0, 0.0), (1.0 - LIMIT_TOLERANCE / 2, 0.0), (1.2, -0.5)]):
+        watch.update(0.01 * tick, np.array(positions))
+    entries = watch.events(0.01)
+    assert [(e["joint"], e["side"], e["first_s"]) for e in entries] == [
+        ("a", "upper", 0.01),
+        ("b", "lower", 0.02),
+    ]
+    assert entries[0]["time_at_limit_s"] == pytest.approx(0.02)
+    assert entries[0]["limit"] == 1.0
+
+
+def test_run_plot_without_a_recording(tmp_path: Path) -> None:
+    """`wbc run --plot` draws from the run itself, so it works with --no-record too."""
+    elbow = ROOT / "behaviors" / "paper" / "elbow_oscillation.yaml"
+    plot = tmp_path / "elbow.png"
+    metrics = tmp_path / "m.json"
+    result = wbc(
+        "run", elbow, "--duration", "0.03", "--no-record", "--plot", plot, "--metrics", metrics
+    )
+    assert result.exit_code == 0, result.output
+    assert f"plot: {plot}" in result.stdout
+    assert png_size(plot)[0] >= 1600
+    import json
+
+    assert json.loads(metrics.read_text())["joint_limits_reached"] == []
