@@ -372,7 +372,8 @@ class RunRecorder:
             base = f"{root}/levels/{part(str(priority))}"
             for quantity in LEVEL_QUANTITIES:
                 short = {"min_singular_value": "σ_min", "log10_min_singular_value": "log₁₀ σ_min"}
-                name = f"{label} P{priority} {short.get(quantity, quantity)}".strip()
+                level = "supports" if priority < 0 else f"P{priority}"
+                name = f"{label} {level} {short.get(quantity, quantity)}".strip()
                 style = rr.SeriesLines(
                     names=name,
                     colors=colors,
