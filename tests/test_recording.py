@@ -18,6 +18,7 @@ from rerun.chunk import RrdReader
 from wbcspec.controller import Level, PrioritizedController, Stack
 from wbcspec.recording import (
     CONTROLLER_COLORS,
+    FLUSH_EVERY,
     TIMELINE,
     Recording,
     RunRecorder,
@@ -191,7 +192,7 @@ def test_single_run_verifies_and_reads_back(robot: Robot, tmp_path: Path) -> Non
 
 def test_log_step_cost(robot: Robot, tmp_path: Path) -> None:
     """Print what recording adds per step (not asserted: timing depends on the machine)."""
-    steps = 1500
+    steps = 2 * FLUSH_EVERY
     controller = make_controller(robot)
     tasks, levels = controller_metadata(controller)
     recording = Recording(tmp_path / "cost.rrd")
@@ -207,13 +208,13 @@ def test_log_step_cost(robot: Robot, tmp_path: Path) -> None:
     amortized = (costs_us.sum() + close * 1e6) / steps
     print(
         f"\nlog_step: median {np.median(costs_us):.1f} µs buffering, "
-        f"flush of 500 steps {np.mean(flushes) / 1e3:.1f} ms, "
+        f"flush of {FLUSH_EVERY} steps {np.mean(flushes) / 1e3:.1f} ms, "
         f"amortized {amortized:.1f} µs/step with close; simulation+control loop "
         f"{loop * 1e6:.0f} µs/step"
     )
 
 
-def recorder_flush_steps(steps: int, every: int = 500) -> np.ndarray:
+def recorder_flush_steps(steps: int, every: int = FLUSH_EVERY) -> np.ndarray:
     return np.arange(every - 1, steps, every)
 
 

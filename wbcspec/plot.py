@@ -149,7 +149,7 @@ def plot_runs(title: str, runs: list[RunErrors], path: Path, phases: list[dict] 
                 why = "outside its zone" if first.type_name in BARRIER_TYPES else "not started"
                 axis.text(
                     0.5,
-                    0.5,
+                    0.7,
                     f"never acted ({why})",
                     transform=axis.transAxes,
                     ha="center",
@@ -159,6 +159,14 @@ def plot_runs(title: str, runs: list[RunErrors], path: Path, phases: list[dict] 
             axis.set_title(
                 f"P{first.priority}  {first.name}  ({first.type_name})", loc="left", fontsize=14
             )
+            # The largest error of each run, so that a curve flattened by another reads too.
+            largest = [
+                f"{run.label} {np.nanmax(behavior.errors):.3g}"
+                for run, behavior in zip(runs, series, strict=True)
+                if np.isfinite(behavior.errors).any()
+            ]
+            if largest:
+                axis.set_title(f"max: {' · '.join(largest)} {first.unit}", loc="right", fontsize=12)
             axis.set_ylabel(f"|e| [{first.unit}]")
             axis.grid(True, alpha=0.3)
             axis.margins(x=0)

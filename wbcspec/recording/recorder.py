@@ -74,7 +74,11 @@ from wbcspec.simulator import contact_forces
 from wbcspec.units import display_scale, display_unit
 
 TIMELINE = "sim_time"
-FLUSH_EVERY = 500
+FLUSH_EVERY = 2000
+"""Ticks buffered between two sends to a file: each send costs a fixed ~0.1 ms per entity, so
+fewer, longer columns keep the recorder's share of a tick small."""
+LIVE_FLUSH_EVERY = 250
+"""Ticks buffered between two sends to a live viewer, which shows them as they come."""
 MARKER_EVERY = 20
 CONTACT_EVERY = 10
 CONTACT_FORCE_SCALE = 1e-3
@@ -104,6 +108,7 @@ _CAPTURE_COLOR = np.array([[255, 120, 255, 255]], dtype=np.uint8)
 _PUSH_COLOR = np.array([[255, 60, 200, 255]], dtype=np.uint8)
 _LIMIT_COLOR = [150, 150, 150, 255]
 _VISIBLE_GROUPS = np.array([1, 1, 1, 0, 0, 0], dtype=np.uint8)
+_SCALARS = rr.Scalars.descriptor_scalars()
 
 
 @dataclass
@@ -655,11 +660,12 @@ class RunRecorder:
             columns=columns(stacked, lengths),
         )
 
-    def _scalars(self, path: str, times: np.ndarray, values: np.ndarray) -> None:
+    def _scalars(self, path: str, times: np.ndarray, values: np.ndarray, index=None) -> None:
         """One scalar (a column of n) or several (n x k) per row at the given times.
 
         Building the column from a ScalarBatch with explicit offsets costs a few µs against
-        ~17 µs for rr.Scalars.columns, and a flush sends a few hundred.
+        ~17 µs for rr.Scalars.columns, and a flush sends a few hundred; ``index``, the times'
+        column built once per flush, saves as much again.
         """
         values = np.ascontiguousarray(values, dtype=np.float64)
         width = 1 if values.ndim == 1 else values.shape[1]
@@ -667,8 +673,8 @@ class RunRecorder:
         batch = rr.components.ScalarBatch(values.reshape(-1))
         self.stream.send_columns(
             path,
-            indexes=[rr.TimeColumn(TIMELINE, duration=times)],
-            columns=[rr.ComponentColumn(rr.Scalars.descriptor_scalars(), batch, offsets=offsets)],
+            indexes=index or [rr.TimeColumn(TIMELINE, duration=times)],
+            columns=[rr.ComponentColumn(_SCALARS, batch, offsets=offsets)],
         )
 
     def _send_limits(self, times: np.ndarray) -> None:
@@ -691,8 +697,16 @@ class RunRecorder:
         translation_descriptor = rr.Transform3D.descriptor_translation()
         quaternion_descriptor = rr.Transform3D.descriptor_quaternion()
 
+        descriptor = _SCALARS
+
         def scalars(path: str, values: np.ndarray) -> None:
-            self._scalars(path, times, values)
+            # The common case, one scalar per row: the flush's index and offsets, shared.
+            batch = rr.components.ScalarBatch(np.ascontiguousarray(values, dtype=np.float64))
+            send(
+                path,
+                indexes=index,
+                columns=[rr.ComponentColumn(descriptor, batch, offsets=offsets)],
+            )
 
         xpos, xquat = self._xpos[:n], self._xquat[:n]
         for body in self._moving_bodies:

@@ -22,7 +22,7 @@ import rerun.blueprint as rrb
 from wbcspec.recording.blueprint import default_blueprint
 from wbcspec.recording.meta import TaskMeta
 from wbcspec.recording.paths import run_color, run_label
-from wbcspec.recording.recorder import FLUSH_EVERY, RunRecorder
+from wbcspec.recording.recorder import FLUSH_EVERY, LIVE_FLUSH_EVERY, RunRecorder
 from wbcspec.robot import Robot
 
 DEFAULT_VIEWER_PORT = 9876
@@ -152,7 +152,7 @@ class Recording:
         evaluations_meta: Sequence[TaskMeta],
         levels_meta: Sequence[int],
         *,
-        flush_every: int = FLUSH_EVERY,
+        flush_every: int | None = None,
         pushes: Sequence[tuple[str, np.ndarray]] = (),
         controller: str | None = None,
     ) -> RunRecorder:
@@ -160,7 +160,8 @@ class Recording:
 
         Logs the robot's and the world's geometry (static) at once; ``pushes`` are the (body,
         point) of the pushes the run applies (see `RunRecorder`); ``controller`` names the run's
-        controller (the prefix when None).
+        controller (the prefix when None). ``flush_every`` defaults to `FLUSH_EVERY` ticks, or
+        `LIVE_FLUSH_EVERY` with a live viewer.
         """
         if self._closed:
             raise RuntimeError("the recording is closed")
@@ -176,7 +177,7 @@ class Recording:
             robot,
             evaluations_meta,
             levels_meta,
-            flush_every=flush_every,
+            flush_every=flush_every or (LIVE_FLUSH_EVERY if self._live else FLUSH_EVERY),
             color=run_color(prefix, index) if several else None,
             label=run_label(prefix) if several else "",
             pushes=pushes,
