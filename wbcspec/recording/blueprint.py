@@ -182,9 +182,9 @@ def default_blueprint(
             views.append(_series_view("saturated joints", paths("saturation")))
         if views:
             tabs.append(_grid(views, columns=2 if len(views) > 2 else 1, name=f"joint {title}"))
-    tabs.append(
-        rrb.TextLogView(name="events", origin="/", contents=[f"+ {p}" for p in paths("events/**")])
-    )
+    # Joints reaching their limits, and a sequence's phases as they begin and end.
+    events = [f"+ {p}" for p in paths("events/**") + paths("phases")]
+    tabs.append(rrb.TextLogView(name="events", origin="/", contents=events))
     plots = rrb.Vertical(
         _grid(behaviors),
         rrb.Tabs(*tabs, active_tab=0),
