@@ -785,3 +785,26 @@ def test_urdf_massless_moving_links_are_listed(tmp_path):
     with pytest.raises(RobotError) as error:
         load_robot(path, "floating")
     assert_one_line_robot_error(error, "links that move but weigh nothing: 'left_hip_virtual' (")
+
+
+def test_urdf_without_links_and_urdf_compile_errors_say_what_to_do(tmp_path):
+    empty = tmp_path / "empty.urdf"
+    empty.write_text('<robot name="nothing"></robot>')
+    with pytest.raises(RobotError) as error:
+        load_robot(empty, "fixed")
+    assert_one_line_robot_error(error, "the URDF has no link")
+    # Principal moments 0.01, 0.01, 0.05: not the inertia of any body (A + B < C).
+    lopsided = tmp_path / "lopsided.urdf"
+    lopsided.write_text(
+        _mesh_urdf("cube.obj").replace(
+            '<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial>\n'
+            '    <collision><origin xyz="0 0 0.2"/>',
+            '<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.05"/></inertial>\n'
+            '    <collision><origin xyz="0 0 0.2"/>',
+        )
+    )
+    (tmp_path / "cube.obj").write_text(_CUBE_OBJ)
+    with pytest.raises(RobotError) as error:
+        load_robot(lopsided, "fixed")
+    assert_one_line_robot_error(error, "<mujoco><compiler …/></mujoco> element of its <robot>")
+    assert "balanceinertia" in str(error.value)

@@ -421,6 +421,8 @@ def _complete_urdf(spec: mujoco.MjSpec, path: Path) -> None:
             motor.ctrlrange = [-effort, effort]
             motor.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
     roots = list(spec.worldbody.bodies)
+    if not roots:
+        raise RobotError(f"{path}: the URDF has no link")
     if len(roots) != 1:
         raise RobotError(f"{path}: {len(roots)} root links; wbcspec controls one robot")
     root = roots[0]
@@ -436,7 +438,11 @@ def _complete_urdf(spec: mujoco.MjSpec, path: Path) -> None:
     try:
         model = spec.compile()
     except Exception as error:
-        raise RobotError(f"{path}: MuJoCo cannot compile the model: {_first_line(error)}") from None
+        raise RobotError(
+            f"{path}: MuJoCo cannot compile the model: {_first_line(error)} (a URDF takes "
+            "MuJoCo's compiler options, such as balanceinertia, in a <mujoco><compiler …/>"
+            "</mujoco> element of its <robot>)"
+        ) from None
     data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)
     lowest = min(
