@@ -468,3 +468,31 @@ def test_a_push_absorbed_ends_the_wait(tmp_path) -> None:
     assert recover["ended_by"] == "error_below:posture"
     assert result.metrics["fell"] is False
     assert result.metrics["sequence"]["outcome"] == "completed"
+
+
+def test_a_tolerance_the_levels_above_leave_out_of_reach_is_a_warning(tmp_path) -> None:
+    """The hand's x and y are held at priority 0: of a 5 cm forward, 5 cm up offset at
+    priority 1, the forward 5 cm cannot be reached, more than the 1 cm tolerance."""
+    behaviors = (
+        "name: sequence\nduration: 2.0\nbehaviors:\n"
+        "  - {name: hand, type: position, frame: right_hand, priority: 0, axes: xy}\n"
+        "  - {name: reach, type: position, frame: right_hand, priority: 1}\n"
+        "  - {name: posture, type: posture, priority: 2}\n"
+    )
+    path = write(
+        tmp_path,
+        "  - name: a\n"
+        "    change: [{name: reach, target: {offset: [0.05, 0.0, 0.05]}}]\n"
+        "    until: [{error_below: {behavior: reach, tolerance: 0.01}}]\n",
+        behaviors,
+    )
+    (warning,) = compile_behavior(path).warnings
+    assert str(warning) == (
+        f"{located(path, 10, '0.01')}: phases.0.until.0.error_below.tolerance: warning: may "
+        "never hold: in phase 'a', 50 mm of the goal error of 'reach' (70.7 mm at the initial "
+        "state) lies in directions the levels above take, more than the tolerance 10 mm (to "
+        "first order)"
+    )
+    # Within reach: the same offset upwards only gives no warning.
+    path.write_text(path.read_text().replace("[0.05, 0.0, 0.05]", "[0.0, 0.0, 0.05]"))
+    assert compile_behavior(path).warnings == []

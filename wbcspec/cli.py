@@ -690,11 +690,12 @@ def _report_run(metrics: dict) -> int:
     return code
 
 
-def _say_phases(metrics: dict) -> None:
+def _say_phases(metrics: dict, label: str = "") -> None:
+    """The phases a run went through (nothing for a file without phases)."""
     from wbcspec.sequence import phase_line
 
     if (line := phase_line(metrics)) is not None:
-        _say(line)
+        _say(f"{label}: {line}" if label else line)
 
 
 def _check_run_options(duration: float | None, no_record: bool, output: Path | None) -> None:
@@ -842,6 +843,7 @@ def compare_controllers(
     if not quiet:
         for name, result in results.items():
             _say(_timing_line(name, result.metrics))
+            _say_phases(result.metrics, name)
         for name, result in results.items():
             if line := _limits_line(name, result.metrics):
                 _say(line)

@@ -526,6 +526,11 @@ def check_sequence(compiled, controller: PrioritizedController) -> None:
                 continue
             slot = slots[stack[exit_.error_below.behavior].task_name]
             row = next(row for row in summary if slot in row.behaviors)
+            if row.shadowed != "fully":
+                warning = _unreachable_part(compiled, controller, names, slot, exit_, phase, p, k)
+                if warning is not None:
+                    compiled.warnings.append(warning)
+                continue
             if row.shadowed == "fully":
                 errors.append(
                     _error(
@@ -540,6 +545,78 @@ def check_sequence(compiled, controller: PrioritizedController) -> None:
     compiled.warnings.extend(_blend_warnings(spec, resolved, slots, document))
     if errors:
         raise SpecError(str(compiled.path), in_file_order(errors))
+
+
+# Singular values of a level's task-consistent Jacobian below this fraction of its largest are
+# directions the levels above take (for the linearized reach of a condition's goal).
+REACH_RANK_FRACTION = 1e-3
+
+
+def _unreachable_part(compiled, controller, names, slot_name, exit_, phase, p, k):
+    """A warning when, at the initial state and to first order, more of the behavior's goal
+    error than the tolerance lies in directions the levels above take.
+
+    With J the behavior's Jacobian, W the mass whitening (W Wᵀ = A⁻¹) and Z an orthonormal basis
+    of the null space of the levels above (supports included) in whitened coordinates, the
+    behavior can move along the range of B = J W Z; the part of its goal error e (its error at
+    the end of its target: the last waypoint, or the set-point) outside that range is
+    ‖(I − U Uᵀ) e‖, U the left singular vectors of B with σ above `REACH_RANK_FRACTION` σ_max.
+    """
+    from wbcspec.spec.compiler import _error
+    from wbcspec.units import display_scale, display_unit
+
+    robot = compiled.robot
+    slots = {task.name: task for task in controller.tasks}
+    slot = slots[slot_name]
+    task = slot.version
+    priority = next(level.priority for level in controller.levels if slot in level.tasks)
+    state = RobotState(robot)
+    end = 0.0
+    if isinstance(task.target, MinimumJerk):
+        end = float(task.target.times[-1])
+    task.reset()
+    task.schedule = Schedule(start=0.0)
+    state.update(compiled.initial_q, compiled.initial_v, end)
+    evaluation = task.evaluate(state)
+    goal = evaluation.error
+    above = [support.evaluate(state).jacobian for support in controller.supports]
+    for level in controller.levels:
+        if level.priority >= priority:
+            break
+        for other in level.tasks:
+            if other.name not in names:
+                continue
+            other_evaluation = other.evaluate(state)
+            jacobian = other_evaluation.jacobian
+            if other_evaluation.activation is not None:
+                jacobian = jacobian[other_evaluation.activation > 0.0]
+            above.append(jacobian)
+    whitening = state.whitening
+    free = np.eye(robot.nv)
+    if above:
+        stacked = np.vstack(above) @ whitening
+        _, values, right = np.linalg.svd(stacked)
+        rank = int(np.count_nonzero(values > REACH_RANK_FRACTION * values[0])) if values.size else 0
+        free = right[rank:].T
+    reach = evaluation.jacobian @ whitening @ free
+    if reach.size == 0:
+        return None
+    left, values, _ = np.linalg.svd(reach, full_matrices=False)
+    controlled = left[:, values > REACH_RANK_FRACTION * max(values[0], 1e-300)]
+    residual = float(np.linalg.norm(goal - controlled @ (controlled.T @ goal)))
+    tolerance = exit_.error_below.tolerance
+    if residual <= tolerance:
+        return None
+    scale, unit = display_scale(task.unit), display_unit(task.unit)
+    return _error(
+        compiled.document,
+        ("phases", p, "until", k, "error_below", "tolerance"),
+        f"may never hold: in phase '{phase.name}', {residual * scale:.3g} {unit} of the goal "
+        f"error of '{exit_.error_below.behavior}' ({np.linalg.norm(goal) * scale:.3g} {unit} "
+        "at the initial state) lies in directions the levels above take, more than the "
+        f"tolerance {tolerance * scale:.3g} {unit} (to first order)",
+        "warning",
+    )
 
 
 def _blend_warnings(spec, resolved, slots: dict[str, str], document) -> list[Diagnostic]:
