@@ -496,3 +496,23 @@ def test_a_tolerance_the_levels_above_leave_out_of_reach_is_a_warning(tmp_path) 
     # Within reach: the same offset upwards only gives no warning.
     path.write_text(path.read_text().replace("[0.05, 0.0, 0.05]", "[0.0, 0.0, 0.05]"))
     assert compile_behavior(path).warnings == []
+
+
+def test_the_plot_marks_the_phases(tmp_path) -> None:
+    from wbcspec.plot import plot_errors
+
+    compiled = compile_behavior(EXAMPLES / "reach_then_retreat.yaml")
+    result = run_behavior(compiled, duration=0.2)
+    phases = [
+        {"name": "reach", "start_s": 0.0, "end_s": 0.1},
+        {"name": "hold", "start_s": 0.1, "end_s": 0.2},
+    ]
+    result.metrics["phases"] = phases
+    figure = plot_errors(compiled, {"dynamically_consistent": result}, tmp_path / "plot.png")
+    top = figure.axes[0]
+    assert [text.get_text() for text in top.texts] == ["reach", "hold"]
+    # A dashed line at the transition on every axis.
+    for axis in figure.axes:
+        dashed = [line for line in axis.lines if line.get_linestyle() == "--"]
+        assert [line.get_xdata()[0] for line in dashed] == [0.1]
+    assert (tmp_path / "plot.png").stat().st_size > 0

@@ -10,10 +10,12 @@ absorbed) and goes to that exit's `then` (default: the next phase listed; after 
 the sequence ends); a `timeout` ends it as a failure and goes to its own branch. The runtime is
 `wbcspec.sequence`.
 
-Every version of a behavior is its own task: the first under the behavior's name, a later one
-(changed in a phase, or added again after a removal) as ``name@phase``. A transition blends out
-the tasks the new phase does not have and blends in those it adds, with the controller's
-schedule blends (`wbcspec.controller`), over the new phase's `blend` time.
+Every version of a behavior (its spec in `behaviors`, or as a phase changes or adds it again)
+is a `Version`, named after the behavior for the first and ``name@phase`` for later ones. The
+run groups a behavior's versions of one priority into one task of the controller
+(`wbcspec.sequence.BehaviorSlot`): a change of target, gains or weight cross-fades inside it,
+while a behavior added, removed or moved to another priority enters or leaves with the
+controller's schedule blends, over the new phase's `blend` time.
 """
 
 from __future__ import annotations
