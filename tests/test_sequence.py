@@ -516,3 +516,17 @@ def test_the_plot_marks_the_phases(tmp_path) -> None:
         dashed = [line for line in axis.lines if line.get_linestyle() == "--"]
         assert [line.get_xdata()[0] for line in dashed] == [0.1]
     assert (tmp_path / "plot.png").stat().st_size > 0
+
+
+def test_the_json_schema_offers_the_target_forms_to_a_change() -> None:
+    import jsonschema
+
+    from wbcspec.spec.schema import behavior_json_schema
+    from wbcspec.spec.yaml_source import load_yaml_source
+
+    schema = behavior_json_schema()
+    data = load_yaml_source(EXAMPLES / "reach_then_retreat.yaml").data
+    jsonschema.validate(data, schema)
+    data["phases"][0]["change"][0]["target"] = {"valu": [0.3, -0.2, 1.0]}
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate(data, schema)

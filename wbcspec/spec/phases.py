@@ -141,6 +141,25 @@ class Timeout(_Model):
     )
 
 
+_TARGET_FORMS = [
+    {"const": "hold", "type": "string"},
+    *(
+        {"$ref": f"#/$defs/{name}"}
+        for name in (
+            "VectorValueTarget",
+            "VectorOffsetTarget",
+            "VectorSineTarget",
+            "VectorWaypointsTarget",
+            "JointValueTarget",
+            "JointOffsetTarget",
+            "JointSineTarget",
+            "JointWaypointsTarget",
+            "KeyframeTarget",
+        )
+    ),
+]
+
+
 class BehaviorChange(_Model):
     """A behavior of the stack with some of its fields replaced (a new version of it)."""
 
@@ -184,6 +203,13 @@ class Phase(_Model):
         "run (or its timeout).",
     )
     timeout: Timeout | None = Field(default=None, description="The failure branch.")
+
+
+def complete_json_schema(schema: dict) -> None:
+    """Give a change's `target` the target forms in the JSON Schema, for editors (validation
+    checks it against the behavior's own type once the change is applied)."""
+    target = schema["$defs"]["BehaviorChange"]["properties"]["target"]
+    target["anyOf"] = [*_TARGET_FORMS, {"type": "null"}]
 
 
 # --- what each phase holds -----------------------------------------------------------------
@@ -475,6 +501,7 @@ __all__ = [
     "SpeedBelow",
     "Timeout",
     "Version",
+    "complete_json_schema",
     "resolve",
     "sequence_problems",
     "transitions",

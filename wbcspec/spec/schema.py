@@ -1096,7 +1096,7 @@ Behavior = Annotated[
 
 
 # Phases are built of the behavior models above; `wbcspec.spec.phases` holds them and their checks.
-from wbcspec.spec.phases import Phase, sequence_problems  # noqa: E402
+from wbcspec.spec.phases import Phase, complete_json_schema, sequence_problems  # noqa: E402
 
 
 class BehaviorFile(_Model):
@@ -1190,6 +1190,7 @@ def behavior_json_schema() -> dict[str, Any]:
     """
     schema = BehaviorFile.model_json_schema()
     schema.pop("title", None)
+    complete_json_schema(schema)
     # Dialect and title first, for whoever opens the file.
     return {"$schema": JSON_SCHEMA_DIALECT, "title": JSON_SCHEMA_TITLE, **schema}
 
