@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from wbcspec.controller import ControllerSettings, Level, PrioritizedController, Stack
+from wbcspec.errors import SpecError
 from wbcspec.runner import run_behavior
 from wbcspec.spec.compiler import Push, compile_behavior
 from wbcspec.state import RobotState
@@ -222,3 +223,86 @@ def test_a_pushed_run_keeps_every_bound_at_every_tick():
     assert metrics["fell"] is False
     assert metrics["supports"]["unilateral_violation_ticks"] == 0
     assert max(metrics["supports"]["max_displacement_m"].values()) < 0.01
+
+
+# --- validated supports ---------------------------------------------------------------------
+
+POINT_FEET = ROOT / "tests" / "models" / "point_feet.xml"
+POINT_FEET_NAMES = ("front_left_foot", "front_right_foot", "hind_left_foot", "hind_right_foot")
+
+
+def point_feet_file(tmp_path, kind: str | None, duration: float = 10.0) -> Path:
+    """A standing file for the four-legged test robot; its feet listed as point contacts (kind
+    "point"), or by name alone (flat, the default)."""
+    if kind is None:
+        contacts = "".join(f"  - {name}\n" for name in POINT_FEET_NAMES)
+    else:
+        contacts = "".join(f"  - {{frame: {name}, type: {kind}}}\n" for name in POINT_FEET_NAMES)
+    path = tmp_path / "point_feet.yaml"
+    path.write_text(
+        f"name: point_feet\nrobot: {POINT_FEET}\nbase: floating\nduration: {duration}\n"
+        "initial: {keyframe: stand}\ncontacts:\n" + contacts + "behaviors:\n"
+        "  - {name: balance, type: com, priority: 0, target: hold}\n"
+        "  - name: posture\n    type: posture\n    priority: 1\n"
+        "    gains: {frequency: 1.0, damping_ratio: 1.0}\n    target: hold\n"
+    )
+    return path
+
+
+def check_errors(path) -> list[str]:
+    with pytest.raises(SpecError) as raised:
+        compile_behavior(path)
+    return str(raised.value).splitlines()
+
+
+def test_sphere_feet_are_refused_as_flat_supports(tmp_path):
+    lines = check_errors(point_feet_file(tmp_path, None))
+    assert len(lines) == 4, lines
+    for line, name in zip(lines, POINT_FEET_NAMES, strict=True):
+        assert f"contacts.{POINT_FEET_NAMES.index(name)}: support '{name}'" in line, line
+        assert "a sphere geom" in line and "type: point" in line, line
+        assert line.startswith(f"{tmp_path / 'point_feet.yaml'}:"), line
+
+
+def test_a_point_feet_robot_stands_ten_seconds_on_point_contacts(tmp_path):
+    compiled = compile_behavior(point_feet_file(tmp_path, "point"))
+    controller = compiled.build_controller()
+    assert [sole.kind for sole in controller._support_split.soles] == ["point"] * 4
+    assert compiled.support_rows == 12
+    metrics = run_behavior(compiled, controller).metrics
+    assert metrics["duration_s"] == pytest.approx(10.0)
+    assert not metrics["fell"] and not metrics["diverged"], metrics
+    assert metrics["supports"]["unilateral_violation_ticks"] == 0
+    assert metrics["supports"]["max_friction_ratio"] < 1.0
+    assert max(metrics["supports"]["max_displacement_m"].values()) < 0.005
+
+
+def humanoid_file(tmp_path, contacts: str = "", initial: str = "") -> Path:
+    path = tmp_path / "stand.yaml"
+    path.write_text(
+        "name: stand\nrobot: humanoid\nbase: floating\nduration: 1.0\n"
+        f"initial:\n  keyframe: stand\n{initial}{contacts}"
+        "behaviors:\n  - {name: balance, type: com, priority: 0, target: hold}\n"
+    )
+    return path
+
+
+def test_a_support_frame_above_its_sole_is_refused(tmp_path):
+    """The feet's bodies have their frames at the ankles, 8 cm above the soles."""
+    lines = check_errors(humanoid_file(tmp_path, "contacts: [left_foot_link, right_foot]\n"))
+    assert len(lines) == 1, lines
+    assert ":7:12: contacts.0: support frame 'left_foot_link' is 80.0 mm above its sole" in lines[0]
+    assert "'left_foot_geom'" in lines[0]
+
+
+def test_supports_off_the_floor_are_refused_with_the_gap(tmp_path, humanoid_floating):
+    q, _ = humanoid_floating.keyframe("stand")
+    raised = f"  base_position: [0.0, 0.0, {q[2] + 0.04:.6f}]\n"
+    lines = check_errors(humanoid_file(tmp_path, initial=raised))
+    assert len(lines) == 2, lines
+    for line, name in zip(lines, FEET, strict=True):
+        assert f"support '{name}' starts 40.0 mm above the floor" in line, line
+    # Sunk into the floor is refused too; on it (the keyframe) is not.
+    sunk = f"  base_position: [0.0, 0.0, {q[2] - 0.01:.6f}]\n"
+    assert "10.0 mm into the floor" in check_errors(humanoid_file(tmp_path, initial=sunk))[0]
+    compile_behavior(humanoid_file(tmp_path))

@@ -216,6 +216,7 @@ def inspect(
         _say("keyframes: " + ", ".join(loaded.keyframe_names))
     _say(_rates_line(float(m.opt.timestep)))
     out.print(_contact_geoms_table(loaded))
+    out.print(_feet_table(loaded))
 
 
 def _rates_line(timestep: float) -> str:
@@ -230,6 +231,33 @@ def _rates_line(timestep: float) -> str:
         f"timestep {timestep * 1e3:g} ms; control rates (whole steps): {shown} Hz; "
         f"default {default_rate(timestep):.6g} Hz"
     )
+
+
+def _feet_table(loaded) -> Table:
+    """Frames that could serve as supports: sites and bodies on a flat sole (box, mesh or plane
+    face, the frame on it), and round geoms' bodies for point contacts (`type: point`)."""
+    import mujoco
+
+    from wbcspec.supports import SoleError, colliding_geoms, find_sole
+
+    m = loaded.mj_model
+    table = Table("possible foot", "contact", "sole [cm]", "friction")
+    names = loaded.site_names + [
+        name for name in loaded.body_names if name not in loaded.site_names
+    ]
+    for name in names:
+        try:
+            sole = find_sole(m, name)
+        except SoleError:
+            continue
+        x, y = sole.half_size
+        table.add_row(name, "flat", f"{200 * x:.1f} x {200 * y:.1f}", f"{sole.friction:g}")
+    for body, body_name in enumerate(loaded.body_names, start=1):
+        for geom in colliding_geoms(m, body):
+            if m.geom_type[geom] == mujoco.mjtGeom.mjGEOM_SPHERE:
+                radius = f"sphere r {100 * m.geom_size[geom][0]:.1f}"
+                table.add_row(f"a site of {body_name} at its lowest point", "point", radius, "-")
+    return table
 
 
 def _contact_geoms_table(loaded) -> Table:
@@ -284,8 +312,8 @@ def _stack_table(compiled, summary) -> Table:
     """A compiled stack's levels: priority, behaviors, dimension, rank and shadowing."""
     table = Table("priority", "behaviors", "dim", "rank", "shadowed")
     if supports := compiled.contacts:
-        # Each support holds its frame's position and orientation: 6 rows.
-        table.add_row("supports", ", ".join(supports), str(6 * len(supports)), "-", "-")
+        # A flat support holds its frame's position and orientation, a point its position.
+        table.add_row("supports", ", ".join(supports), str(compiled.support_rows), "-", "-")
     for row in summary:
         table.add_row(
             str(row.priority), ", ".join(row.behaviors), str(row.dim), str(row.rank), row.shadowed

@@ -344,6 +344,10 @@ class PrioritizedController:
             return list(settings.soles)
         soles = []
         for task in self.supports:
+            # A compiled file's support carries the contact it was validated as.
+            if (sole := getattr(task, "sole", None)) is not None:
+                soles.append(sole)
+                continue
             kind = "flat" if isinstance(task, PoseTask) else "point"
             name = robot.model.frames[support_frame_id(task)].name
             try:

@@ -423,10 +423,10 @@ SOLE_PLANE_TOLERANCE = 0.002
 # Geom vertices within this of the lowest one belong to the sole [m].
 _SOLE_THICKNESS = 0.001
 _ROUND = {
-    mujoco.mjtGeom.mjGEOM_SPHERE: "sphere",
-    mujoco.mjtGeom.mjGEOM_CAPSULE: "capsule",
-    mujoco.mjtGeom.mjGEOM_ELLIPSOID: "ellipsoid",
-    mujoco.mjtGeom.mjGEOM_CYLINDER: "cylinder",
+    int(mujoco.mjtGeom.mjGEOM_SPHERE): "sphere",
+    int(mujoco.mjtGeom.mjGEOM_CAPSULE): "capsule",
+    int(mujoco.mjtGeom.mjGEOM_ELLIPSOID): "ellipsoid",
+    int(mujoco.mjtGeom.mjGEOM_CYLINDER): "cylinder",
 }
 
 
@@ -529,7 +529,7 @@ def find_sole(
             flat.append((geom, (points - position) @ rotation))
     if not flat:
         found = ", ".join(
-            f"a {_ROUND.get(mj_model.geom_type[geom], 'round')} geom {_geom_name(mj_model, geom)}"
+            f"a {_ROUND.get(int(mj_model.geom_type[geom]), 'round')} geom {_geom_name(mj_model, geom)}"
             for geom in geoms
         )
         raise SoleError(

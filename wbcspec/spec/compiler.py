@@ -40,6 +40,7 @@ from wbcspec.spec.phases import resolve as resolve_phases
 from wbcspec.spec.schema import BehaviorFile, load_behavior_spec, posture_value_problems
 from wbcspec.spec.yaml_source import YamlDocument
 from wbcspec.state import RobotState
+from wbcspec.supports import SoleError, find_sole, sole_corners, support_frame_id
 from wbcspec.tasks import (
     ComTask,
     DistanceTask,
@@ -163,6 +164,14 @@ class CompiledBehavior:
     def contacts(self) -> list[str]:
         """The frames a floating base stands on (none for a fixed base)."""
         return _contact_names(self.spec) if self.robot.floating else []
+
+    @property
+    def support_rows(self) -> int:
+        """Rows of the supports' level: 6 per flat support (position and orientation), 3 per
+        point contact (position)."""
+        if not self.robot.floating:
+            return 0
+        return sum(3 if kind == "point" else 6 for _, kind, _ in _contact_entries(self.spec))
 
     def build_controller(
         self, controller: ControllerName | None = None, settings: ControllerSettings | None = None
@@ -603,7 +612,18 @@ def _build_stack(
 
 
 def _contact_names(spec: BehaviorFile) -> list[str]:
-    return list(spec.contacts if spec.contacts is not None else DEFAULT_CONTACTS)
+    return [name for name, _, _ in _contact_entries(spec)]
+
+
+def _contact_entries(spec: BehaviorFile) -> list[tuple[str, str, float | None]]:
+    """Per support (frame name, "flat" or "point", friction or None for the model's)."""
+    entries = spec.contacts if spec.contacts is not None else DEFAULT_CONTACTS
+    return [
+        (entry, "flat", None)
+        if isinstance(entry, str)
+        else (entry.frame, entry.type, entry.friction)
+        for entry in entries
+    ]
 
 
 def _build_supports(
@@ -643,35 +663,115 @@ def _build_supports(
         )
         return []
     supports = []
-    for position, name in enumerate(names):
+    for position, (name, kind, friction) in enumerate(_contact_entries(spec)):
+        # A default support is placed at the file's base; a listed one at its entry.
+        where = ("contacts", position) if spec.contacts is not None else ("base",)
         if name not in robot.frame_names:
             hint = nearest_names(name, robot.frame_names)
             words = f"did you mean {' or '.join(map(quoted, hint))}?" if hint else ""
             errors.append(
                 _error(
                     document,
-                    ("contacts", position),
+                    where,
                     f"unknown frame {quoted(name)} ({words or _frame_kinds(robot)})",
                 )
             )
             continue
+        try:
+            sole = find_sole(robot.mj_model, name, kind, friction)
+        except SoleError as error:
+            errors.append(_error(document, where, str(error)))
+            continue
         frame_id = robot.frame_id(name)
-        supports.append(
-            PoseTask(
-                f"support/{name}",
-                frame_id,
-                target=Hold(),
-                stiffness=SUPPORT_STIFFNESS,
-                damping=SUPPORT_DAMPING,
-            )
-        )
+        gains = {"target": Hold(), "stiffness": SUPPORT_STIFFNESS, "damping": SUPPORT_DAMPING}
+        if kind == "point":
+            task = PointTask(f"support/{name}", frame_id, **gains)
+        else:
+            task = PoseTask(f"support/{name}", frame_id, **gains)
+        # The controller reads the support's contact from its task (`PrioritizedController`).
+        task.sole = sole
+        supports.append(task)
     return supports
 
 
+<<<<<<< HEAD
 def _frame_kinds(robot: Robot) -> str:
     """The robot's frames by kind, for a message: its sites, then its bodies."""
     sites = format_name_list(robot.site_names) or "none"
     return f"sites: {sites}; bodies: {format_name_list(robot.body_names)}"
+=======
+# A support farther than this from the floor at the initial state is refused [m].
+SUPPORT_GAP_TOLERANCE = 0.003
+
+
+def _ground_gap(robot: Robot, point: np.ndarray) -> float | None:
+    """Height [m] of a world point above the static geometry below it (negative: inside it);
+    None with nothing under it. A ray cast down from 0.1 m above the point."""
+    model = robot.mj_model
+    start = point + np.array([0.0, 0.0, 0.1])
+    down = np.array([0.0, 0.0, -1.0])
+    best = None
+    for geom in np.flatnonzero(robot.static_geoms).tolist():
+        if not (model.geom_contype[geom] or model.geom_conaffinity[geom]):
+            continue
+        rotation = np.zeros(9)
+        mujoco.mju_quat2Mat(rotation, model.geom_quat[geom])
+        body = model.geom_bodyid[geom]
+        if body != 0:
+            continue  # a welded base's own geoms are no floor
+        distance = mujoco.mju_rayGeom(
+            model.geom_pos[geom],
+            rotation,
+            model.geom_size[geom],
+            start,
+            down,
+            model.geom_type[geom],
+        )
+        if distance >= 0.0 and (best is None or distance < best):
+            best = distance
+    return None if best is None else float(best - 0.1)
+
+
+def _check_support_gaps(
+    compiled_robot: Robot,
+    supports: list[Task],
+    q: np.ndarray,
+    spec: BehaviorFile,
+    document: YamlDocument,
+    errors: list[Diagnostic],
+) -> None:
+    """Every support touches the floor at the initial state (its footprint's corners within
+    `SUPPORT_GAP_TOLERANCE` of the ground below them)."""
+    state = RobotState(compiled_robot, with_com=False)
+    state.update(q, np.zeros(compiled_robot.nv), 0.0)
+    for position, task in enumerate(supports):
+        sole = task.sole
+        placement = state.frame_placement(support_frame_id(task))
+        corners = sole_corners(sole, placement.rotation, placement.translation)
+        gaps = [_ground_gap(compiled_robot, corner) for corner in corners]
+        name = task.name.removeprefix("support/")
+        where = ("contacts", position) if spec.contacts is not None else ("initial",)
+        if any(gap is None for gap in gaps):
+            errors.append(
+                _error(
+                    document, where, f"support '{name}' has no floor under it at the initial state"
+                )
+            )
+            continue
+        worst = max(gaps, key=abs)
+        if abs(worst) > SUPPORT_GAP_TOLERANCE:
+            side = "above" if worst > 0 else "into"
+            errors.append(
+                _error(
+                    document,
+                    where,
+                    f"support '{name}' starts {abs(worst) * 1e3:.1f} mm {side} the floor at the "
+                    f"initial state (a support must touch it within "
+                    f"{SUPPORT_GAP_TOLERANCE * 1e3:g} mm): move the base (initial.base_position) "
+                    "or the joints so that it stands on the floor",
+                )
+            )
+>>>>>>> 78a26d0 (Supports validated: a flat support's sole found from its box, mesh or plane geoms (a sphere or capsule, or a frame off its sole, refused with what was found), point contacts (type: point) with a friction cone and no moment, every support on the floor at the initial state within 3 mm; wbc inspect lists the possible feet)
 
 
 def _colliding_geoms(model, body: int) -> list[int]:
@@ -700,7 +800,7 @@ def _has_ground(robot: Robot) -> bool:
 def support_body(robot: Robot, task: Task) -> int:
     """MuJoCo body carrying a support's frame (a site, or a body of the frame's name)."""
     model = robot.mj_model
-    name = robot.model.frames[task.translation.frame_id].name
+    name = robot.model.frames[support_frame_id(task)].name
     site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, name)
     if site >= 0:
         return int(model.site_bodyid[site])
@@ -964,6 +1064,8 @@ def compile_behavior(path: Path | str) -> CompiledBehavior:
     except SpecError as error:
         errors.extend(error.diagnostics)
         levels, supports = [], []
+    if supports and not errors:
+        _check_support_gaps(robot, supports, q, spec, document, errors)
     timestep = float(robot.mj_model.opt.timestep)
     try:
         substeps = control_substeps(spec.rate, timestep)

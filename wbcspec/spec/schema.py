@@ -380,6 +380,22 @@ class Obstacle(_Model):
         return []
 
 
+class Contact(_Model):
+    """A support of a floating base: a frame on a sole in flat contact, or a point contact."""
+
+    frame: Name = Field(description="Name of the robot site (or body) at the contact.")
+    type: Literal["flat", "point"] = Field(
+        default="flat",
+        description="flat: the frame lies on a flat sole (a box, mesh or plane face), which "
+        "carries a force and a moment; point: a force at the frame's origin only (a sphere or "
+        "capsule foot).",
+    )
+    friction: Positive | None = Field(
+        default=None,
+        description="Coulomb friction coefficient against the floor; none: the model's.",
+    )
+
+
 class Push(_Model):
     """An external force applied to a robot body for a while (a disturbance)."""
 
@@ -1128,10 +1144,10 @@ class BehaviorFile(_Model):
     )
     initial: Initial = Field(default_factory=Initial, description="Initial state of the robot.")
     obstacles: list[Obstacle] = Field(default=[], description="Static obstacles in the scene.")
-    contacts: list[Name] | None = Field(
+    contacts: list[Name | Contact] | None = Field(
         default=None,
-        description="Names of robot sites in flat contact with the floor (floating base); "
-        "none: both feet.",
+        description="The supports (floating base): names of robot sites in flat contact with "
+        "the floor, or contact entries (frame, type, friction); none: both feet.",
     )
     pushes: list[Push] = Field(default=[], description="External pushes applied to the robot.")
     behaviors: list[Behavior] = Field(
