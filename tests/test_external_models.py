@@ -62,6 +62,8 @@ class ExternalModel:
     joints: dict[str, float] = field(default_factory=dict)
     data_package: bool = False
     extra: str = "external"
+    # What `wbc check` says of the feet as flat supports: none of these models has a sole.
+    feet_refused: str = ""
 
     def path(self) -> Path:
         """The installed file; skips the test when the package is absent."""
@@ -88,6 +90,7 @@ MODELS = {
         joint_names=("abdomen_z", "right_knee", "left_elbow"),
         joints={"right_knee": -0.1, "left_knee": -0.1},  # zero is outside [-160°, -2°]
         extra="dev",
+        feet_refused="stands on a sphere geom",
     ),
     "cmu_humanoid": ExternalModel(
         package="dm_control",
@@ -98,6 +101,7 @@ MODELS = {
         base_position=(0.0, 0.0, 0.9307),
         joint_names=("lfemurrz", "ltibiarx", "headrx"),
         joints={"ltibiarx": 0.1, "rtibiarx": 0.1},  # zero is outside [1°, 170°]
+        feet_refused="stands on a capsule geom",
     ),
     "g1_urdf": ExternalModel(
         package="example-robot-data",
@@ -120,6 +124,7 @@ MODELS = {
             )
         },
         data_package=True,
+        feet_refused="mm above its sole",
     ),
 }
 
@@ -239,15 +244,18 @@ def test_reach_holds_the_hand_on_a_fixed_base(model_name: str, tmp_path: Path) -
     assert metrics["ticks"] == round(1.5 * model.rate)
 
 
-def test_floating_base_compiles_with_its_feet_as_supports(model_name: str, tmp_path: Path):
+def test_floating_base_refuses_feet_that_are_no_flat_sole(model_name: str, tmp_path: Path):
+    """None of these models' feet is a flat sole with its frame on it: `wbc check` refuses each
+    foot as a support, saying what it found (a sphere, capsules off the frame's plane, a frame
+    above its sole)."""
     model = MODELS[model_name]
     path = balance_file(tmp_path, model, model_name, duration=0.2)
     result = wbc("check", path)
-    assert result.exit_code == 0, result.output
-    for foot in model.contacts:
-        assert foot in result.stdout  # the supports row of the stack table
-    metrics = run_metrics(path)
-    assert metrics["ticks"] == round(0.2 * model.rate)
+    assert result.exit_code == 1, result.output
+    lines = result.output.strip().splitlines()
+    assert len(lines) == len(model.contacts), lines
+    for line, foot in zip(lines, model.contacts, strict=True):
+        assert f"'{foot}'" in line and model.feet_refused in line, line
 
 
 @pytest.mark.xfail(

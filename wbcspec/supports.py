@@ -499,19 +499,41 @@ def geom_friction(mj_model, geom: int) -> float:
     return min((max(own, floor) for floor in touching), default=own)
 
 
+def _lowest_points(mj_model, geom: int, position: np.ndarray, rotation: np.ndarray):
+    """A round geom's lowest points in the support frame's axes: a sphere's one, a capsule's or
+    cylinder's lying along the frame's x-y plane both ends of its lowest line (None otherwise)."""
+    kind = int(mj_model.geom_type[geom])
+    size = mj_model.geom_size[geom]
+    geom_rotation = np.zeros(9)
+    mujoco.mju_quat2Mat(geom_rotation, mj_model.geom_quat[geom])
+    axes = rotation.T @ geom_rotation.reshape(3, 3)
+    centre = rotation.T @ (mj_model.geom_pos[geom] - position)
+    if kind == mujoco.mjtGeom.mjGEOM_SPHERE:
+        return (centre - np.array([0.0, 0.0, size[0]]))[None, :]
+    if kind in (mujoco.mjtGeom.mjGEOM_CAPSULE, mujoco.mjtGeom.mjGEOM_CYLINDER):
+        axis = axes[:, 2]
+        if abs(axis[2]) > 1e-3:
+            return None
+        bottom = centre - np.array([0.0, 0.0, size[0]])
+        return np.array([bottom - size[1] * axis, bottom + size[1] * axis])
+    return None
+
+
 def find_sole(
     mj_model, name: str, kind: SupportKind = "flat", friction: float | None = None
 ) -> Sole:
     """The contact of the support frame `name`, found from its body's colliding geoms.
 
-    A flat support's sole is the lowest face, in the frame's axes, of its body's box, mesh or
-    plane geoms: the vertices within 1 mm of the lowest, whose bounding rectangle in the frame's
-    x-y plane is the footprint. The frame must lie on that face's plane (within
-    `SOLE_PLANE_TOLERANCE`). A point support takes friction from its body's geoms only.
+    A flat support's sole is the lowest face, in the frame's axes, of its body's geoms: the
+    vertices of its box, mesh or plane geoms and the lowest points of its spheres and of its
+    capsules lying flat, within 1 mm of the lowest; their bounding rectangle in the frame's x-y
+    plane is the footprint, which must have an area (one sphere or one capsule has none). The
+    frame must lie on that face's plane (within `SOLE_PLANE_TOLERANCE`). A point support takes
+    friction from its body's geoms only.
 
     Raises:
-        SoleError: no colliding geom; only round geoms (sphere, capsule, ellipsoid, cylinder)
-            for a flat support; a tilted face; a frame above or below its sole.
+        SoleError: no colliding geom; a round foot with no flat footprint for a flat support;
+            a tilted face; a frame above or below its sole.
     """
     position, rotation, body = support_site_and_body(mj_model, name)
     geoms = colliding_geoms(mj_model, body) if body >= 0 else []
@@ -522,24 +544,31 @@ def find_sole(
         if mu is None:
             mu = min(geom_friction(mj_model, geom) for geom in geoms)
         return Sole("point", mu)
-    flat = []
+    candidates = []
     for geom in geoms:
         points = _geom_points(mj_model, geom)
         if points is not None:
-            flat.append((geom, (points - position) @ rotation))
-    if not flat:
-        found = ", ".join(
-            f"a {_ROUND.get(int(mj_model.geom_type[geom]), 'round')} geom {_geom_name(mj_model, geom)}"
-            for geom in geoms
-        )
+            points = (points - position) @ rotation
+        else:
+            points = _lowest_points(mj_model, geom, position, rotation)
+        if points is not None:
+            candidates.append((geom, points))
+    usable = {geom for geom, _ in candidates}
+    found = ", ".join(
+        f"a {_ROUND.get(int(mj_model.geom_type[geom]), 'flat-faced')} geom "
+        f"{_geom_name(mj_model, geom)}"
+        + ("" if geom in usable else " (its axis off the frame's x-y plane)")
+        for geom in geoms
+    )
+    if not candidates:
         raise SoleError(
             f"support '{name}' stands on {found}, not a flat sole (a box, mesh or plane face); "
             "declare it as a point contact (type: point) to stand on it"
         )
-    lowest = min(float(points[:, 2].min()) for _, points in flat)
+    lowest = min(float(points[:, 2].min()) for _, points in candidates)
     sole_geoms = [
         (geom, points[points[:, 2] <= lowest + _SOLE_THICKNESS])
-        for geom, points in flat
+        for geom, points in candidates
         if points[:, 2].min() <= lowest + _SOLE_THICKNESS
     ]
     footprint = np.vstack([points for _, points in sole_geoms])
@@ -547,6 +576,12 @@ def find_sole(
     low, high = footprint[:, :2].min(axis=0), footprint[:, :2].max(axis=0)
     extent = high - low
     if len(footprint) < 3 or extent.min() < 1e-3:
+        if all(int(mj_model.geom_type[geom]) in _ROUND for geom, _ in sole_geoms):
+            raise SoleError(
+                f"support '{name}' stands on {found}, not a flat sole (a box, mesh or plane "
+                "face, or round geoms whose lowest points span an area); declare it as a point "
+                "contact (type: point) to stand on it"
+            )
         raise SoleError(
             f"support '{name}': the lowest part of geom {described} in the frame's axes is an "
             "edge or a corner, not a face parallel to the frame's x-y plane (tilt the frame or "
@@ -556,7 +591,7 @@ def find_sole(
         where = "above" if lowest < 0.0 else "below"
         raise SoleError(
             f"support frame '{name}' is {abs(lowest) * 1e3:.1f} mm {where} its sole (the lowest "
-            f"face of geom {described}); put the frame on the sole"
+            f"points of geom {described}); put the frame on the sole"
         )
     if mu is None:
         mu = min(geom_friction(mj_model, geom) for geom, _ in sole_geoms)
