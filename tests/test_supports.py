@@ -303,6 +303,6 @@ def test_supports_off_the_floor_are_refused_with_the_gap(tmp_path, humanoid_floa
     for line, name in zip(lines, FEET, strict=True):
         assert f"support '{name}' starts 40.0 mm above the floor" in line, line
     # Sunk into the floor is refused too; on it (the keyframe) is not.
-    sunk = f"  base_position: [0.0, 0.0, {q[2] - 0.01:.6f}]\n"
-    assert "10.0 mm into the floor" in check_errors(humanoid_file(tmp_path, initial=sunk))[0]
+    sunk = f"  base_position: [0.0, 0.0, {q[2] - 0.006:.6f}]\n"
+    assert "6.0 mm into the floor" in check_errors(humanoid_file(tmp_path, initial=sunk))[0]
     compile_behavior(humanoid_file(tmp_path))

@@ -35,7 +35,7 @@ from wbcspec.errors import (
     unknown_name_message,
 )
 from wbcspec.robot import ObstacleGeometry, Robot, RobotError, load_robot
-from wbcspec.spec.checks import start_problems
+from wbcspec.spec.checks import INSIDE_STATIC, start_problems
 from wbcspec.spec.phases import resolve as resolve_phases
 from wbcspec.spec.schema import BehaviorFile, load_behavior_spec, posture_value_problems
 from wbcspec.spec.yaml_source import YamlDocument
@@ -694,42 +694,50 @@ def _build_supports(
     return supports
 
 
-<<<<<<< HEAD
 def _frame_kinds(robot: Robot) -> str:
     """The robot's frames by kind, for a message: its sites, then its bodies."""
     sites = format_name_list(robot.site_names) or "none"
     return f"sites: {sites}; bodies: {format_name_list(robot.body_names)}"
-=======
+
+
 # A support farther than this from the floor at the initial state is refused [m].
 SUPPORT_GAP_TOLERANCE = 0.003
 
 
 def _ground_gap(robot: Robot, point: np.ndarray) -> float | None:
-    """Height [m] of a world point above the static geometry below it (negative: inside it);
-    None with nothing under it. A ray cast down from 0.1 m above the point."""
+    """Height [m] of a world point above the static geometry nearest to it in height (negative:
+    inside it); None with nothing under it. A plane's signed distance, or a ray cast down from
+    0.1 m above the point onto any other static geom."""
     model = robot.mj_model
-    start = point + np.array([0.0, 0.0, 0.1])
-    down = np.array([0.0, 0.0, -1.0])
-    best = None
+    gaps = []
     for geom in np.flatnonzero(robot.static_geoms).tolist():
-        if not (model.geom_contype[geom] or model.geom_conaffinity[geom]):
+        # A welded base's own geoms are no floor; nor is what collides with nothing.
+        if model.geom_bodyid[geom] != 0 or not (
+            model.geom_contype[geom] or model.geom_conaffinity[geom]
+        ):
             continue
         rotation = np.zeros(9)
         mujoco.mju_quat2Mat(rotation, model.geom_quat[geom])
-        body = model.geom_bodyid[geom]
-        if body != 0:
-            continue  # a welded base's own geoms are no floor
-        distance = mujoco.mju_rayGeom(
+        rotation = rotation.reshape(3, 3)
+        size = model.geom_size[geom]
+        if model.geom_type[geom] == mujoco.mjtGeom.mjGEOM_PLANE:
+            local = rotation.T @ (point - model.geom_pos[geom])
+            inside = all(size[axis] <= 0 or abs(local[axis]) <= size[axis] for axis in (0, 1))
+            if inside:
+                gaps.append(float(local[2]))
+            continue
+        start = point + np.array([0.0, 0.0, 0.1])
+        down = mujoco.mju_rayGeom(
             model.geom_pos[geom],
-            rotation,
-            model.geom_size[geom],
+            rotation.ravel(),
+            size,
             start,
-            down,
+            np.array([0.0, 0.0, -1.0]),
             model.geom_type[geom],
         )
-        if distance >= 0.0 and (best is None or distance < best):
-            best = distance
-    return None if best is None else float(best - 0.1)
+        if down >= 0.0:
+            gaps.append(float(down - 0.1))
+    return min(gaps, key=abs) if gaps else None
 
 
 def _check_support_gaps(
@@ -759,7 +767,8 @@ def _check_support_gaps(
             )
             continue
         worst = max(gaps, key=abs)
-        if abs(worst) > SUPPORT_GAP_TOLERANCE:
+        # Deeper in the floor, the start check (`checks.INSIDE_STATIC`) refuses the whole robot.
+        if abs(worst) > SUPPORT_GAP_TOLERANCE and worst >= -INSIDE_STATIC:
             side = "above" if worst > 0 else "into"
             errors.append(
                 _error(
@@ -771,7 +780,6 @@ def _check_support_gaps(
                     "or the joints so that it stands on the floor",
                 )
             )
->>>>>>> 78a26d0 (Supports validated: a flat support's sole found from its box, mesh or plane geoms (a sphere or capsule, or a frame off its sole, refused with what was found), point contacts (type: point) with a friction cone and no moment, every support on the floor at the initial state within 3 mm; wbc inspect lists the possible feet)
 
 
 def _colliding_geoms(model, body: int) -> list[int]:
