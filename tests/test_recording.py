@@ -628,3 +628,51 @@ def test_run_plot_without_a_recording(tmp_path: Path) -> None:
     import json
 
     assert json.loads(metrics.read_text())["joint_limits_reached"] == []
+
+
+def test_a_floating_run_shows_its_supports_and_the_push_outside_the_body(tmp_path: Path) -> None:
+    """push.yaml just past the push's start: the soles' paths are nested, not escaped; the
+    expected contact forces carry the weight; the push arrow ends on the pelvis's surface."""
+    from wbcspec.recording import PUSH_FORCE_SCALE
+
+    path = tmp_path / "push.rrd"
+    push_file = ROOT / "behaviors" / "standing" / "push.yaml"
+    result = wbc("run", push_file, "--duration", "1.02", "-o", path, "--quiet")
+    assert result.exit_code == 0, result.output
+    chunks = read_chunks(path)
+    entities = {entity for entity, _ in chunks}
+    assert "/behaviors/support/left_foot/error" in entities
+    assert not any("\\" in entity for entity in entities)
+    for entity in ("/support/capture_point", "/support/polygon", "/support/com"):
+        assert (entity, False) in chunks, entity
+    # The controller's contact forces, in newtons once unscaled, hold the robot up.
+    wrenches = column(chunks[("/support/wrenches", False)], "Arrows3D:vectors")
+    last = np.array(wrenches[-1]) / 1e-3
+    robot = load_robot(str(ROOT / "robots" / "humanoid" / "scene.xml"), "floating")
+    weight = float(robot.mj_model.body_subtreemass[0]) * 9.81
+    assert len(last) == 2 and last[:, 2].sum() == pytest.approx(weight, rel=0.1)
+    # The push (+y at the pelvis's origin) ends where its line enters the robot, before the
+    # point of application and outside the pelvis.
+    batches = chunks[("/pushes", False)]
+    times = [t.total_seconds() for t in column(batches, TIMELINE)]
+    shown = [
+        (time_, origin[0], vector[0])
+        for time_, origin, vector in zip(
+            times,
+            column(batches, "Arrows3D:origins"),
+            column(batches, "Arrows3D:vectors"),
+            strict=True,
+        )
+        if vector
+    ]
+    assert shown
+    time_, origin, vector = shown[-1]
+    np.testing.assert_allclose(vector, [0.0, 100.0 * PUSH_FORCE_SCALE, 0.0], atol=1e-9)
+    pelvis = chunks[("/world/pelvis_link", False)]
+    pelvis_times = np.array([t.total_seconds() for t in column(pelvis, TIMELINE)])
+    centre = np.array(
+        column(pelvis, "Transform3D:translation")[int(np.argmin(abs(pelvis_times - time_)))][0]
+    )
+    tip = np.array(origin) + np.array(vector)
+    np.testing.assert_allclose(tip[[0, 2]], centre[[0, 2]], atol=1e-6)
+    assert 0.03 < centre[1] - tip[1] < 0.3

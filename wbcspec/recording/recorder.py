@@ -28,7 +28,9 @@ A `RunRecorder`'s entities sit under ``/<prefix>/`` (nothing for a single run):
 * ``support/polygon`` (floating base): the convex hull of the robot's contact points with the
   ground, ``support/com``: the centre of mass projected on the ground, and
   ``support/capture_point``: ξ = c + ċ / ω₀ on the ground (ω₀ = √(g / h), h the CoM's height
-  above it) [m], every `CONTACT_EVERY` steps.
+  above it) [m], every `CONTACT_EVERY` steps; ``support/wrenches``: the contact force the
+  controller expects at each support, an arrow at the support's frame (`CONTACT_FORCE_SCALE`),
+  every `MARKER_EVERY` steps.
 * ``supports/<support>/normal_force`` [N], ``friction_ratio`` (‖f_t‖ / μ f_n, above 1 outside
   the cone) and ``pulling`` (1 while the normal force pulls on the floor): the contact wrench
   the controller expects at each support (floating base), every step.
@@ -106,6 +108,7 @@ _MARKER_COLOR = np.array([[120, 255, 120, 255]], dtype=np.uint8)
 _SUPPORT_COLOR = np.array([[80, 255, 160, 255]], dtype=np.uint8)
 _CAPTURE_COLOR = np.array([[255, 120, 255, 255]], dtype=np.uint8)
 _PUSH_COLOR = np.array([[255, 60, 200, 255]], dtype=np.uint8)
+_WRENCH_COLOR = np.array([[60, 220, 255, 255]], dtype=np.uint8)
 _LIMIT_COLOR = [150, 150, 150, 255]
 _VISIBLE_GROUPS = np.array([1, 1, 1, 0, 0, 0], dtype=np.uint8)
 _SCALARS = rr.Scalars.descriptor_scalars()
@@ -250,6 +253,7 @@ class RunRecorder:
         # cone ratio and whether it pulls on the floor; allocated at the first floating tick.
         self._support_names: tuple[str, ...] = ()
         self._support_values: np.ndarray | None = None
+        self._support_forces: np.ndarray | None = None
         self._contacts = _Arrows()
         self._markers: dict[str, tuple[list[float], list[np.ndarray]]] = {}
         # Support polygon, CoM projection and capture point (floating base), sampled with the
@@ -391,6 +395,7 @@ class RunRecorder:
             markers(f"{root}/support/polygon", rr.LineStrips3D, _SUPPORT_COLOR, 0.004)
             markers(f"{root}/support/com", rr.Points3D, _SUPPORT_COLOR, 0.02)
             markers(f"{root}/support/capture_point", rr.Points3D, _CAPTURE_COLOR, 0.02)
+            markers(f"{root}/support/wrenches", rr.Arrows3D, _WRENCH_COLOR, 0.006)
 
     def _log_zones(self, data: mujoco.MjData) -> None:
         """Each obstacle behavior's zone around its obstacles, static, in the obstacles' pose."""
@@ -450,10 +455,12 @@ class RunRecorder:
                 )
                 shape = (self._capacity, len(self._support_names), 3)
                 self._support_values = np.full(shape, np.nan)
+                self._support_forces = np.full(shape, np.nan)
             row = self._support_values[i]
             row[:, 0] = supports.wrenches[:, 2]
             row[:, 1] = supports.friction_ratio
             row[:, 2] = supports.unilateral_violation
+            self._support_forces[i] = supports.wrenches[:, :3]
         if self._step % CONTACT_EVERY == 0:
             if data.ncon or self._contacts.shown:
                 self._sample_contacts(time, data)
@@ -549,6 +556,7 @@ class RunRecorder:
             self._level_values[:n] = np.nan
             if self._support_values is not None:
                 self._support_values[:n] = np.nan
+                self._support_forces[:n] = np.nan
             self._count = 0
         for name, arrows in (("contacts", self._contacts), ("pushes", self._pushes)):
             if not arrows.times:
@@ -776,11 +784,45 @@ class RunRecorder:
             scalars(f"{base}/log10_min_singular_value", log_sigma[:, j])
 
         if self._support_values is not None:
+            self._send_support_wrenches(times, error, reference, marker_rows)
             supports = self._support_values[:n]
             for j, name in enumerate(self._support_names):
                 base = f"{root}/supports/{part(name)}"
                 for q, quantity in enumerate(SUPPORT_QUANTITIES):
                     scalars(f"{base}/{quantity}", supports[:, j, q])
+
+    def _send_support_wrenches(self, times, error, reference, rows) -> None:
+        """The contact forces the controller expects, as arrows at the support frames, at the
+        marker rows (the frame's position is its reference minus its error)."""
+        slots = {slot.meta.name.removeprefix("support/"): slot for slot in self.tasks}
+        origins, vectors, lengths = [], [], []
+        for row in rows.tolist():
+            count = 0
+            for j, name in enumerate(self._support_names):
+                slot = slots.get(name)
+                force = self._support_forces[row, j]
+                if slot is None or not np.isfinite(force).all():
+                    continue
+                origin = (
+                    reference[row, slot.start : slot.start + 3]
+                    - error[row, slot.start : slot.start + 3]
+                )
+                if not np.isfinite(origin).all():
+                    continue
+                origins.append(origin)
+                vectors.append(force * CONTACT_FORCE_SCALE)
+                count += 1
+            lengths.append(count)
+        if not lengths:
+            return
+        shape = (-1, 3)
+        self.stream.send_columns(
+            f"{self.root}/support/wrenches",
+            indexes=[rr.TimeColumn(TIMELINE, duration=times[rows])],
+            columns=rr.Arrows3D.columns(
+                vectors=np.array(vectors).reshape(shape), origins=np.array(origins).reshape(shape)
+            ).partition(np.array(lengths, dtype=np.int64)),
+        )
 
     def _send_target(self, slot, times, reference, error, rows) -> None:
         """Crosshair at the target and the error line to the current point, at marker rows."""
