@@ -808,3 +808,55 @@ def test_urdf_without_links_and_urdf_compile_errors_say_what_to_do(tmp_path):
         load_robot(lopsided, "fixed")
     assert_one_line_robot_error(error, "<mujoco><compiler …/></mujoco> element of its <robot>")
     assert "balanceinertia" in str(error.value)
+
+
+def _g1_urdf() -> Path:
+    """example-robot-data's Unitree G1 (the `external` extra), or a skip."""
+    import importlib.metadata
+
+    try:
+        distribution = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError:
+        pytest.skip("example-robot-data is not installed (pip install '.[external]')")
+    return Path(
+        distribution.locate_file(
+            "cmeel.prefix/share/example-robot-data/robots/g1_description/urdf/g1_29dof_rev_1_0.urdf"
+        )
+    )
+
+
+@pytest.mark.parametrize("urdf", ["biped", "g1"])
+def test_urdf_through_mujoco_is_the_robot_pinocchios_urdf_parser_reads(helpers, urdf):
+    """Mass matrix, bias and every link's placement of a URDF loaded through MuJoCo's URDF
+    compiler, against Pinocchio's own URDF parser at random states (a continuous joint is a
+    (cos, sin) pair there)."""
+    path = BIPED if urdf == "biped" else _g1_urdf()
+    ours = load_robot(path, "floating")
+    theirs = pin.buildModelFromUrdf(str(path), pin.JointModelFreeFlyer())
+    data = theirs.createData()
+    state = RobotState(ours)
+    # Their velocity index of each of our velocity coordinates.
+    joints = [theirs.joints[theirs.getJointId(joint.name)] for joint in ours.joints]
+    order = list(range(6)) + [joint.idx_v for joint in joints]
+    rng = np.random.default_rng(12)
+    for _ in range(STATES):
+        q, v = helpers.random_state(ours, rng, speed=1.5)
+        q_theirs, v_theirs = pin.neutral(theirs), np.zeros(theirs.nv)
+        q_theirs[0:7], v_theirs[0:6] = q[0:7], v[0:6]
+        for ours_joint, joint in zip(ours.joints, joints, strict=True):
+            angle = q[ours_joint.q_index]
+            if joint.nq == 2:
+                q_theirs[joint.idx_q : joint.idx_q + 2] = np.cos(angle), np.sin(angle)
+            else:
+                q_theirs[joint.idx_q] = angle
+            v_theirs[joint.idx_v] = v[ours_joint.v_index]
+        state.update(q, v)
+        mass = pin.crba(theirs, data, q_theirs)[np.ix_(order, order)]
+        bias = pin.nonLinearEffects(theirs, data, q_theirs, v_theirs)[order]
+        helpers.assert_relative(state.mass_matrix, mass, PARITY_TOLERANCE, what="A")
+        helpers.assert_relative(state.bias, bias, PARITY_TOLERANCE, what="h")
+        pin.framesForwardKinematics(theirs, data, q_theirs)
+        for link in ours.body_names:
+            placement = state.frame_placement(ours.model.getFrameId(link, pin.FrameType.BODY))
+            expected = data.oMf[theirs.getFrameId(link, pin.FrameType.BODY)]
+            helpers.assert_relative(placement.homogeneous, expected.homogeneous, 1e-12, 1.0, link)
