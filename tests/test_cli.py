@@ -706,3 +706,31 @@ def test_two_runs_at_once_write_two_valid_recordings(in_tmp_dir: Path) -> None:
     for name in names:
         chunks = list(RrdReader(in_tmp_dir / "runs" / name).stream().to_chunks())
         assert any(chunk.entity_path == "/behaviors/left_elbow/error" for chunk in chunks)
+
+
+def test_ctrl_c_as_a_signal_stops_at_the_next_tick(
+    in_tmp_dir: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """SIGINT during a run (Ctrl-C in a terminal) ends it at the next tick, outputs whole."""
+    import os
+    import signal
+
+    from wbcspec.simulator import Simulator
+
+    step = Simulator.step
+    steps = []
+
+    def interrupted_step(self, torque):
+        steps.append(1)
+        if len(steps) == 30:
+            os.kill(os.getpid(), signal.SIGINT)
+        step(self, torque)
+
+    monkeypatch.setattr(Simulator, "step", interrupted_step)
+    result = wbc("run", ELBOW, "--duration", "1", "-o", "cut.rrd", "--metrics", "m.json")
+    assert result.exit_code == 130, result.output
+    metrics = json.loads((in_tmp_dir / "m.json").read_text())
+    assert metrics["interrupted"] is True and metrics["ticks"] == 30
+    chunks = list(RrdReader(in_tmp_dir / "cut.rrd").stream().to_chunks())
+    assert any(chunk.entity_path == "/behaviors/left_elbow/error" for chunk in chunks)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

@@ -453,28 +453,43 @@ def _commit(pending: PendingOutput | None) -> Path | None:
 
 
 class _Termination:
-    """SIGTERM (what `timeout`, a job scheduler or `kill` sends) stops a run the way Ctrl-C does:
-    the run ends at its next tick, its outputs are written whole, and the command exits 143."""
+    """Ctrl-C (SIGINT) and SIGTERM (what `timeout`, a job scheduler or `kill` sends) stop a run
+    at its next tick: the outputs are then written whole (a signal landing in the middle of a
+    write would cut it), and the command exits 128 + the signal's number (130, 143). A second
+    signal stops at once, as Python does by default.
+
+    Attributes:
+        received: the signal that asked the run to stop, None while none has.
+    """
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
     def __init__(self) -> None:
-        self.requested = False
-        self.previous = None
+        self.received: int | None = None
+        self.previous: dict = {}
+
+    @property
+    def requested(self) -> bool:
+        return self.received is not None
 
     def __call__(self, signum, frame) -> None:
-        self.requested = True
+        if self.received is not None:
+            raise KeyboardInterrupt
+        self.received = signum
 
     def arm(self) -> None:
-        """Handle SIGTERM from now on (until `disarm`, when the command ends)."""
-        self.requested = False
+        """Handle the signals from now on (until `disarm`, when the command ends)."""
+        self.received = None
         # Outside the main thread (ValueError) signals are not ours to handle.
-        if self.previous is None:
+        if not self.previous:
             with contextlib.suppress(ValueError):
-                self.previous = signal.signal(signal.SIGTERM, self)
+                for number in self.SIGNALS:
+                    self.previous[number] = signal.signal(number, self)
 
     def disarm(self) -> None:
-        if self.previous is not None:
-            signal.signal(signal.SIGTERM, self.previous)
-            self.previous = None
+        for number, handler in self.previous.items():
+            signal.signal(number, handler)
+        self.previous = {}
 
 
 _termination = _Termination()
@@ -709,12 +724,15 @@ def _report_run(metrics: dict) -> int:
         )
         code = 1
     if metrics.get("interrupted"):
-        if _termination.requested:
+        if _termination.received == signal.SIGTERM:
             _say_error("terminated (SIGTERM): the recording holds what was simulated")
             code = 128 + signal.SIGTERM
         else:
             _say_error("interrupted: the recording holds what was simulated")
-            code = 130
+            code = 128 + signal.SIGINT
+    elif _termination.requested:
+        # The signal came after the last tick: the outputs are complete, the exit code says it.
+        code = 128 + _termination.received
     return code
 
 
