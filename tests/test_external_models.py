@@ -280,7 +280,8 @@ OTHER_URDFS = {
     "talos_data/robots/talos_reduced.urdf": "'arm_left_1_joint', 'arm_left_2_joint'",
     "panda_description/urdf/panda.urdf": "joint #0 ('panda_finger_joint2' and 'panda_finger_joint1')",
     "baxter_description/urdf/baxter.urdf": "meshes MuJoCo cannot read",
-    "human_description/robots/human.urdf": "weigh nothing: 'left_upperleg_virtual', ",
+    # 19 massless links between its joints, folded into the links they move.
+    "human_description/robots/human.urdf": None,
 }
 
 

@@ -763,28 +763,73 @@ def test_inspect_shows_springs_dampers_and_force_free_tendons():
     assert "tendons: 1, exerting no force" in result.stdout
 
 
-def test_urdf_massless_moving_links_are_listed(tmp_path):
-    """Two revolute joints through a link with no <inertial> (a "virtual" link): MuJoCo cannot
-    move a body without mass; every such link is named with what to do."""
-    hip = """<joint name="left_hip" type="revolute">
+_LEFT_HIP = """<joint name="left_hip" type="revolute">
     <origin xyz="0 0.1 -0.06" rpy="0.05 0 0"/>
     <parent link="pelvis"/>
     <child link="left_thigh"/>"""
-    assert hip in BIPED.read_text()
-    split = """<joint name="left_hip_roll" type="revolute">
-    <origin xyz="0 0.1 -0.06"/><parent link="pelvis"/><child link="left_hip_virtual"/>
+# The left hip as three revolute joints through two massless "virtual" links.
+_VIRTUAL_HIP = """<joint name="left_hip_roll" type="revolute">
+    <origin xyz="0 0.1 -0.06" rpy="0.1 0.2 0.3"/><parent link="pelvis"/>
+    <child link="left_hip_virtual"/>
     <axis xyz="1 0 0"/><limit lower="-0.5" upper="0.5" effort="80" velocity="10"/>
   </joint>
   <link name="left_hip_virtual"/>
+  <joint name="left_hip_yaw" type="revolute">
+    <origin xyz="0.01 0.02 0" rpy="0 0 0.4"/><parent link="left_hip_virtual"/>
+    <child link="left_hip_virtual_2"/>
+    <axis xyz="0 0.3 1"/><limit lower="-0.5" upper="0.5" effort="80" velocity="10"/>
+  </joint>
+  <link name="left_hip_virtual_2"/>
   <joint name="left_hip" type="revolute">
-    <origin xyz="0 0 0" rpy="0.05 0 0"/>
-    <parent link="left_hip_virtual"/>
+    <origin xyz="0 0 0.01" rpy="0.05 0 0"/>
+    <parent link="left_hip_virtual_2"/>
     <child link="left_thigh"/>"""
-    path = tmp_path / "virtual.urdf"
-    path.write_text(BIPED.read_text().replace(hip, split))
+
+
+def virtual_hip_biped(folder: Path) -> Path:
+    text = BIPED.read_text()
+    assert _LEFT_HIP in text
+    path = folder / "virtual.urdf"
+    path.write_text(text.replace(_LEFT_HIP, _VIRTUAL_HIP))
+    return path
+
+
+def test_urdf_virtual_links_fold_into_their_child(tmp_path):
+    robot = load_robot(virtual_hip_biped(tmp_path), "floating")
+    assert robot.joint_names[-5:] == [
+        "left_hip_roll",
+        "left_hip_yaw",
+        "left_hip",
+        "left_knee",
+        "left_ankle",
+    ]
+    m = robot.mj_model
+    thigh = m.body("left_thigh").id
+    assert list(m.jnt_bodyid[m.body_jntadr[thigh] : m.body_jntadr[thigh] + 3]) == [thigh] * 3
+    assert "left_hip_virtual" not in robot.body_names
+
+
+def test_urdf_massless_moving_links_are_listed(tmp_path):
+    """A massless link with a joint and two children cannot be folded into one: MuJoCo moves no
+    body without mass, so it is named with what to do."""
+    text = (
+        virtual_hip_biped(tmp_path)
+        .read_text()
+        .replace(
+            '<link name="left_hip_virtual_2"/>',
+            """<link name="left_hip_virtual_2"/>
+  <link name="marker"><inertial><mass value="0.1"/>
+    <inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial></link>
+  <joint name="marker_joint" type="revolute"><parent link="left_hip_virtual_2"/>
+    <child link="marker"/><axis xyz="1 0 0"/>
+    <limit lower="-1" upper="1" effort="1" velocity="1"/></joint>""",
+        )
+    )
+    path = tmp_path / "branching.urdf"
+    path.write_text(text)
     with pytest.raises(RobotError) as error:
         load_robot(path, "floating")
-    assert_one_line_robot_error(error, "links that move but weigh nothing: 'left_hip_virtual' (")
+    assert_one_line_robot_error(error, "links that move but weigh nothing: 'left_hip_virtual_2' (")
 
 
 def test_urdf_without_links_and_urdf_compile_errors_say_what_to_do(tmp_path):
@@ -810,8 +855,14 @@ def test_urdf_without_links_and_urdf_compile_errors_say_what_to_do(tmp_path):
     assert "balanceinertia" in str(error.value)
 
 
-def _g1_urdf() -> Path:
-    """example-robot-data's Unitree G1 (the `external` extra), or a skip."""
+EXAMPLE_ROBOT_DATA_URDFS = {
+    "g1": "g1_description/urdf/g1_29dof_rev_1_0.urdf",
+    "human": "human_description/robots/human.urdf",  # 19 virtual links between its joints
+}
+
+
+def _example_robot_data_urdf(name: str) -> Path:
+    """A URDF of example-robot-data (the `external` extra), or a skip."""
     import importlib.metadata
 
     try:
@@ -820,17 +871,22 @@ def _g1_urdf() -> Path:
         pytest.skip("example-robot-data is not installed (pip install '.[external]')")
     return Path(
         distribution.locate_file(
-            "cmeel.prefix/share/example-robot-data/robots/g1_description/urdf/g1_29dof_rev_1_0.urdf"
+            "cmeel.prefix/share/example-robot-data/robots/" + EXAMPLE_ROBOT_DATA_URDFS[name]
         )
     )
 
 
-@pytest.mark.parametrize("urdf", ["biped", "g1"])
-def test_urdf_through_mujoco_is_the_robot_pinocchios_urdf_parser_reads(helpers, urdf):
+@pytest.mark.parametrize("urdf", ["biped", "virtual_hip", "g1", "human"])
+def test_urdf_through_mujoco_is_the_robot_pinocchios_urdf_parser_reads(helpers, urdf, tmp_path):
     """Mass matrix, bias and every link's placement of a URDF loaded through MuJoCo's URDF
     compiler, against Pinocchio's own URDF parser at random states (a continuous joint is a
-    (cos, sin) pair there)."""
-    path = BIPED if urdf == "biped" else _g1_urdf()
+    (cos, sin) pair there; virtual links are bodies there)."""
+    if urdf == "biped":
+        path = BIPED
+    elif urdf == "virtual_hip":
+        path = virtual_hip_biped(tmp_path)
+    else:
+        path = _example_robot_data_urdf(urdf)
     ours = load_robot(path, "floating")
     theirs = pin.buildModelFromUrdf(str(path), pin.JointModelFreeFlyer())
     data = theirs.createData()

@@ -392,6 +392,9 @@ def _complete_urdf(spec: mujoco.MjSpec, path: Path) -> None:
       configuration, and a floor plane ``floor`` there;
     * a link's mass and inertia from its ``<inertial>`` alone (MuJoCo would otherwise give a
       link without one the mass of its geometry);
+    * the joints of a massless link without geometry and with one child (a "virtual" link that
+      splits a two- or three-axis joint into revolute ones) moved to that child, since MuJoCo
+      moves no body without mass (the virtual link's name is then no frame);
     * collision geometry that collides with the floor and obstacles but not with itself
       (a URDF does not say which links may touch, and neighbouring links' meshes often
       overlap);
@@ -402,6 +405,7 @@ def _complete_urdf(spec: mujoco.MjSpec, path: Path) -> None:
     spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
     spec.option.integrator = URDF_INTEGRATOR
     _resolve_package_meshes(spec, path)
+    _merge_massless_links(spec)
     for mesh in spec.meshes:
         # Nothing reads a mesh's inertia then; as a shell, a flat or open mesh compiles too.
         mesh.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL
@@ -464,17 +468,89 @@ def _complete_urdf(spec: mujoco.MjSpec, path: Path) -> None:
     floor.conaffinity = 1
 
 
-def _massless_moving_links(spec: mujoco.MjSpec) -> list[str]:
-    """Links with a joint whose mass, with the links fixed to them, is zero (a URDF's "virtual"
-    links that split a multi-axis joint into revolute ones)."""
+# What a joint carries besides its name, placement and axis (all a URDF can set and more).
+_JOINT_ATTRIBUTES = (
+    "type",
+    "ref",
+    "stiffness",
+    "springref",
+    "limited",
+    "range",
+    "margin",
+    "solref_limit",
+    "solimp_limit",
+    "actfrclimited",
+    "actfrcrange",
+    "armature",
+    "damping",
+    "frictionloss",
+    "solref_friction",
+    "solimp_friction",
+    "group",
+)
 
-    def welded_mass(body: mujoco.MjsBody) -> float:
-        return body.mass + sum(welded_mass(child) for child in body.bodies if not child.joints)
+
+def _welded_mass(body: mujoco.MjsBody) -> float:
+    """A body's mass with that of the bodies fixed to it (no joint between) [kg]."""
+    return body.mass + sum(_welded_mass(child) for child in body.bodies if not child.joints)
+
+
+def _joint_copy(joint: mujoco.MjsJoint, rotation: np.ndarray, offset: np.ndarray) -> dict:
+    """A joint's attributes, its anchor and axis re-expressed in a frame at ``offset`` rotated by
+    ``rotation`` (both in the joint's body frame): p' = Rᵀ (p − o), a' = Rᵀ a."""
+    attributes = {name: getattr(joint, name) for name in _JOINT_ATTRIBUTES}
+    attributes = {
+        name: value.copy() if isinstance(value, np.ndarray) else value
+        for name, value in attributes.items()
+    }
+    attributes["name"] = joint.name
+    attributes["pos"] = rotation.T @ (np.asarray(joint.pos, float) - offset)
+    attributes["axis"] = rotation.T @ np.asarray(joint.axis, float)
+    return attributes
+
+
+def _merge_massless_links(spec: mujoco.MjSpec) -> None:
+    """Move the joints of every massless, geometry-free link with one child onto that child.
+
+    MuJoCo applies a body's joints in order, each about its anchor and axis in the body's frame
+    as the joints before it have turned it: the parent's joints, re-expressed in the child's
+    frame (`_joint_copy` with the child's placement) and put before the child's own, move the
+    child as the chain did. The emptied link becomes a frame, so the child keeps its placement.
+    Links are taken parents first, so a chain of virtual links collapses onto its last child.
+    """
+    for body in list(spec.bodies):
+        children = list(body.bodies)
+        if (
+            body.name == "world"
+            or not body.joints
+            or len(children) != 1
+            or body.geoms
+            or body.sites
+            or _welded_mass(body) > 0.0
+        ):
+            continue
+        child = children[0]
+        rotation = _rotation_from_wxyz(np.asarray(child.quat, float))
+        offset = np.asarray(child.pos, float)
+        joints = [_joint_copy(joint, rotation, offset) for joint in body.joints]
+        joints += [_joint_copy(joint, np.eye(3), np.zeros(3)) for joint in child.joints]
+        for joint in [*body.joints, *child.joints]:
+            spec.delete(joint)
+        for attributes in joints:
+            joint = child.add_joint()
+            for name, value in attributes.items():
+                setattr(joint, name, value)
+        body.to_frame()
+
+
+def _massless_moving_links(spec: mujoco.MjSpec) -> list[str]:
+    """Links with a joint whose mass, with the links fixed to them, is zero, and that
+    `_merge_massless_links` could not fold into a child (several children, or geometry)."""
 
     return [
         f"'{body.name}'"
         for body in spec.bodies
-        if body.joints and body.name != "world" and welded_mass(body) <= 0.0
+        if body.joints and body.name != "world" and _welded_mass(body) <= 0.0
     ]
 
 
