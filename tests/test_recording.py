@@ -676,3 +676,12 @@ def test_a_floating_run_shows_its_supports_and_the_push_outside_the_body(tmp_pat
     tip = np.array(origin) + np.array(vector)
     np.testing.assert_allclose(tip[[0, 2]], centre[[0, 2]], atol=1e-6)
     assert 0.03 < centre[1] - tip[1] < 0.3
+
+
+def test_a_barrier_plot_says_what_its_zero_means() -> None:
+    from wbcspec.recording import behavior_title
+
+    assert behavior_title(TaskMeta("keep_away", "obstacle", "m", 3, 0)).startswith(
+        "P0 keep_away [mm] (0: outside"
+    )
+    assert behavior_title(TaskMeta("turn", "posture", "rad", 2, 4)) == "P4 turn [rad]"

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import rerun.blueprint as rrb
 
 from wbcspec.recording.meta import TaskMeta
-from wbcspec.recording.paths import COLOR_NAMES, part, root, run_color, run_label
+from wbcspec.recording.paths import BARRIER_TYPES, COLOR_NAMES, part, root, run_color, run_label
 from wbcspec.recording.scene import SceneFrame
 from wbcspec.units import display_unit
 
@@ -48,8 +48,12 @@ class RunLayout:
 
 
 def behavior_title(meta: TaskMeta) -> str:
-    """A behavior plot's title: priority, name and unit, e.g. ``P1 left_elbow [mm]``."""
-    return f"P{meta.priority} {meta.name} [{display_unit(meta.unit)}]"
+    """A behavior plot's title: priority, name and unit, e.g. ``P1 left_elbow [mm]``; a barrier's
+    says that its error is 0 while it does not act (outside its zone)."""
+    title = f"P{meta.priority} {meta.name} [{display_unit(meta.unit)}]"
+    if meta.type_name in BARRIER_TYPES:
+        title += " (0: outside its zone, idle)"
+    return title
 
 
 def _series_view(name: str, paths: list[str], legend: bool = False, **kwargs) -> rrb.View:
