@@ -685,3 +685,19 @@ def test_a_barrier_plot_says_what_its_zero_means() -> None:
         "P0 keep_away [mm] (0: outside"
     )
     assert behavior_title(TaskMeta("turn", "posture", "rad", 2, 4)) == "P4 turn [rad]"
+
+
+def test_wbc_plot_marks_a_sequence_s_phases(tmp_path: Path) -> None:
+    """The phases a recording holds come back with the errors and are named on the figure."""
+    from wbcspec.plot import plot_recording
+    from wbcspec.recording.reader import read_errors
+
+    recording = tmp_path / "sequence.rrd"
+    sequence = ROOT / "behaviors" / "examples" / "reach_then_retreat.yaml"
+    result = wbc("run", sequence, "--duration", "0.05", "-o", recording, "--quiet")
+    assert result.exit_code == 0, result.output
+    (run,) = read_errors(recording)[1]
+    assert [phase["name"] for phase in run.phases] == ["reach"]
+    assert run.phases[0]["end_s"] == pytest.approx(0.05, abs=2e-3)
+    figure = plot_recording(recording, tmp_path / "sequence.png")
+    assert "reach" in [text.get_text() for text in figure.axes[0].texts]

@@ -80,15 +80,17 @@ def _mark_phases(axes, phases: list[dict]) -> None:
             if index % 2:
                 axis.axvspan(start, end, color=PHASE_BAND_COLOR, alpha=0.12, linewidth=0)
         top = axes[0]
+        # Inside the top axis: above it sit the behavior's title and its largest errors.
         top.text(
             (start + end) / 2.0,
-            1.02,
+            0.95,
             phase["name"],
             transform=blended_transform_factory(top.transData, top.transAxes),
             ha="center",
-            va="bottom",
+            va="top",
             fontsize=12,
             color="0.25",
+            bbox={"facecolor": "white", "alpha": 0.7, "linewidth": 0, "pad": 1.5},
         )
 
 
@@ -162,6 +164,8 @@ def plot_runs(title: str, runs: list[RunErrors], path: Path, phases: list[dict] 
             # The largest error of each run, so that a curve flattened by another reads too.
             largest = [
                 f"{run.label} {np.nanmax(behavior.errors):.3g}"
+                if len(runs) > 1
+                else f"{np.nanmax(behavior.errors):.3g}"
                 for run, behavior in zip(runs, series, strict=True)
                 if np.isfinite(behavior.errors).any()
             ]
@@ -203,4 +207,4 @@ def plot_recording(recording: Path, path: Path):
     """
     properties, runs = read_errors(recording)
     title = Path(properties.get("behavior_file", recording.name)).stem
-    return plot_runs(title, runs, path)
+    return plot_runs(title, runs, path, runs[0].phases or None)

@@ -41,6 +41,8 @@ class RunErrors:
     label: str
     color: tuple[int, int, int]
     behaviors: list[BehaviorErrors] = field(default_factory=list)
+    phases: list[dict] = field(default_factory=list)
+    """A sequence's phases: ``name``, ``start_s``, ``end_s`` (as the metrics list them)."""
 
 
 def _first(batch, name: str):
@@ -68,7 +70,9 @@ def read_errors(path: Path) -> tuple[dict[str, str], list[RunErrors]]:
         if entity == "/__properties/wbcspec":
             batch = chunk.to_record_batch()
             properties = {name: _first(batch, name) for name in batch.schema.names[1:]}
-        elif chunk.is_static and (entity.endswith("/run") or "/behaviors/" in entity):
+        elif chunk.is_static and (
+            entity.endswith(("/run", "/run/phases")) or "/behaviors/" in entity
+        ):
             static[entity] = chunk.to_record_batch()
         elif not chunk.is_static and entity.endswith("/error"):
             temporal[entity].append(chunk.to_record_batch())
@@ -84,6 +88,14 @@ def read_errors(path: Path) -> tuple[dict[str, str], list[RunErrors]]:
         run = RunErrors(
             controller, run_label(controller), run_color(name if several else controller, index)
         )
+        if (phases := static.get(prefix + "/run/phases")) is not None:
+            columns = {
+                key: phases.column(key).to_pylist()[0] for key in ("name", "start_s", "end_s")
+            }
+            run.phases = [
+                {"name": name, "start_s": start, "end_s": end}
+                for name, start, end in zip(*columns.values(), strict=True)
+            ]
         metas = []
         for entity, batch in static.items():
             if not entity.startswith(prefix + "/behaviors/") or "name" not in batch.schema.names:

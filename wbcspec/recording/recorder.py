@@ -658,6 +658,16 @@ class RunRecorder:
             indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(times, dtype=float))],
             columns=rr.TextLog.columns(text=texts, level=["INFO"] * len(texts)),
         )
+        # The same, as data a reader (wbc plot) takes back without parsing the texts.
+        self.stream.log(
+            f"{self.root}/run/phases",
+            rr.AnyValues(
+                name=[phase["name"] for phase in phases],
+                start_s=[float(phase["start_s"]) for phase in phases],
+                end_s=[float(phase["end_s"]) for phase in phases],
+            ),
+            static=True,
+        )
 
     def _send_batches(self, path: str, times: list[float], batches: list[np.ndarray], columns):
         lengths = np.array([len(batch) for batch in batches], dtype=np.int64)
