@@ -17,6 +17,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pinocchio as pin
+import yaml
 
 from wbcspec.controller import (
     ControllerName,
@@ -37,7 +38,12 @@ from wbcspec.errors import (
 from wbcspec.robot import ObstacleGeometry, Robot, RobotError, load_robot
 from wbcspec.spec.checks import INSIDE_STATIC, start_problems
 from wbcspec.spec.phases import resolve as resolve_phases
-from wbcspec.spec.schema import BehaviorFile, load_behavior_spec, posture_value_problems
+from wbcspec.spec.schema import (
+    BehaviorFile,
+    load_behavior_spec,
+    posture_value_problems,
+    validate_behavior_document,
+)
 from wbcspec.spec.yaml_source import YamlDocument
 from wbcspec.state import RobotState
 from wbcspec.supports import SoleError, find_sole, sole_corners, support_frame_id
@@ -1026,14 +1032,24 @@ def control_substeps(rate: float | None, timestep: float) -> int:
     )
 
 
-def compile_behavior(path: Path | str) -> CompiledBehavior:
+def compile_behavior(path: Path | str, document: YamlDocument | None = None) -> CompiledBehavior:
     """Load, validate and compile a behavior file.
+
+    Args:
+        path: the behavior file (a robot's MJCF path is relative to its folder).
+        document: the file's data to compile instead of reading the file (a sweep's point: the
+            file with some values replaced, located where the sweep file set them).
 
     Raises:
         SpecError: every problem of the file, each with its file:line:col.
     """
     path = Path(path)
-    spec, document = load_behavior_spec(path)
+    if document is None:
+        spec, document = load_behavior_spec(path)
+        text = document.text
+    else:
+        spec = validate_behavior_document(document)
+        text = yaml.safe_dump(document.data, sort_keys=False)
     errors: list[Diagnostic] = []
     try:
         robot = load_robot(spec.robot, spec.base, _obstacles(spec), relative_to=path.parent)
@@ -1086,7 +1102,7 @@ def compile_behavior(path: Path | str) -> CompiledBehavior:
         raise SpecError(str(path), in_file_order(errors))
     compiled = CompiledBehavior(
         path=path,
-        text=document.text,
+        text=text,
         spec=spec,
         robot=robot,
         initial_q=q,

@@ -1216,6 +1216,9 @@ def behavior_json_schema() -> dict[str, Any]:
 # --------------------------------------------------------------------------------------------
 
 
+_ModelT = typing.TypeVar("_ModelT", bound=BaseModel)
+
+
 def load_behavior_spec(path: Path) -> tuple[BehaviorFile, YamlDocument]:
     """Loads and validates a behavior file.
 
@@ -1231,18 +1234,51 @@ def load_behavior_spec(path: Path) -> tuple[BehaviorFile, YamlDocument]:
             at once.
     """
     document = load_yaml_source(Path(path))
+    return validate_behavior_document(document), document
+
+
+def validate_behavior_document(document: YamlDocument) -> BehaviorFile:
+    """Validates a parsed behavior file (or a mapping made from one, such as a sweep's point).
+
+    Args:
+        document: The data and where each value was written.
+
+    Returns:
+        The validated specification.
+
+    Raises:
+        SpecError: With one diagnostic per problem, located through the document.
+    """
+    return validate_document(BehaviorFile, document)
+
+
+def validate_document(model: type[_ModelT], document: YamlDocument) -> _ModelT:
+    """Validates a parsed YAML file against a model, with the behavior files' error messages.
+
+    Args:
+        model: The root model (`BehaviorFile`, or another file format such as a sweep file's).
+        document: The data and where each value was written.
+
+    Returns:
+        The validated model.
+
+    Raises:
+        SpecError: With one ``file:line:col: field: message`` diagnostic per problem.
+    """
     try:
-        spec = BehaviorFile.model_validate(document.data)
+        return model.model_validate(document.data)
     except ValidationError as error:
-        diagnostics = [_diagnostic(details, document) for details in error.errors()]
+        diagnostics = [_diagnostic(details, document, model) for details in error.errors()]
         raise SpecError(document.file, in_file_order(diagnostics)) from None
-    return spec, document
 
 
-def _diagnostic(details: ErrorDetails, document: YamlDocument) -> Diagnostic:
-    path, annotation = _resolve(details["loc"])
+def _diagnostic(
+    details: ErrorDetails, document: YamlDocument, root: type[BaseModel] | None = None
+) -> Diagnostic:
+    root = root or BehaviorFile
+    path, annotation = _resolve(details["loc"], root)
     try:
-        extra_path, message, prefer_key = _message(details, path, annotation)
+        extra_path, message, prefer_key = _message(details, path, annotation, root)
     except Exception:
         # A slip in the wording must never hide the error itself: fall back to pydantic's words.
         extra_path, message, prefer_key = (), details["msg"], False
@@ -1307,10 +1343,10 @@ def _step(annotation: Any, element: str | int) -> tuple[Any, bool]:
     return None, _is_tag_like(element)
 
 
-def _resolve(loc: Sequence[str | int]) -> tuple[YamlPath, Any]:
+def _resolve(loc: Sequence[str | int], root: Any = None) -> tuple[YamlPath, Any]:
     """Turns a pydantic error location into a YAML path, and finds the annotation there."""
     path: list[str | int] = []
-    annotation: Any = BehaviorFile
+    annotation: Any = root or BehaviorFile
     for element in loc:
         annotation, is_tag = _step(annotation, element)
         if not is_tag:
@@ -1397,7 +1433,9 @@ def _plural(count: int, noun: str) -> str:
     return f"{count} {noun}{'' if count == 1 else 's'}"
 
 
-def _message(details: ErrorDetails, path: YamlPath, annotation: Any) -> tuple[YamlPath, str, bool]:
+def _message(
+    details: ErrorDetails, path: YamlPath, annotation: Any, root: Any = None
+) -> tuple[YamlPath, str, bool]:
     """Words one pydantic error for a user.
 
     Returns:
@@ -1410,7 +1448,7 @@ def _message(details: ErrorDetails, path: YamlPath, annotation: Any) -> tuple[Ya
     if kind == "missing":
         return (), "required field is missing", False
     if kind == "extra_forbidden":
-        model = _model_of(_resolve(details["loc"][:-1])[1])
+        model = _model_of(_resolve(details["loc"][:-1], root)[1])
         choices = list(model.model_fields) if model is not None else []
         return (), unknown_name_message("field", str(path[-1]), choices), True
     if kind == _PROBLEM_ERROR:
