@@ -95,6 +95,19 @@ class ResultsFolder:
             rows[int(row["point"])] = row
         return rows
 
+    @staticmethod
+    def peek_finished(folder: Path) -> set[int]:
+        """The finished points of a folder's log, without opening it for writing."""
+        rows: dict[int, str] = {}
+        path = Path(folder) / _LOG
+        for line in path.read_text(encoding="utf-8").splitlines() if path.is_file() else []:
+            try:
+                row = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            rows[int(row["point"])] = row["status"]
+        return {index for index, status in rows.items() if status in FINISHED}
+
     def finished(self) -> set[int]:
         """Points that need no run: done ok or failed."""
         return {index for index, row in self.rows().items() if row["status"] in FINISHED}
