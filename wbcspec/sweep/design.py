@@ -652,7 +652,8 @@ def _check_values(
     Starting from the first point, one parameter at a time takes each of its listed values (a
     range: its two ends; a random parameter: the smallest and largest value drawn), so every value
     the sweep writes is validated by the behavior schema and against the robot once, without
-    compiling every combination.
+    compiling every combination (each of these is a point of a grid). A zip design's rows are
+    tried as they are: its values are meant together.
     """
     from wbcspec.spec.compiler import compile_behavior
 
@@ -670,7 +671,14 @@ def _check_values(
     probes: list[tuple[dict[str, Any], dict[str, YamlPath]]] = [
         (dict(first.values), dict(point_sources[0]))
     ]
-    for parameter in parameters:
+    if spec.design == "zip":
+        # A zip's values go together: its rows are the combinations to try, not one at a time.
+        probes += [
+            (dict(point.values), dict(point_sources[point.index]))
+            for point in sweep.points
+            if point.repeat == 0
+        ]
+    for parameter in parameters if spec.design != "zip" else [p for p in parameters if p.is_random]:
         if parameter.is_random:
             drawn = [point.values[parameter.column] for point in sweep.points]
             trials = [
