@@ -248,7 +248,7 @@ def test_wbc_check_describes_a_good_sweep_file(tmp_path):
 
 
 def test_the_shipped_sweep_files_check():
-    for path in sorted((ROOT / "behaviors" / "sweeps").glob("*.yaml")):
+    for path in sorted((ROOT / "sweeps").glob("*.yaml")):
         assert load_sweep(path, allow_large=True).points, path
 
 

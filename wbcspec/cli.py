@@ -1032,6 +1032,8 @@ def _is_sweep_file(path: Path) -> bool:
     from wbcspec.spec.yaml_source import load_yaml_source
     from wbcspec.sweep.schema import is_sweep_document
 
+    if not path.is_file():
+        return False  # a pipe is read once, by the behavior file check
     try:
         return is_sweep_document(load_yaml_source(path))
     except SpecError:
@@ -1210,7 +1212,7 @@ def plot_command(
     from wbcspec.sweep.plot import load_table
 
     path = output or table.with_name("plot.png")
-    _check_outputs({"-o": path}, overwrite)
+    _check_outputs({"-o": path}, overwrite, table)
     try:
         rows = load_table(table)
     except WbcError as error:

@@ -1,7 +1,7 @@
 # The paper's elbow experiment (behaviors/paper/elbow_oscillation.yaml) over the gains: the
 # elbow's RMS tracking error against the natural frequency of its level (hand and elbow levels
 # share the frequency), under both controllers.
-sweep: ../paper/elbow_oscillation.yaml
+sweep: ../behaviors/paper/elbow_oscillation.yaml
 description: Elbow RMS error vs the gains' natural frequency, both controllers.
 design: grid
 parameters:
