@@ -377,9 +377,14 @@ def test_wbc_sweep_end_to_end_with_the_plot(tmp_path):
     assert again.returncode == 1 and "--resume" in again.stderr
     resumed = wbc("sweep", str(path), "-o", "out", "--resume", cwd=tmp_path)
     assert resumed.returncode == 0 and "0 run in" in resumed.stdout
-    drawn = wbc("plot", "out/results.parquet", "-o", "again.png", "--x", "controller", cwd=tmp_path)
+    drawn = wbc("plot", "out/results.parquet", "--x", "controller", cwd=tmp_path)
     assert drawn.returncode == 1
     assert "cannot put 'controller' on an axis" in drawn.stderr
+    assert not (tmp_path / "out" / "results.png").exists()
+    drawn = wbc("plot", "out/results.parquet", cwd=tmp_path)
+    assert drawn.returncode == 0, drawn.stderr
+    assert drawn.stdout.startswith("plot: out/results.png (behaviors.left_elbow.rms_error against")
+    assert (tmp_path / "out" / "results.png").stat().st_size > 10_000
 
 
 def test_a_heat_map_for_two_varied_numbers(tmp_path):

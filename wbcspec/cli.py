@@ -918,13 +918,22 @@ def plot_command(
         Path | None, typer.Option("-o", "--output", help="PNG to write (default: FILE.png).")
     ] = None,
     overwrite: OverwriteOption = False,
+    metric: Annotated[
+        str | None, typer.Option(help="A sweep's table: the metric (default: the first).")
+    ] = None,
+    x: Annotated[str | None, typer.Option(help="A sweep's table: the x column.")] = None,
+    y: Annotated[str | None, typer.Option(help="A sweep's table: the y column (heat map).")] = None,
 ) -> None:
-    """Draw a recording's behavior errors over time (one axis per behavior) as a PNG."""
+    """Draw a recording's behavior errors over time (one axis per behavior) as a PNG, or a
+    sweep's results table (results.parquet or .csv)."""
     if not file.is_file():
         raise _fail(f"error: recording not found: {file}")
     if output is not None and output.suffix.lower() != ".png":
         raise _fail(f"error: -o {output}: a plot's file name ends in .png", 2)
     _check_outputs({"-o": output}, overwrite, file)
+    if file.suffix.lower() in (".parquet", ".csv"):
+        _plot_results_table(file, output, overwrite, metric, x, y)
+        return
     from wbcspec.plot import plot_recording
 
     # Without -o: FILE.png, or FILE-1.png, … beside an earlier plot.
@@ -1177,7 +1186,8 @@ def sweep(
     )
     _say(f"results: {outcome.files['parquet']}, {outcome.files['csv']}, {outcome.files['summary']}")
     if plot and outcome.rows:
-        _plot_rows(outcome.rows, folder / "plot.png", None, None, None, file.stem)
+        described = _plot_rows(outcome.rows, folder / "plot.png", None, None, None, file.stem)
+        _say(f"plot: {folder / 'plot.png'} ({described})")
     if outcome.interrupted:
         _say_error(f"interrupted: finished points kept; `wbc sweep {file} --resume` runs the rest")
         raise typer.Exit(130)
@@ -1185,7 +1195,25 @@ def sweep(
         _say_error(f"some points did not finish; `wbc sweep {file} --resume` runs them")
 
 
-def _plot_rows(rows, path: Path, metric, x, y, title: str) -> None:
+def _plot_results_table(table: Path, output: Path | None, overwrite: bool, metric, x, y) -> None:
+    """`wbc plot` of a sweep's results table."""
+    from wbcspec.sweep.plot import load_table
+
+    try:
+        rows = load_table(table)
+    except WbcError as error:
+        raise _fail(f"error: {error}") from None
+    pending = _pending(output or table.with_suffix(".png"), overwrite, numbered=output is None)
+    try:
+        described = _plot_rows(rows, pending.temporary, metric, x, y, table.parent.name)
+    except typer.Exit:
+        pending.discard()
+        raise
+    _say(f"plot: {_commit(pending)} ({described})")
+
+
+def _plot_rows(rows, path: Path, metric, x, y, title: str) -> str:
+    """Draws a results table into a PNG; what it drew."""
     from wbcspec.sweep.plot import plot_table
 
     try:
@@ -1194,30 +1222,7 @@ def _plot_rows(rows, path: Path, metric, x, y, title: str) -> None:
         raise _fail(f"error: {error}") from None
     except OSError as error:
         raise _fail(f"error: cannot write {path}: {error.strerror}") from None
-    _say(f"plot: {path} ({described})")
-
-
-@app.command("plot")
-def plot_command(
-    table: Annotated[Path, typer.Argument(help="A sweep's results.parquet (or results.csv).")],
-    output: Annotated[
-        Path | None, typer.Option("-o", "--output", help="PNG; default plot.png beside the table.")
-    ] = None,
-    metric: Annotated[str | None, typer.Option(help="Metric column (default: the first).")] = None,
-    x: Annotated[str | None, typer.Option(help="Varied column on the x axis.")] = None,
-    y: Annotated[str | None, typer.Option(help="Varied column on the y axis (a heat map).")] = None,
-    overwrite: OverwriteOption = False,
-) -> None:
-    """Draw a sweep's results: a line per controller, or a heat map with the pass/fail boundary."""
-    from wbcspec.sweep.plot import load_table
-
-    path = output or table.with_name("plot.png")
-    _check_outputs({"-o": path}, overwrite, table)
-    try:
-        rows = load_table(table)
-    except WbcError as error:
-        raise _fail(f"error: {error}") from None
-    _plot_rows(rows, path, metric, x, y, table.parent.name)
+    return described
 
 
 if __name__ == "__main__":
