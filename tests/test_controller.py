@@ -16,7 +16,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from wbcspec.controller import Level, PrioritizedController
+from wbcspec.bounds import BoundSettings
+from wbcspec.controller import ControllerSettings, Level, PrioritizedController
 from wbcspec.simulator import Simulator
 from wbcspec.state import RobotState
 from wbcspec.tasks import (
@@ -40,6 +41,9 @@ ARM_JOINTS = [
     "left_wrist_roll",
 ]
 
+# The paper's own equations, without the bounds (`wbcspec.bounds`): the tests of the paper's
+# properties use it; the hierarchy's properties are also tested with the bounds enforced.
+PAPER = ControllerSettings(bounds=BoundSettings(enforce=False))
 seeds = st.integers(min_value=0, max_value=2**32 - 1)
 property_settings = settings(derandomize=True, database=None, max_examples=25, deadline=None)
 
@@ -53,8 +57,9 @@ def humanoid(helpers):
     return helpers.robot("humanoid", "fixed")
 
 
-def four_level_stack(robot, helpers, controller=DC, zero_weight_extra=False):
-    """Left hand, right hand, CoM, posture over all joints: one behavior per level."""
+def four_level_stack(robot, helpers, controller=DC, zero_weight_extra=False, bounds=False):
+    """Left hand, right hand, CoM, posture over all joints: one behavior per level; the paper's
+    equations alone unless `bounds`."""
     levels = helpers.hands_com_posture_levels(robot)
     if zero_weight_extra:
         levels[2].tasks.append(
@@ -68,16 +73,18 @@ def four_level_stack(robot, helpers, controller=DC, zero_weight_extra=False):
                 target=Hold(),
             )
         )
-    return PrioritizedController(robot, levels, controller=controller)
+    return PrioritizedController(
+        robot, levels, controller=controller, settings=None if bounds else PAPER
+    )
 
 
-def bound_and_evaluated(robot, helpers, seed, controller=DC, zero_weight_extra=False):
+def bound_and_evaluated(robot, helpers, seed, controller=DC, zero_weight_extra=False, bounds=False):
     """The stack with targets bound at one state near `stand`, computed at another.
 
     Returns the controller's output, the state it was computed at and the controller.
     """
     rng = np.random.default_rng(seed)
-    controller_object = four_level_stack(robot, helpers, controller, zero_weight_extra)
+    controller_object = four_level_stack(robot, helpers, controller, zero_weight_extra, bounds)
     start = RobotState(robot)
     start.update(*helpers.near_keyframe(robot, rng, spread=0.1, speed=0.0))
     controller_object.compute(start)  # binds every Hold() target at the start state
@@ -110,13 +117,16 @@ def assert_no_acceleration_of_higher_levels(output, state, controller):
             )
 
 
+@pytest.mark.parametrize("bounds", [False, True], ids=["paper", "bounded"])
 @pytest.mark.parametrize("controller_name", [DC, EQ28])
 @property_settings
 @given(seed=seeds)
-def test_lower_levels_do_not_accelerate_higher_levels(helpers, controller_name, seed):
-    """Both controllers project the lower levels alike (eq. 28 differs in the inertia only)."""
+def test_lower_levels_do_not_accelerate_higher_levels(helpers, controller_name, bounds, seed):
+    """Both controllers project the lower levels alike (eq. 28 differs in the inertia only),
+    with or without the torque and joint bounds (several of these states break a torque
+    limit)."""
     output, state, controller = bound_and_evaluated(
-        humanoid(helpers), helpers, seed, controller_name
+        humanoid(helpers), helpers, seed, controller_name, bounds=bounds
     )
     assert_no_acceleration_of_higher_levels(output, state, controller)
 
@@ -220,7 +230,7 @@ def test_weights_trade_off_conflicting_behaviors_of_one_level(helpers, seed, wei
             zip(([0.02, 0, 0], [0, 0.03, 0]), weights, strict=True)
         )
     ]
-    output = PrioritizedController(robot, [Level(0, tasks)]).compute(state)
+    output = PrioritizedController(robot, [Level(0, tasks)], settings=PAPER).compute(state)
     commands = [output.evaluations[task.name].command for task in tasks]
     expected = (weights[0] * commands[0] + weights[1] * commands[1]) / sum(weights)
     acceleration, scale = task_acceleration(output, state, "hand0")
@@ -417,7 +427,10 @@ def run_elbow_oscillation(robot, helpers, controller, seconds=4.0):
         "posture", q_indices, v_indices, robot.nv, stiffness=100.0, damping=20.0, target=Hold()
     )
     stack = PrioritizedController(
-        robot, [Level(0, [hand]), Level(1, [elbow]), Level(2, [posture])], controller=controller
+        robot,
+        [Level(0, [hand]), Level(1, [elbow]), Level(2, [posture])],
+        controller=controller,
+        settings=PAPER,
     )
     simulator = Simulator(robot)
     simulator.reset_keyframe("stand")
@@ -471,7 +484,7 @@ def run_conflicting_posture(robot, helpers, controller, seconds=3.0):
         target=Constant(goal[q_indices]),
     )
     stack = PrioritizedController(
-        robot, [Level(0, [hand]), Level(1, [posture])], controller=controller
+        robot, [Level(0, [hand]), Level(1, [posture])], controller=controller, settings=PAPER
     )
     simulator = Simulator(robot)
     simulator.reset_keyframe("stand")
@@ -614,6 +627,7 @@ def test_blend_ends_are_absence_and_the_unscheduled_stack(helpers, seed):
         robot,
         [Level(0, [tasks["left_hand"]]), Level(1, []), *controller.levels[2:]],
         controller=DC,
+        settings=PAPER,
     )
     absent = without_level.compute(state)
     unscheduled = compute_with(controller, state, tasks, {"right_hand": ALWAYS})
@@ -656,7 +670,7 @@ def softly_removed_stack(robot, helpers):
     q_indices, v_indices = helpers.joint_indices(robot)
     posture = PostureTask("posture", q_indices, v_indices, robot.nv, target=Hold(), **gains)
     levels.append(Level(5, [posture]))
-    return PrioritizedController(robot, levels)
+    return PrioritizedController(robot, levels, settings=PAPER)
 
 
 @property_settings
@@ -738,7 +752,7 @@ def run_entering_hand(robot, helpers, seconds=1.5):
     posture = PostureTask(
         "posture", q_indices, v_indices, robot.nv, stiffness=100.0, damping=20.0, target=Hold()
     )
-    stack = PrioritizedController(robot, [Level(0, [hand]), Level(1, [posture])])
+    stack = PrioritizedController(robot, [Level(0, [hand]), Level(1, [posture])], settings=PAPER)
     simulator = Simulator(robot)
     simulator.reset_keyframe("stand")
     state = RobotState(robot)
@@ -834,7 +848,7 @@ def test_torque_is_continuous_through_a_rank_change(helpers):
         "hold", q_indices, v_indices, robot.nv, stiffness=100.0, damping=20.0, target=Hold()
     )
     hand = helpers.left_hand(robot, Constant([0.0, 0.0, 0.0], relative=True))
-    controller = PrioritizedController(robot, [Level(0, [hold]), Level(1, [hand])])
+    controller = PrioritizedController(robot, [Level(0, [hold]), Level(1, [hand])], settings=PAPER)
     q, v = robot.keyframe("stand")
     elbow = robot.joint("left_elbow").q_index
     state = RobotState(robot)
@@ -867,7 +881,7 @@ def test_saturated_torques_are_clipped_and_reported(helpers):
     hand = helpers.left_hand(
         robot, Constant([1.0, 0.0, 0.0], relative=True), stiffness=1e4, damping=200.0
     )
-    controller = PrioritizedController(robot, [Level(0, [hand])])
+    controller = PrioritizedController(robot, [Level(0, [hand])], settings=PAPER)
     state = RobotState(robot)
     state.update(*robot.keyframe("stand"), 0.0)
     output = controller.compute(state)
@@ -899,7 +913,9 @@ def standing_stack(robot, helpers):
         )
         for foot in ("left_foot", "right_foot")
     ]
-    return PrioritizedController(robot, helpers.hands_com_posture_levels(robot), supports=feet)
+    return PrioritizedController(
+        robot, helpers.hands_com_posture_levels(robot), supports=feet, settings=PAPER
+    )
 
 
 def well_posed_stack(robot, helpers, rng):
@@ -925,7 +941,7 @@ def well_posed_stack(robot, helpers, rng):
     q_indices, v_indices = helpers.joint_indices(robot, names)
     posture = PostureTask("posture", q_indices, v_indices, robot.nv, target=Hold(), **gains)
     levels.append(Level(len(levels), [posture]))
-    return PrioritizedController(robot, levels)
+    return PrioritizedController(robot, levels, settings=PAPER)
 
 
 CASES = ["four levels", "standing", "soft removal", *[f"random {i}" for i in range(8)]]

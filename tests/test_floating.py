@@ -9,6 +9,7 @@ acceleration property is checked on that v̇: it is also the check that Γ = S�
 
 from __future__ import annotations
 
+import math
 from collections import defaultdict
 from pathlib import Path
 
@@ -16,6 +17,7 @@ import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
+from wbcspec.bounds import BoundSettings
 from wbcspec.controller import ControllerSettings, Level, PrioritizedController
 from wbcspec.errors import SpecError
 from wbcspec.recording import Recording, controller_metadata, convex_hull_2d
@@ -52,7 +54,10 @@ def standing_stack(
     """
     if levels is None:
         levels = helpers.hands_com_posture_levels(robot)
-    settings = ControllerSettings(contact_bounds=contact_bounds)
+    # The paper's equations: these random states break torque limits now and then.
+    settings = ControllerSettings(
+        contact_bounds=contact_bounds, bounds=BoundSettings(enforce=contact_bounds)
+    )
     return PrioritizedController(
         robot, levels, controller, supports=support_tasks or supports(robot), settings=settings
     )
@@ -230,7 +235,8 @@ def test_a_sideways_moment_moves_load_between_the_feet(humanoid_floating, helper
     q, v = robot.keyframe("stand")
     state = RobotState(robot)
     state.update(q, v, 0.0)
-    com = ComTask("com", stiffness=100.0, damping=20.0, target=Hold())
+    # No speed bound: the command must stay the fixed −30 m/s² of the error below.
+    com = ComTask("com", stiffness=100.0, damping=20.0, target=Hold(), max_speed=math.inf)
     stack = standing_stack(robot, helpers, levels=[Level(0, [com])])
     stack.compute(state)
     com.target = None  # from now on a fixed acceleration command: F* = K_p e with e below
@@ -251,7 +257,8 @@ def test_a_centre_of_mass_sent_down_faster_than_gravity_pulls_on_the_floor(
     robot = humanoid_floating
     state = RobotState(robot)
     state.update(*robot.keyframe("stand"), 0.0)
-    com = ComTask("com", stiffness=100.0, damping=20.0, target=Hold())
+    # No speed bound: the command must stay the fixed −30 m/s² of the error below.
+    com = ComTask("com", stiffness=100.0, damping=20.0, target=Hold(), max_speed=math.inf)
     stack = standing_stack(robot, helpers, levels=[Level(0, [com])])
     stack.compute(state)
     com.target = None  # a fixed acceleration command from now on: F* = K_p e = −30 m/s² in z

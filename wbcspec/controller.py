@@ -91,6 +91,7 @@ from dataclasses import dataclass, field
 import eigenpy
 import numpy as np
 
+from wbcspec.bounds import BoundedHierarchy, BoundedLevel, BoundSettings, JointBounds
 from wbcspec.controller_names import CONTROLLERS, ControllerName
 from wbcspec.robot import Robot
 from wbcspec.state import RobotState
@@ -131,6 +132,9 @@ class ControllerSettings:
         contact_bounds: keep the support wrenches admissible (friction, unilateral, centre of
             pressure, yaw; `wbcspec.supports`); False takes the least-norm split always and only
             reports where it leaves the bounds.
+        control_period: the period T [s] the torque is held for (the joint bounds read one
+            tick ahead).
+        bounds: torque and joint bounds (`wbcspec.bounds`), always enforced.
     """
 
     rank_threshold: float = 1e-3
@@ -141,6 +145,8 @@ class ControllerSettings:
     soles: tuple[Sole, ...] = ()
     min_normal_force: float = MIN_NORMAL_FORCE
     contact_bounds: bool = True
+    control_period: float = 1e-3
+    bounds: BoundSettings = field(default_factory=BoundSettings)
 
 
 @dataclass
@@ -332,6 +338,14 @@ class PrioritizedController:
             self.settings.min_normal_force,
             self.settings.contact_bounds,
         )
+        self._joint_bounds = JointBounds(robot, self.settings.control_period, self.settings.bounds)
+        self._bounded = BoundedHierarchy(
+            self.settings.bounds, self.rank_midpoint, self.settings.singular_floor
+        )
+        actuated_rows = np.flatnonzero(self._actuated)
+        self._actuated_rows = actuated_rows
+        self._torque_bounds = (-self._limits[actuated_rows], self._limits[actuated_rows])
+        self._saturation_tolerance = 1e-9 * (self._limits + 1.0)
 
     def _soles(self, robot: Robot) -> list[Sole]:
         """The supports' contacts: the settings', or each found from the model's geometry."""
@@ -411,25 +425,38 @@ class PrioritizedController:
             outcomes,
         )
         level_torques = mass_whitening @ level_forces
+        torque, commanded, supports, support_jacobian, contact_bound = self._torques(
+            state,
+            level_torques.sum(axis=1) + mass_whitening @ free_force,
+            level_torques,
+            evaluations,
+        )
+        whitened_total = level_forces.sum(axis=1) + free_force
+        # The paper's torque stands unless it breaks a torque or joint bound (wbcspec.bounds).
+        bounds_active = False
+        if self.settings.bounds.enforce:
+            joint_bounds = self._joint_bounds.acceleration_bounds(state)
+            bounds_active = self._breaks_bounds(tick, whitened_total, commanded, joint_bounds)
+        if bounds_active:
+            result = self._bounded.solve(
+                whitened_total,
+                self._bounded_levels(state, tick, evaluations, whitened_total),
+                *self._bound_rows(state, tick, mass_whitening, support_jacobian, joint_bounds),
+            )
+            level_torques = mass_whitening @ result.level_forces
+            torque, commanded, supports, _, contact_bound = self._torques(
+                state,
+                level_torques.sum(axis=1) + mass_whitening @ result.free_force,
+                level_torques,
+                evaluations,
+            )
         diagnostics = [
             LevelDiagnostics(*outcome, level_torques[:, index])
             for index, outcome in enumerate(outcomes)
         ]
-        total = level_torques.sum(axis=1) + mass_whitening @ free_force
-        supports = None
-        contact_bound = False
-        if self.supports:
-            support_jacobian = np.vstack(
-                [evaluations[task.name].jacobian for task in self.supports]
-            )
-            total, supports, contact_bound = self._support_split.split(
-                state, support_jacobian, total, level_torques
-            )
-        commanded = total
-        commanded[self._base] = 0.0
-        # np.minimum/np.maximum: np.clip's dispatch costs several times more on a short vector.
-        torque = np.minimum(np.maximum(commanded, self._lower_limits), self._limits)
-        saturated = torque != commanded
+        # The bounded solve meets the torque limits to its tolerance: clipping that rounding off
+        # is no saturation.
+        saturated = np.abs(torque - commanded) > self._saturation_tolerance
         return ControlOutput(
             torque=torque,
             commanded=commanded,
@@ -437,8 +464,157 @@ class PrioritizedController:
             levels=diagnostics,
             evaluations=evaluations,
             supports=supports,
-            bounds_active=contact_bound,
+            bounds_active=bounds_active or contact_bound,
         )
+
+    def _torques(
+        self,
+        state: RobotState,
+        generalized: np.ndarray,
+        level_torques: np.ndarray,
+        evaluations: dict[str, TaskEvaluation],
+    ) -> tuple[np.ndarray, np.ndarray, SupportForces | None, np.ndarray | None, bool]:
+        """Actuator torques of a generalized force: (clipped, commanded, supports, J_s, whether
+        a contact bound shaped the wrenches).
+
+        On a floating base the supports carry their share of Γ (`wbcspec.supports`, which may
+        scale the levels' columns of `level_torques` where no admissible wrench realizes them);
+        the unactuated base gets no torque.
+        """
+        supports = None
+        support_jacobian = None
+        contact_bound = False
+        if self.supports:
+            support_jacobian = np.vstack(
+                [evaluations[task.name].jacobian for task in self.supports]
+            )
+            generalized, supports, contact_bound = self._support_split.split(
+                state, support_jacobian, generalized, level_torques
+            )
+        commanded = generalized
+        commanded[self._base] = 0.0
+        # np.minimum/np.maximum: np.clip's dispatch costs several times more on a short vector.
+        torque = np.minimum(np.maximum(commanded, self._lower_limits), self._limits)
+        return torque, commanded, supports, support_jacobian, contact_bound
+
+    def _breaks_bounds(
+        self,
+        tick: _Tick,
+        whitened_total: np.ndarray,
+        commanded: np.ndarray,
+        joint_bounds: tuple[np.ndarray, np.ndarray],
+    ) -> bool:
+        """Whether the paper's torque leaves a torque limit or a joint's acceleration bound."""
+        # A relative tolerance: a torque at its limit to rounding is not past it.
+        slack = 1e-9 * self._limits
+        if np.any(commanded > self._limits + slack) or np.any(commanded < -self._limits - slack):
+            return True
+        rows = self._joint_bounds.v_indices
+        if not len(rows):
+            return False
+        acceleration = tick.whitening[rows] @ (whitened_total - tick.bias_whitened)
+        lower, upper = joint_bounds
+        return bool(np.any(acceleration > upper) or np.any(acceleration < lower))
+
+    def _bound_rows(
+        self,
+        state: RobotState,
+        tick: _Tick,
+        mass_whitening: np.ndarray,
+        support_jacobian: np.ndarray | None,
+        joint_bounds: tuple[np.ndarray, np.ndarray],
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, slice]:
+        """The bounds as rows over ũ: (G, l, u, the joint rows) with l ≤ G ũ ≤ u.
+
+        Torque rows τ = T A W ũ (T the supports' least-norm split on a floating base), then the
+        joint rows v̇ = W (ũ − h̃) of the bounded joints.
+        """
+        generalized = mass_whitening
+        if support_jacobian is not None:
+            generalized = self._support_torque_map(support_jacobian) @ mass_whitening
+        rows = self._joint_bounds.v_indices
+        joint_rows = tick.whitening[rows]
+        offset = joint_rows @ tick.bias_whitened
+        lower, upper = joint_bounds
+        torque_lower, torque_upper = self._torque_bounds
+        constraints = np.vstack([generalized[self._actuated_rows], joint_rows])
+        count = len(self._actuated_rows)
+        return (
+            constraints,
+            np.concatenate([torque_lower, lower + offset]),
+            np.concatenate([torque_upper, upper + offset]),
+            slice(count, count + len(rows)),
+        )
+
+    def _support_torque_map(self, support_jacobian: np.ndarray) -> np.ndarray:
+        """T with τ = T Γ: Γ less the supports' least-norm share J_sᵀ f, f = K Γ_base (the split
+        `wbcspec.supports` takes where it is admissible, linear in Γ)."""
+        base = self._base
+        metric = self._support_split.metric
+        scaled = support_jacobian[:, base].T * metric
+        gram = eigenpy.LLT(scaled @ scaled.T)
+        share = metric[:, None] * (scaled.T @ gram.solve(np.eye(len(scaled))))
+        mapping = self._identity.copy()
+        mapping[:, base] -= support_jacobian.T @ share
+        return mapping
+
+    def _bounded_levels(
+        self,
+        state: RobotState,
+        tick: _Tick,
+        evaluations: dict[str, TaskEvaluation],
+        whitened_total: np.ndarray,
+    ) -> list[BoundedLevel | None]:
+        """Every level's acting rows, normalized as the paper's B̂, with its target and its rows'
+        activations (schedule times barrier ramp), for the bounded solve."""
+        consistent = self.controller == "dynamically_consistent"
+        time = state.time
+        levels: list[BoundedLevel | None] = []
+        for index, level in enumerate(self._all_levels):
+            parts = []
+            for task in level.tasks:
+                scheduled = task.activation(time)
+                if scheduled <= 0.0:
+                    continue
+                evaluation = evaluations.get(task.name)
+                if evaluation is None:
+                    evaluation = task.evaluate(state)
+                    evaluations[task.name] = evaluation
+                weights = np.full(len(evaluation.command), scheduled)
+                if evaluation.activation is not None:
+                    weights = weights * evaluation.activation
+                acting = weights > 0.0
+                if not acting.any():
+                    continue
+                parts.append((task, evaluation, acting, weights[acting]))
+            if not parts:
+                levels.append(None)
+                continue
+            jacobian = np.vstack([e.jacobian[acting] for _, e, acting, _ in parts])
+            whitened = jacobian @ tick.whitening
+            segments, start = [], 0
+            for _, _, acting, _ in parts:
+                count = int(np.count_nonzero(acting))
+                segments.append((start, start + count))
+                start += count
+            stacked = _StackedLevel(
+                jacobian,
+                np.concatenate([e.drift[acting] for _, e, acting, _ in parts]),
+                np.concatenate([e.command[acting] for _, e, acting, _ in parts]),
+                None,
+                [math.sqrt(task.weight) for task, *_ in parts],
+                segments,
+            )
+            scale = self._row_scale(whitened, stacked)
+            rows = scale[:, None] * whitened
+            if consistent or index == 0:
+                target = scale * (stacked.command + whitened @ tick.bias_whitened - stacked.drift)
+            else:
+                # Eq. (28): the acceleration the paper's own torque gives the level.
+                target = rows @ whitened_total
+            weights = np.concatenate([w for *_, w in parts])
+            levels.append(BoundedLevel(rows, target, weights))
+        return levels
 
     def _exact_leading_levels(
         self,

@@ -10,10 +10,21 @@ A task implements four things, and the base class `Task` assembles the rest:
 From these the base computes the unit-mass command of the operational space formulation,
 ``F* = ẍ_ref + K_p e + K_d (ẋ_ref − J v)`` (the negative gradient of the potential
 ``U = ½ K_p ‖e‖²`` plus damping and feed-forward), the potential's value and the activation.
+
+**Bounded approach.** Written as a desired velocity, the command is
+``F* = ẍ_ref + K_d (ẋ_d − ẋ)`` with ``ẋ_d = ẋ_ref + (K_p / K_d) e``. Far from its target a
+tracking behavior would ask for a speed that grows with the error; following Khatib (1986, 1987)
+the desired velocity is scaled to at most the behavior's ``max_speed``,
+``ν = min(1, V_max / ‖ẋ_d‖)``, ``F* = ν² ẍ_ref + K_d (ν ẋ_d − ẋ)`` (a trajectory followed ν times
+as fast has ν² its acceleration), so an out-of-reach target is
+approached at V_max and then held at the reachable boundary with bounded effort. ν = 1, the
+working range, is the plain PD command exactly. Each type has a default V_max in its unit per
+second (`Task.default_max_speed`); a posture bounds its fastest joint.
 """
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
@@ -74,6 +85,9 @@ class Task(ABC):
 
     type_name = "task"
     unit = "m"
+    # The speed a command asks for at most, in the task's unit per second (see the module's
+    # notes); None: the type's command is not bounded (barriers, effort).
+    default_max_speed: float | None = None
 
     def __init__(
         self,
@@ -84,6 +98,7 @@ class Task(ABC):
         weight: float = 1.0,
         target: Trajectory | None = None,
         schedule: Schedule | None = None,
+        max_speed: float | None = None,
     ) -> None:
         self.name = name
         self.dim = dim
@@ -92,7 +107,19 @@ class Task(ABC):
         self.weight = weight
         self.target = target
         self.schedule = schedule or Schedule()
+        self.max_speed = self.default_max_speed if max_speed is None else max_speed
+        self._speed_groups: list[tuple[slice, float, float]] | None = None
         self._bound = False
+
+    def speed_groups(self) -> list[tuple[slice, float, float]]:
+        """Rows whose desired velocity is bounded together: (rows, V_max, norm order).
+
+        One group over every row, Euclidean norm, by default; a pose bounds its position and its
+        rotation apart, a posture its fastest joint (the ∞-norm).
+        """
+        if self.max_speed is None or not math.isfinite(self.max_speed):
+            return []
+        return [(slice(None), self.max_speed, 2.0)]
 
     # --- what a behavior type implements --------------------------------------------------
 
@@ -134,10 +161,32 @@ class Task(ABC):
         xd_ref: np.ndarray | None,
         xdd_ref: np.ndarray | None,
     ) -> np.ndarray:
-        """F* = ẍ_ref + K_p e + K_d (ẋ_ref − ẋ)."""
+        """F* = ẍ_ref + K_p e + K_d (ẋ_ref − ẋ), its desired velocity bounded by V_max."""
         if xd_ref is None:
-            return self.stiffness * error - self.damping * velocity
-        return xdd_ref + self.stiffness * error + self.damping * (xd_ref - velocity)
+            plain = self.stiffness * error - self.damping * velocity
+        else:
+            plain = xdd_ref + self.stiffness * error + self.damping * (xd_ref - velocity)
+        if self._speed_groups is None:
+            self._speed_groups = self.speed_groups() if self.damping > 0.0 else []
+        if not self._speed_groups:
+            return plain
+        # ẋ_d = ẋ_ref + (K_p / K_d) e, the velocity the PD term asks for.
+        desired = (self.stiffness / self.damping) * error
+        if xd_ref is not None:
+            desired = desired + xd_ref
+        bounded = None
+        for rows, limit, order in self._speed_groups:
+            speed = float(np.linalg.norm(desired[rows], order))
+            if speed <= limit:
+                continue
+            scale = limit / speed
+            if bounded is None:
+                bounded = plain.copy()
+            # The reference's acceleration scales with the square of the speed's scale: a
+            # trajectory followed ν times as fast has ν² its acceleration.
+            feed_forward = 0.0 if xdd_ref is None else scale * scale * xdd_ref[rows]
+            bounded[rows] = feed_forward + self.damping * (scale * desired[rows] - velocity[rows])
+        return plain if bounded is None else bounded
 
     # --- assembly -------------------------------------------------------------------------
 
@@ -222,6 +271,7 @@ class PointTask(Task):
 
     type_name = "position"
     unit = "m"
+    default_max_speed = 1.0
 
     def __init__(
         self,
@@ -283,6 +333,7 @@ class OrientationTask(Task):
 
     type_name = "orientation"
     unit = "rad"
+    default_max_speed = 3.0
 
     def __init__(
         self, name: str, frame_id: int, absolute: np.ndarray | None = None, **kwargs
@@ -327,6 +378,7 @@ class PoseTask(Task):
 
     type_name = "pose"
     unit = "m+rad"
+    default_max_speed = PointTask.default_max_speed
 
     def __init__(
         self,
@@ -334,12 +386,24 @@ class PoseTask(Task):
         frame_id: int,
         point: np.ndarray | None = None,
         absolute: np.ndarray | None = None,
+        max_angular_speed: float | None = None,
         **kwargs,
     ) -> None:
         super().__init__(name, 6, **kwargs)
+        self.max_angular_speed = (
+            OrientationTask.default_max_speed if max_angular_speed is None else max_angular_speed
+        )
         gains = {"stiffness": self.stiffness, "damping": self.damping}
         self.translation = PointTask(name, frame_id, point, "xyz", **gains)
         self.rotation = OrientationTask(name, frame_id, absolute, **gains)
+
+    def speed_groups(self) -> list[tuple[slice, float, float]]:
+        """The position [m/s] and the rotation [rad/s] are bounded apart."""
+        groups = []
+        for rows, limit in ((slice(0, 3), self.max_speed), (slice(3, 6), self.max_angular_speed)):
+            if limit is not None and math.isfinite(limit):
+                groups.append((rows, limit, 2.0))
+        return groups
 
     def start_value(self, state: RobotState) -> np.ndarray:
         return np.concatenate(
@@ -383,6 +447,7 @@ class ComTask(Task):
 
     type_name = "com"
     unit = "m"
+    default_max_speed = 0.3
 
     def __init__(self, name: str, axes: str = "xyz", **kwargs) -> None:
         super().__init__(name, len(axes), **kwargs)
@@ -411,6 +476,7 @@ class PostureTask(Task):
 
     type_name = "posture"
     unit = "rad"
+    default_max_speed = 3.0
 
     def __init__(self, name: str, q_indices: np.ndarray, v_indices: np.ndarray, nv: int, **kwargs):
         super().__init__(name, len(q_indices), **kwargs)
@@ -419,6 +485,12 @@ class PostureTask(Task):
         self._jacobian = np.zeros((len(v_indices), nv))
         self._jacobian[np.arange(len(v_indices)), self.v_indices] = 1.0
         self._drift = np.zeros(len(v_indices))
+
+    def speed_groups(self) -> list[tuple[slice, float, float]]:
+        """The fastest joint's speed is bounded [rad/s]: every joint keeps its share."""
+        if self.max_speed is None or not math.isfinite(self.max_speed):
+            return []
+        return [(slice(None), self.max_speed, math.inf)]
 
     def start_value(self, state: RobotState) -> np.ndarray:
         return state.q[self.q_indices].copy()

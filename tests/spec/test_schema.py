@@ -270,7 +270,7 @@ BAD_CASES: dict[str, list[str]] = {
         "11:11: behaviors.1.name: must be a name made of letters, digits, '_' and '-', not "
         "starting with a digit or '-'; got the string '2nd'",
         "14:5: behaviors.1.colour: unknown field 'colour' (valid: name, type, priority, weight, "
-        "gains, start, stop, blend, axes, target)",
+        "gains, start, stop, blend, max_speed, axes, target)",
     ],
 }
 

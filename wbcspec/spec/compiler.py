@@ -19,6 +19,7 @@ import numpy as np
 import pinocchio as pin
 import yaml
 
+from wbcspec.bounds import BoundSettings
 from wbcspec.controller import (
     ControllerName,
     ControllerSettings,
@@ -184,12 +185,21 @@ class CompiledBehavior:
     ) -> PrioritizedController:
         """A fresh controller (fresh tasks, targets unbound) for one run."""
         levels, supports = _build_stack(self.spec, self.robot, self.document, self.path)
+        if settings is None:
+            limits = self.spec.limits
+            settings = dataclasses.replace(
+                support_settings(self.robot, supports),
+                control_period=self.control_dt,
+                bounds=BoundSettings(
+                    joint_margin=limits.joint_margin, max_joint_speed=limits.max_joint_speed
+                ),
+            )
         return PrioritizedController(
             self.robot,
             levels,
             controller or self.spec.controller,
             supports=supports,
-            settings=settings or support_settings(self.robot, supports),
+            settings=settings,
         )
 
 
@@ -255,6 +265,9 @@ def _common(behavior) -> dict:
         "weight": behavior.weight,
         "schedule": Schedule(behavior.start, behavior.stop, behavior.blend),
     }
+    # Tracking behaviors bound the speed their command asks for (None: the type's default).
+    if "max_speed" in type(behavior).model_fields:
+        common["max_speed"] = behavior.max_speed
     return common if behavior.type == "effort" else {**common, **_gains(behavior)}
 
 
@@ -342,6 +355,7 @@ def build_pose(behavior, context: _Context) -> Task | None:
         frame_id,
         np.asarray(behavior.point, dtype=float),
         absolute=absolute,
+        max_angular_speed=behavior.max_angular_speed,
         target=target,
         **_common(behavior),
     )

@@ -805,6 +805,13 @@ class PositionBehavior(BehaviorBase):
     """Move a point of a robot frame to a target position in world."""
 
     type: Literal["position"] = Field(description="Kind of behavior.")
+    max_speed: Positive | None = Field(
+        default=None,
+        le=1e3,
+        description="Largest speed the behavior's command asks for [m/s]; a target far away "
+        "is approached at this speed and an unreachable one held at the reachable boundary "
+        "(default 1.0).",
+    )
     frame: Name = Field(description="Name of a robot site or body.")
     point: BodyOffset = Field(
         default=[0.0, 0.0, 0.0], description="The controlled point, as an offset in the frame [m]."
@@ -833,6 +840,13 @@ class OrientationBehavior(BehaviorBase):
     """Turn a robot frame to a target orientation in world."""
 
     type: Literal["orientation"] = Field(description="Kind of behavior.")
+    max_speed: Positive | None = Field(
+        default=None,
+        le=1e3,
+        description="Largest speed the behavior's command asks for [rad/s]; a target far away "
+        "is approached at this speed and an unreachable one held at the reachable boundary "
+        "(default 3.0).",
+    )
     frame: Name = Field(description="Name of a robot site or body.")
     target: VectorTarget = Field(
         default="hold",
@@ -850,6 +864,18 @@ class PoseBehavior(BehaviorBase):
     """Move a point of a robot frame to a target position and orientation in world."""
 
     type: Literal["pose"] = Field(description="Kind of behavior.")
+    max_speed: Positive | None = Field(
+        default=None,
+        le=1e3,
+        description="Largest speed the behavior's command asks for [m/s]; a target far away "
+        "is approached at this speed and an unreachable one held at the reachable boundary "
+        "(default 1.0, for the position).",
+    )
+    max_angular_speed: Positive | None = Field(
+        default=None,
+        le=1e3,
+        description="Largest rotation speed the behavior's command asks for [rad/s] (default 3.0).",
+    )
     frame: Name = Field(description="Name of a robot site or body.")
     point: BodyOffset = Field(
         default=[0.0, 0.0, 0.0], description="The controlled point, as an offset in the frame [m]."
@@ -870,6 +896,13 @@ class ComBehavior(BehaviorBase):
     """Move the robot's center of mass to a target position in world."""
 
     type: Literal["com"] = Field(description="Kind of behavior.")
+    max_speed: Positive | None = Field(
+        default=None,
+        le=1e3,
+        description="Largest speed the behavior's command asks for [m/s]; a target far away "
+        "is approached at this speed and an unreachable one held at the reachable boundary "
+        "(default 0.3).",
+    )
     axes: Axes = Field(default="xyz", description="World axes that are controlled.")
     target: VectorTarget = Field(
         default="hold", description="Target position [m] of the controlled axes."
@@ -921,6 +954,13 @@ class PostureBehavior(BehaviorBase):
     """Move joints to a target configuration."""
 
     type: Literal["posture"] = Field(description="Kind of behavior.")
+    max_speed: Positive | None = Field(
+        default=None,
+        le=1e3,
+        description="Largest speed the behavior's command asks for [rad/s]; a target far away "
+        "is approached at this speed and an unreachable one held at the reachable boundary "
+        "(default 3.0, for the fastest joint).",
+    )
     joints: JointSelection = Field(
         default="all", description="Controlled joints: 'all' or a list of MuJoCo joint names."
     )
@@ -1111,6 +1151,21 @@ Behavior = Annotated[
 """Any behavior; the model is chosen by the ``type`` field."""
 
 
+class Limits(_Model):
+    """How the joints' ranges and speeds are held (always: every limited joint is bounded)."""
+
+    joint_margin: FiniteFloat = Field(
+        default=0.005,
+        ge=0.0,
+        le=0.2,
+        description="Distance inside each joint's range that the bound holds [rad or m]; 0 holds "
+        "the range itself.",
+    )
+    max_joint_speed: FiniteFloat = Field(
+        default=8.0, gt=0.0, le=100.0, description="Speed limit of every joint [rad/s or m/s]."
+    )
+
+
 # Phases are built of the behavior models above; `wbcspec.spec.phases` holds them and their checks.
 from wbcspec.spec.phases import Phase, complete_json_schema, sequence_problems  # noqa: E402
 
@@ -1150,6 +1205,10 @@ class BehaviorFile(_Model):
         "the floor, or contact entries (frame, type, friction); none: both feet.",
     )
     pushes: list[Push] = Field(default=[], description="External pushes applied to the robot.")
+    limits: Limits = Field(
+        default_factory=Limits,
+        description="Joint ranges and speeds, held as hard bounds under every behavior.",
+    )
     behaviors: list[Behavior] = Field(
         min_length=1, description="The behaviors, in any order (priority decides)."
     )
