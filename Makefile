@@ -27,11 +27,12 @@ test: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest
 
-# The public models of tests/test_external_models.py that `make test` skips: dm_control's CMU
-# humanoid and example-robot-data's G1 URDF (the `external` extra, about 500 MB).
+# The public models that `make test` skips (the `external` extra, about 500 MB): dm_control's
+# CMU humanoid and example-robot-data's URDFs, run in tests/test_external_models.py and checked
+# against Pinocchio's own URDF parser in tests/test_robot.py.
 test-external: $(STAMP)
 	$(PIP) install -e '.[dev,external]'
-	$(BIN)/python -m pytest tests/test_external_models.py -rs
+	$(BIN)/python -m pytest tests/test_external_models.py tests/test_robot.py -rs
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
