@@ -538,7 +538,9 @@ def wbc(*args: str):
     return CliRunner().invoke(app, [str(arg) for arg in args])
 
 
-@pytest.mark.parametrize("behavior_file", BEHAVIOR_FILES, ids=lambda path: path.stem)
+@pytest.mark.parametrize(
+    "behavior_file", BEHAVIOR_FILES, ids=lambda path: f"{path.parent.name}/{path.stem}"
+)
 def test_wbc_plot_of_each_shipped_file(behavior_file: Path, tmp_path: Path) -> None:
     """A short run's recording plots as a wide PNG with one axis per behavior of the file."""
     from wbcspec.plot import plot_recording
