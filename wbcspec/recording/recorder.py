@@ -62,6 +62,7 @@ from wbcspec.recording.blueprint import RunLayout
 from wbcspec.recording.meta import TaskMeta, limb_groups
 from wbcspec.recording.paths import part, root
 from wbcspec.recording.scene import (
+    VIEW_ASPECT,
     body_names,
     convex_hull_2d,
     geom_color,
@@ -168,6 +169,7 @@ class RunRecorder:
         pushes: (body, point in the body's frame [m]) of the pushes the run applies, so that
             their arrows end at their point of application.
         controller: the run's controller, recorded at ``run`` (with the label) for readers.
+        view_aspect: width over height of the run's 3D view, for the camera's distance.
     """
 
     def __init__(
@@ -183,6 +185,7 @@ class RunRecorder:
         label: str = "",
         pushes: Sequence[tuple[str, np.ndarray]] = (),
         controller: str = "",
+        view_aspect: float = VIEW_ASPECT,
     ) -> None:
         if flush_every < 1:
             raise ValueError("flush_every must be positive")
@@ -272,7 +275,7 @@ class RunRecorder:
 
         data = mujoco.MjData(m)
         mujoco.mj_kinematics(m, data)
-        self.frame = scene_frame(m, data)
+        self.frame = scene_frame(m, data, view_aspect)
         self._log_static(data)
 
     @property

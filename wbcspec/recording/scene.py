@@ -23,7 +23,10 @@ VISIBLE_GEOM_GROUPS = 3
 EYE_DIRECTION = np.array([1.0, 0.55, 0.3])
 """From the scene's centre towards the camera: in front (+x), to the left, a little above."""
 EYE_DISTANCE = 1.45
-"""Camera distance per metre of the scene's largest extent (the robot fills most of the view)."""
+"""Camera distance per metre of the scene's extent across the view (the robot fills most of it)."""
+VIEW_ASPECT = 0.7
+"""Width over height of a run's 3D view in the default blueprint (a comparison's views share
+that width)."""
 ROBOT_TINT = 0.55
 """In a comparison, the fraction of a geom's colour replaced by its controller's colour."""
 
@@ -51,11 +54,13 @@ class SceneFrame:
     floor_center: np.ndarray
 
 
-def scene_frame(m: mujoco.MjModel, data: mujoco.MjData) -> SceneFrame:
+def scene_frame(m: mujoco.MjModel, data: mujoco.MjData, aspect: float = VIEW_ASPECT) -> SceneFrame:
     """Frame the robot and the obstacles (not the floor) at the state of ``data``.
 
     Each drawn geom counts as its bounding sphere; the camera looks at the box's centre from
-    `EYE_DIRECTION`, `EYE_DISTANCE` times the box's largest extent away.
+    `EYE_DIRECTION`. Seen from there the box spans a width w and a height h (its corners
+    projected on the view's right and up axes); the camera stands `EYE_DISTANCE` max(h,
+    w / aspect) away, so that a view of that shape (``aspect``: width over height) holds both.
     """
     drawn = [
         geom
@@ -71,8 +76,21 @@ def scene_frame(m: mujoco.MjModel, data: mujoco.MjData) -> SceneFrame:
     else:
         lower, upper = -np.ones(3), np.ones(3)
     centre = 0.5 * (lower + upper)
-    size = float(np.max(upper - lower))
     direction = EYE_DIRECTION / np.linalg.norm(EYE_DIRECTION)
+    right = np.cross(direction, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, direction)
+    corners = np.array(
+        [
+            [x, y, z]
+            for x in lower[:1].tolist() + upper[:1].tolist()
+            for y in (lower[1], upper[1])
+            for z in (lower[2], upper[2])
+        ]
+    )
+    width = float(np.ptp(corners @ right))
+    height = float(np.ptp(corners @ up))
+    size = max(height, width / aspect)
     half = 0.5 * (upper[:2] - lower[:2]) + FLOOR_MARGIN
     return SceneFrame(
         lower=lower,

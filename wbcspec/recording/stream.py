@@ -23,6 +23,7 @@ from wbcspec.recording.blueprint import default_blueprint
 from wbcspec.recording.meta import TaskMeta
 from wbcspec.recording.paths import run_color, run_label
 from wbcspec.recording.recorder import FLUSH_EVERY, LIVE_FLUSH_EVERY, RunRecorder
+from wbcspec.recording.scene import VIEW_ASPECT
 from wbcspec.robot import Robot
 
 DEFAULT_VIEWER_PORT = 9876
@@ -182,6 +183,8 @@ class Recording:
             label=run_label(prefix) if several else "",
             pushes=pushes,
             controller=controller or prefix,
+            # A comparison's views share the width of one.
+            view_aspect=VIEW_ASPECT / max(1, len(self.blueprint_runs)),
         )
         self.runs.append(recorder)
         self._send_blueprint(recorder)
