@@ -92,7 +92,7 @@ import eigenpy
 import numpy as np
 
 from wbcspec.bounds import BoundedHierarchy, BoundedLevel, BoundSettings, JointBounds
-from wbcspec.controller_names import CONTROLLERS, ControllerName
+from wbcspec.controller_names import PAPER_CONTROLLERS, ControllerName
 from wbcspec.robot import Robot
 from wbcspec.state import RobotState
 from wbcspec.supports import (
@@ -291,8 +291,9 @@ class PrioritizedController:
         supports: list[Task] | None = None,
         settings: ControllerSettings | None = None,
     ) -> None:
-        if controller not in CONTROLLERS:
-            raise ValueError(f"unknown controller '{controller}' (valid: {', '.join(CONTROLLERS)})")
+        if controller not in PAPER_CONTROLLERS:
+            valid = ", ".join(PAPER_CONTROLLERS)
+            raise ValueError(f"unknown controller '{controller}' (valid: {valid})")
         self.robot = robot
         self.levels = levels
         self.controller = controller

@@ -12,6 +12,7 @@ import numpy as np
 
 from wbcspec.controller import ControllerName, ControlOutput, PrioritizedController, Stack
 from wbcspec.joint_limits import LimitWatch
+from wbcspec.qp_controllers import QPController
 from wbcspec.sequence import SequenceRun
 from wbcspec.simulator import Simulator
 from wbcspec.spec.compiler import CompiledBehavior, Push, support_bodies
@@ -61,7 +62,7 @@ StepObserver = Callable[[float, Simulator, ControlOutput], None]
 
 def run_behavior(
     compiled: CompiledBehavior,
-    controller: ControllerName | PrioritizedController | None = None,
+    controller: ControllerName | PrioritizedController | QPController | None = None,
     duration: float | None = None,
     observer: StepObserver | None = None,
     progress: Callable[[float, float], None] | None = None,
@@ -84,7 +85,7 @@ def run_behavior(
         what it simulated.
     """
     robot = compiled.robot
-    if not isinstance(controller, PrioritizedController):
+    if controller is None or isinstance(controller, str):
         controller = compiled.build_controller(controller or compiled.spec.controller)
     controller_name = controller.controller
     stack = Stack(robot, controller)

@@ -26,6 +26,7 @@ from wbcspec.controller import (
     Level,
     PrioritizedController,
 )
+from wbcspec.controller_names import PAPER_CONTROLLERS
 from wbcspec.errors import (
     Diagnostic,
     Severity,
@@ -36,6 +37,7 @@ from wbcspec.errors import (
     quoted,
     unknown_name_message,
 )
+from wbcspec.qp_controllers import QP_CONTROLLERS, QPController
 from wbcspec.robot import ObstacleGeometry, Robot, RobotError, load_robot
 from wbcspec.spec.checks import INSIDE_STATIC, start_problems
 from wbcspec.spec.phases import resolve as resolve_phases
@@ -182,8 +184,9 @@ class CompiledBehavior:
 
     def build_controller(
         self, controller: ControllerName | None = None, settings: ControllerSettings | None = None
-    ) -> PrioritizedController:
-        """A fresh controller (fresh tasks, targets unbound) for one run."""
+    ) -> PrioritizedController | QPController:
+        """A fresh controller (fresh tasks, targets unbound) for one run: the paper's two
+        (`wbcspec.controller`) or the QP formulations (`wbcspec.qp_controllers`), by name."""
         levels, supports = _build_stack(self.spec, self.robot, self.document, self.path)
         if settings is None:
             limits = self.spec.limits
@@ -194,13 +197,10 @@ class CompiledBehavior:
                     joint_margin=limits.joint_margin, max_joint_speed=limits.max_joint_speed
                 ),
             )
-        return PrioritizedController(
-            self.robot,
-            levels,
-            controller or self.spec.controller,
-            supports=supports,
-            settings=settings,
-        )
+        name = controller or self.spec.controller
+        if name in QP_CONTROLLERS:
+            return QP_CONTROLLERS[name](self.robot, levels, supports=supports, settings=settings)
+        return PrioritizedController(self.robot, levels, name, supports=supports, settings=settings)
 
 
 def _error(
@@ -1133,10 +1133,13 @@ def compile_behavior(path: Path | str, document: YamlDocument | None = None) -> 
         raise SpecError(str(path), in_file_order(refused))
     compiled.warnings = [problem for problem in gain_problems + start if problem not in refused]
     try:
+        # The stack's ranks at the initial state, for `wbc check`, are the paper controller's
+        # under either QP formulation too: the directions a level has left do not depend on
+        # the metric.
         controller = PrioritizedController(
             robot,
             levels,
-            spec.controller,
+            spec.controller if spec.controller in PAPER_CONTROLLERS else PAPER_CONTROLLERS[0],
             supports=supports,
             settings=support_settings(robot, supports),
         )
