@@ -8,6 +8,8 @@ import numpy as np
 import pinocchio as pin
 
 from wbcspec.controller import Level, PrioritizedController
+from wbcspec.controller_names import ControllerName
+from wbcspec.qp_controllers import QP_CONTROLLERS
 from wbcspec.robot import BaseType, load_robot
 from wbcspec.spec.compiler import DEFAULT_CONTACTS
 from wbcspec.state import RobotState
@@ -19,7 +21,12 @@ def _percentiles(samples: np.ndarray) -> dict[str, float]:
     return {"median": float(np.median(samples)), "p99": float(np.percentile(samples, 99))}
 
 
-def benchmark_tick(base: BaseType = "fixed", ticks: int = 3000, seed: int = 0) -> dict:
+def benchmark_tick(
+    base: BaseType = "fixed",
+    ticks: int = 3000,
+    seed: int = 0,
+    controller_name: ControllerName = "dynamically_consistent",
+) -> dict:
     """Time the 4-level stack (both hands, CoM, joint posture) on the bundled humanoid.
 
     The state is the `stand` keyframe perturbed by a seeded 0.1 rad / 0.5 rad/s, so that every
@@ -29,9 +36,11 @@ def benchmark_tick(base: BaseType = "fixed", ticks: int = 3000, seed: int = 0) -
         base: "fixed" or "floating".
         ticks: timed ticks (after 200 of warm-up).
         seed: seed of the perturbation.
+        controller_name: the controller timed (any of `wbcspec.controller_names.CONTROLLERS`).
 
     Returns:
-        ``{"tick_us": {"median", "p99"}, "dynamics_floor_us", "ratio", "nv", "levels"}``; the
+        ``{"tick_us": {"median", "p99"}, "dynamics_floor_us", "ratio", "nv", "levels",
+        "controller"}``; the
         floor is the median of the Pinocchio calls alone (mass matrix, bias, kinematics,
         Jacobians and drifts of the tasks' frames), timed in turn with the tick so that both
         run in the same conditions, as the tick's own Pinocchio calls do (data the tick's
@@ -75,7 +84,10 @@ def benchmark_tick(base: BaseType = "fixed", ticks: int = 3000, seed: int = 0) -
             PoseTask(f"support/{foot}", robot.frame_id(foot), target=Hold(), **gains)
             for foot in DEFAULT_CONTACTS
         ]
-    controller = PrioritizedController(robot, levels, supports=supports)
+    if controller_name in QP_CONTROLLERS:
+        controller = QP_CONTROLLERS[controller_name](robot, levels, supports=supports)
+    else:
+        controller = PrioritizedController(robot, levels, controller_name, supports=supports)
     state = RobotState(robot)
     frames = [robot.frame_id(name) for name in ("left_hand", "right_hand")]
     frames += [task.translation.frame_id for task in supports]
@@ -106,6 +118,7 @@ def benchmark_tick(base: BaseType = "fixed", ticks: int = 3000, seed: int = 0) -
     dynamics_floor = float(np.median(floor_samples))
     return {
         "base": base,
+        "controller": controller_name,
         "tick_us": tick_stats,
         "dynamics_floor_us": dynamics_floor,
         "ratio": tick_stats["median"] / dynamics_floor,

@@ -786,9 +786,7 @@ def run(
     output: OutputOption = None,
     controller: Annotated[
         str | None,
-        typer.Option(
-            help="dynamically_consistent or non_dynamically_consistent (default: file's)."
-        ),
+        typer.Option(help=f"{', '.join(CONTROLLERS)} (default: the file's)."),
     ] = None,
     duration: DurationOption = None,
     metrics: Annotated[
@@ -1012,17 +1010,27 @@ def bench(
         ),
     ] = 3000,
     json_output: Annotated[bool, typer.Option("--json", help="Print the figures as JSON.")] = False,
+    controller: Annotated[
+        str, typer.Option(help=f"The controller timed: {', '.join(CONTROLLERS)}.")
+    ] = CONTROLLERS[0],
 ) -> None:
     """Time the controller tick for a 4-level stack on the bundled humanoid."""
     from wbcspec.bench import benchmark_tick
 
     _check_base(base)
-    figures = benchmark_tick(base, ticks)  # type: ignore[arg-type]
+    if controller not in CONTROLLERS:
+        raise _fail(
+            f"error: --controller: unknown controller '{controller}' "
+            f"(valid: {', '.join(CONTROLLERS)})",
+            2,
+        )
+    figures = benchmark_tick(base, ticks, controller_name=controller)  # type: ignore[arg-type]
     if json_output:
         sys.stdout.write(json.dumps(figures) + "\n")
         return
     _say(
-        f"humanoid, {base} base, nv {figures['nv']}, {figures['levels']} levels, {ticks} ticks\n"
+        f"humanoid, {base} base, nv {figures['nv']}, {figures['levels']} levels, {ticks} ticks, "
+        f"{controller}\n"
         f"controller tick   median {figures['tick_us']['median']:.1f} µs, "
         f"p99 {figures['tick_us']['p99']:.1f} µs\n"
         f"dynamics floor    median {figures['dynamics_floor_us']:.1f} µs "
