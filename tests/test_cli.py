@@ -18,11 +18,11 @@ from typer.testing import CliRunner
 
 from wbcspec import __version__, cli
 from wbcspec import recording as recording_module
+from wbcspec.controller_names import CONTROLLERS
 
 ROOT = Path(__file__).resolve().parent.parent
 ELBOW = ROOT / "behaviors" / "paper" / "elbow_oscillation.yaml"
 TREE = ROOT / "tests" / "models" / "tree.xml"
-CONTROLLERS = ("dynamically_consistent", "non_dynamically_consistent")
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 # Short runs: 50 ticks at the files' 1 kHz.
 SHORT = "0.05"
@@ -266,6 +266,7 @@ def test_compare_a_chosen_controller(in_tmp_dir: Path) -> None:
         (["inspect", "humanoid", "--base", "sideways"], ["sideways", "fixed", "floating"]),
         (["bench", "--base", "sideways"], ["sideways", "fixed", "floating"]),
         (["bench", "--ticks", "5"], ["--ticks"]),
+        (["bench", "--controller", "fast"], ["fast", *CONTROLLERS]),
     ],
 )
 def test_bad_options_fail_on_one_line(in_tmp_dir: Path, args: list, words: list[str]) -> None:

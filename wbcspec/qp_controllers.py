@@ -94,6 +94,9 @@ from wbcspec.tasks import Task, TaskEvaluation
 # daqp's constraint types (its `sense` argument).
 _INEQUALITY = 0
 _SOFT = 8
+# A bound row whose largest coefficient lies below this [N m, N or 1 per unit step] is one the
+# step cannot move.
+_MOVABLE = 1e-10
 # A commanded torque beyond its limit by more than this [N m] (the solver's tolerance) counts
 # as saturated.
 _SATURATION_TOLERANCE = 1e-6
@@ -115,8 +118,8 @@ class QPSettings:
 
     level_weight_ratio: float = 100.0
     regularization: float = 1e-6
-    force_regularization: float = 1e-6
-    stillness: float = 1e-6
+    force_regularization: float = 1e-4
+    stillness: float = 1e-4
     min_normal_force: float = 10.0
     sole_margin: float = 0.9
 
@@ -377,6 +380,7 @@ class _QPController:
         basis: np.ndarray | None,
         hessian: np.ndarray,
         gradient: np.ndarray,
+        widen: bool = False,
     ) -> tuple[np.ndarray, np.ndarray, bool]:
         """One QP over a step (y, Δy_f) from ``point``: v̇ = v̇_pt + B y, y_f = y_f,pt + Δy_f.
 
@@ -384,6 +388,8 @@ class _QPController:
             key: names the solve for its warm start.
             basis: B (n x r), None for the identity.
             hessian, gradient: of ½ zᵀ H z + gᵀ z over z = (y, Δy_f) (the force part included).
+            widen: the point solves a QP with these bounds: widen any bound it breaks (by the
+                solver's tolerance) to it, so that staying put stays feasible.
 
         Returns:
             (y, Δy_f, whether an inequality is active at the solution).
@@ -423,24 +429,41 @@ class _QPController:
             rows.append(block)
             lowers.append(problem.acceleration_lower[bounded] - point.acceleration[bounded])
             uppers.append(problem.acceleration_upper[bounded] - point.acceleration[bounded])
+            # Hard, unless they contradict the torque or contact bounds (then soft).
             senses.append(np.full(len(bounded), _SOFT, dtype=np.int32))
         matrix = np.vstack(rows)
-        # Staying put is feasible: bounds the point already breaks (by the solver's tolerance
-        # above, or from the start) are widened to it.
-        lower = np.minimum(np.concatenate(lowers), 0.0)
-        upper = np.maximum(np.concatenate(uppers), 0.0)
+        lower = np.concatenate(lowers)
+        upper = np.concatenate(uppers)
         sense = np.concatenate(senses)
+        if widen:
+            lower = np.minimum(lower, 0.0)
+            upper = np.maximum(upper, 0.0)
+        # Rows the step cannot move (a bound on directions the levels above have fixed) are
+        # left out: kept, their round-off can make the solver report an infeasible problem.
+        movable = np.abs(matrix).max(axis=1) > _MOVABLE
+        if not movable.all():
+            matrix, lower, upper, sense = (
+                matrix[movable],
+                lower[movable],
+                upper[movable],
+                sense[movable],
+            )
         warm = self._warm.get(key)
         if warm is not None and len(warm) != len(lower):
             warm = None
         # daqp wants finite bounds: ±1e30 stands for none.
         lower = np.maximum(lower, -1e30)
         upper = np.minimum(upper, 1e30)
+        softened = sense == _SOFT
+        hard = np.where(softened, _INEQUALITY, sense).astype(np.int32)
         solution, _, exitflag, info = daqp.solve(
-            hessian, gradient, matrix, upper, lower, sense, dual_start=warm
+            hessian, gradient, matrix, upper, lower, hard, dual_start=warm
         )
+        if exitflag < 0 and softened.any():
+            # The joint-acceleration bounds contradict the torque or contact bounds: they give.
+            solution, _, exitflag, info = daqp.solve(hessian, gradient, matrix, upper, lower, sense)
         if exitflag < 0:
-            # Infeasible or failed: without inequalities (the torque is clipped afterwards).
+            # Infeasible even so: without inequalities (the torque is clipped afterwards).
             self._warm.pop(key, None)
             factor = eigenpy.LLT(hessian)
             solution = factor.solve(-gradient)
@@ -637,6 +660,8 @@ class HierarchicalQPController(_QPController):
         diagnostics = self._support_diagnostics(state, problem)
         active = False
         previous = self._torque(state, problem, point)
+        # Whether the point is a solution of the bounds (the supports' least-norm start is not).
+        solved = False
         for index, level in enumerate(self.levels):
             rows = self._rows(level, state, evaluations) if basis.shape[1] else None
             if rows is None:
@@ -663,8 +688,9 @@ class HierarchicalQPController(_QPController):
                 hessian[steps:, steps:] = force_weight * np.eye(nf)
                 gradient[steps:] = force_weight * point.internal_force
             step, internal, level_active = self._solve(
-                ("level", index), state, problem, point, basis, hessian, gradient
+                ("level", index), state, problem, point, basis, hessian, gradient, solved
             )
+            solved = True
             active |= level_active
             point = _Point(point.acceleration + basis @ step, point.internal_force + internal)
             kept = int(np.count_nonzero(singular >= cut))
@@ -689,7 +715,7 @@ class HierarchicalQPController(_QPController):
                 hessian[steps:, steps:] = force_weight * np.eye(nf)
                 gradient[steps:] = force_weight * point.internal_force
             step, internal, free_active = self._solve(
-                "free", state, problem, point, basis, hessian, gradient
+                "free", state, problem, point, basis, hessian, gradient, solved
             )
             active |= free_active
             point = _Point(point.acceleration + basis @ step, point.internal_force + internal)

@@ -1,0 +1,347 @@
+"""Properties of the QP controllers (`weighted_qp`, `hierarchical_qp`) on the humanoid.
+
+Notation as in tests/test_controller.py: A mass matrix, h bias; on the fixed base every
+coordinate is actuated and the joint accelerations of a tick are v̇ = A⁻¹ (Γ − h), Γ the
+commanded torque.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from wbcspec.controller import Level, PrioritizedController
+from wbcspec.controller_names import CONTROLLERS
+from wbcspec.qp_controllers import (
+    QP_CONTROLLERS,
+    HierarchicalQPController,
+    QPSettings,
+    WeightedQPController,
+)
+from wbcspec.spec.compiler import compile_behavior
+from wbcspec.state import RobotState
+from wbcspec.tasks import PoseTask, PostureTask
+from wbcspec.trajectories import Constant, Hold
+
+ROOT = Path(__file__).resolve().parent.parent
+seeds = st.integers(min_value=0, max_value=2**32 - 1)
+property_settings = settings(derandomize=True, database=None, max_examples=10, deadline=None)
+
+
+def humanoid(helpers):
+    return helpers.robot("humanoid", "fixed")
+
+
+def build(name, robot, levels, supports=None, **kwargs):
+    """Any of the four controllers by name."""
+    if name in QP_CONTROLLERS:
+        return QP_CONTROLLERS[name](robot, levels, supports=supports, **kwargs)
+    return PrioritizedController(robot, levels, name, supports=supports, **kwargs)
+
+
+def bound_then_evaluated(robot, helpers, controller, seed, spread=0.1):
+    """Targets bound at one state near `stand`; the controller's output at another."""
+    rng = np.random.default_rng(seed)
+    start = RobotState(robot)
+    start.update(*helpers.near_keyframe(robot, rng, spread=spread, speed=0.0))
+    controller.compute(start)
+    state = RobotState(robot)
+    state.update(*helpers.near_keyframe(robot, rng, spread=spread, speed=0.5), time=0.01)
+    return controller.compute(state), state
+
+
+def joint_accelerations(output, state) -> np.ndarray:
+    return np.linalg.solve(state.mass_matrix, output.commanded - state.bias)
+
+
+def posture(robot, helpers, name="posture", joints=None, weight=1.0):
+    q_indices, v_indices = helpers.joint_indices(robot, joints)
+    return PostureTask(
+        name,
+        q_indices,
+        v_indices,
+        robot.nv,
+        target=Hold(),
+        stiffness=100.0,
+        damping=20.0,
+        weight=weight,
+    )
+
+
+# --- hierarchical_qp -----------------------------------------------------------------------
+
+
+@property_settings
+@given(seed=seeds)
+def test_hierarchical_qp_keeps_lower_levels_from_accelerating_higher_ones(helpers, seed):
+    """Each level's task acceleration is the same with and without the levels below it."""
+    robot = humanoid(helpers)
+    full = HierarchicalQPController(robot, helpers.hands_com_posture_levels(robot))
+    output, state = bound_then_evaluated(robot, helpers, full, seed)
+    achieved = joint_accelerations(output, state)
+    for depth in range(1, len(full.levels)):
+        truncated = HierarchicalQPController(robot, helpers.hands_com_posture_levels(robot))
+        truncated.levels = truncated.levels[:depth]
+        alone, alone_state = bound_then_evaluated(robot, helpers, truncated, seed)
+        alone_acceleration = joint_accelerations(alone, alone_state)
+        for level in truncated.levels:
+            for task in level.tasks:
+                jacobian = output.evaluations[task.name].jacobian
+                with_lower = jacobian @ achieved
+                without = jacobian @ alone_acceleration
+                scale = np.linalg.norm(jacobian, 2) * np.linalg.norm(achieved) + 1.0
+                assert np.linalg.norm(with_lower - without) <= 1e-7 * scale, (
+                    f"levels below {depth} change {task.name}'s acceleration"
+                )
+
+
+@property_settings
+@given(seed=seeds)
+def test_hierarchical_qp_equals_the_paper_controller_on_one_full_rank_level(helpers, seed):
+    """A posture over every joint: J = I, so the whitened and the Euclidean solutions are both
+    v̇ = F*, and the two controllers give the same torque."""
+    robot = humanoid(helpers)
+    paper = PrioritizedController(robot, [Level(0, [posture(robot, helpers)])])
+    qp = HierarchicalQPController(robot, [Level(0, [posture(robot, helpers)])])
+    expected, _ = bound_then_evaluated(robot, helpers, paper, seed)
+    output, _ = bound_then_evaluated(robot, helpers, qp, seed)
+    np.testing.assert_allclose(
+        output.commanded, expected.commanded, rtol=0, atol=1e-8 * np.abs(expected.commanded).max()
+    )
+
+
+def test_hierarchical_qp_equals_the_paper_controller_on_complementary_levels(helpers):
+    """The arm's joints, then every other joint: the levels' acceleration sets are the same in
+    both metrics (each level fixes its own joints), so are the torques."""
+    robot = humanoid(helpers)
+    arm = ["left_shoulder_pitch", "left_shoulder_roll", "left_elbow"]
+    rest = [joint.name for joint in robot.joints if joint.name not in arm]
+
+    def levels():
+        return [
+            Level(0, [posture(robot, helpers, "arm", arm)]),
+            Level(1, [posture(robot, helpers, "rest", rest)]),
+        ]
+
+    expected, _ = bound_then_evaluated(robot, helpers, PrioritizedController(robot, levels()), 3)
+    output, _ = bound_then_evaluated(robot, helpers, HierarchicalQPController(robot, levels()), 3)
+    np.testing.assert_allclose(
+        output.commanded, expected.commanded, rtol=0, atol=1e-8 * np.abs(expected.commanded).max()
+    )
+
+
+# --- weighted_qp ---------------------------------------------------------------------------
+
+
+@property_settings
+@given(seed=seeds)
+def test_weighted_qp_with_one_behavior_is_exact_inverse_dynamics(helpers, seed):
+    """A posture over every joint: Γ = A F* + h, to the regularization's ε relative."""
+    robot = humanoid(helpers)
+    controller = WeightedQPController(robot, [Level(0, [posture(robot, helpers)])])
+    output, state = bound_then_evaluated(robot, helpers, controller, seed)
+    command = output.evaluations["posture"].command
+    expected = state.mass_matrix @ command + state.bias
+    np.testing.assert_allclose(
+        output.commanded, expected, rtol=0, atol=1e-5 * np.abs(expected).max()
+    )
+
+
+@property_settings
+@given(seed=seeds)
+def test_weighted_qp_gives_a_lone_hand_its_commanded_acceleration(helpers, seed):
+    robot = humanoid(helpers)
+    hand = helpers.left_hand(robot)
+    controller = WeightedQPController(robot, [Level(0, [hand])])
+    output, state = bound_then_evaluated(robot, helpers, controller, seed)
+    evaluation = output.evaluations["hand"]
+    acceleration = evaluation.jacobian @ joint_accelerations(output, state) + evaluation.drift
+    assert np.linalg.norm(evaluation.command) > 0.1, "the target must be bound elsewhere"
+    miss = np.linalg.norm(acceleration - evaluation.command)
+    assert miss <= 1e-4 * np.linalg.norm(evaluation.command)
+
+
+@pytest.mark.parametrize("ratio", [100.0, 10.0])
+def test_weighted_qp_trades_levels_off_as_a_weighted_least_squares(helpers, ratio):
+    """A held hand and a conflicting posture one level below: v̇ is the closed-form minimizer
+    of w₀ ‖J₀ v̇ − b₀‖² + w₁ ‖J₁ v̇ − b₁‖² + ε ‖v̇ + K_d v‖², w₁ = weight / ρ."""
+    robot = humanoid(helpers)
+    hand = helpers.left_hand(robot)
+    joints = posture(robot, helpers, weight=3.0)
+    joints.target = Constant(np.full(len(robot.joints), 0.3), relative=True)
+    qp_settings = QPSettings(level_weight_ratio=ratio)
+    controller = WeightedQPController(
+        robot, [Level(0, [hand]), Level(1, [joints])], qp_settings=qp_settings
+    )
+    output, state = bound_then_evaluated(robot, helpers, controller, 5)
+    assert not output.bounds_active
+    epsilon = qp_settings.regularization
+    normal = epsilon * np.eye(robot.nv)
+    moment = epsilon * (-controller.settings.null_space_damping * state.v)
+    for task, weight in ((hand, 1.0), (joints, 3.0 / ratio)):
+        evaluation = output.evaluations[task.name]
+        jacobian = evaluation.jacobian
+        normal += weight * jacobian.T @ jacobian
+        moment += weight * jacobian.T @ (evaluation.command - evaluation.drift)
+    expected = np.linalg.solve(normal, moment)
+    achieved = joint_accelerations(output, state)
+    np.testing.assert_allclose(achieved, expected, rtol=0, atol=1e-7 * np.abs(expected).max())
+    # The conflict is real: neither behavior gets its command.
+    hand_evaluation = output.evaluations["hand"]
+    hand_acceleration = hand_evaluation.jacobian @ achieved + hand_evaluation.drift
+    assert np.linalg.norm(hand_acceleration - hand_evaluation.command) > 1e-3
+
+
+# --- bounds --------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", CONTROLLERS)
+def test_every_controller_respects_the_torque_limits(helpers, name):
+    """A hand sent 1 m away with a stiff gain asks for more than the actuators give: every
+    controller's torque stays within the limits; the QPs' by an inequality of the problem,
+    with no clipping."""
+    robot = humanoid(helpers)
+    hand = helpers.left_hand(
+        robot, Constant([1.0, 0.0, 0.0], relative=True), stiffness=1e4, damping=200.0
+    )
+    levels = [Level(0, [hand]), Level(1, [posture(robot, helpers)])]
+    controller = build(name, robot, levels)
+    state = RobotState(robot)
+    state.update(*robot.keyframe("stand"), 0.0)
+    output = controller.compute(state)
+    limits = robot.torque_limits
+    assert np.all(np.abs(output.torque) <= limits)
+    if name in QP_CONTROLLERS:
+        assert output.bounds_active
+        assert np.all(np.abs(output.commanded) <= limits + 1e-6)
+        assert not output.saturated.any()
+        # The bound binds: some joint is at its limit.
+        assert np.any(np.abs(np.abs(output.commanded) - limits) < 1e-6)
+
+
+def standing(robot, helpers):
+    feet = [
+        PoseTask(
+            f"support/{foot}", robot.frame_id(foot), target=Hold(), stiffness=100.0, damping=20.0
+        )
+        for foot in ("left_foot", "right_foot")
+    ]
+    return helpers.hands_com_posture_levels(robot), feet
+
+
+@pytest.mark.parametrize("name", sorted(QP_CONTROLLERS))
+@pytest.mark.parametrize("seed", [0, 1])
+def test_qp_controllers_hold_the_supports_within_admissible_wrenches(helpers, name, seed):
+    """On the feet: the supports get their command (J_s v̇ + J̇_s v = F*_s), the base no torque,
+    and every contact wrench is inside the friction pyramid, above the least normal force and
+    with its centre of pressure inside the sole."""
+    robot = helpers.robot("humanoid", "floating")
+    levels, feet = standing(robot, helpers)
+    controller = QP_CONTROLLERS[name](robot, levels, supports=feet)
+    output, state = bound_then_evaluated(robot, helpers, controller, seed, spread=0.05)
+    actuated = robot.actuated
+    assert np.all(output.commanded[~actuated] == 0.0)
+    wrenches = output.supports.wrenches
+    # Γ = A v̇ + h − J_sᵀ f on every coordinate, the base's included (its rows are zero).
+    jacobian = np.vstack([output.evaluations[task.name].jacobian for task in feet])
+    acceleration = np.linalg.solve(
+        state.mass_matrix, output.commanded - state.bias + jacobian.T @ wrenches.ravel()
+    )
+    for task in feet:
+        evaluation = output.evaluations[task.name]
+        achieved = evaluation.jacobian @ acceleration + evaluation.drift
+        np.testing.assert_allclose(achieved, evaluation.command, atol=1e-6)
+    qp = controller.qp_settings
+    mu = controller.settings.friction / np.sqrt(2.0)
+    for task, wrench, sole in zip(feet, wrenches, controller._soles, strict=True):
+        rotation = state.frame_placement(task.translation.frame_id).rotation
+        force, moment = rotation.T @ wrench[:3], rotation.T @ wrench[3:]
+        tolerance = 1e-6
+        assert force[2] >= qp.min_normal_force - tolerance
+        assert abs(force[0]) <= mu * force[2] + tolerance
+        assert abs(force[1]) <= mu * force[2] + tolerance
+        assert abs(moment[0]) <= sole[1] * force[2] + tolerance
+        assert abs(moment[1]) <= sole[0] * force[2] + tolerance
+
+
+def test_the_paper_controller_breaks_the_wrench_bounds_the_qps_keep(helpers):
+    """A CoM pulled sideways past what the soles carry: the paper's least-norm split asks a
+    foot for a centre of pressure outside its sole; the QPs do not (their test above)."""
+    robot = helpers.robot("humanoid", "floating")
+    outputs = {}
+    for name in ("dynamically_consistent", "hierarchical_qp"):
+        levels, feet = standing(robot, helpers)
+        levels[2].tasks[0].target = Constant([0.0, 0.3, 0.0], relative=True)
+        levels[2].tasks[0].stiffness = 400.0
+        state = RobotState(robot)
+        state.update(*robot.keyframe("stand"), 0.0)
+        outputs[name] = build(name, robot, levels, feet).compute(state)
+    qp = HierarchicalQPController(robot, [], supports=feet)
+    margins = []
+    for name, output in outputs.items():
+        worst = -np.inf
+        for task, wrench, sole in zip(feet, output.supports.wrenches, qp._soles, strict=True):
+            rotation = state.frame_placement(task.translation.frame_id).rotation
+            force, moment = rotation.T @ wrench[:3], rotation.T @ wrench[3:]
+            worst = max(worst, abs(moment[0]) - sole[1] * force[2])
+        margins.append((name, worst))
+    assert margins[0][1] > 1.0, margins
+    assert margins[1][1] <= 1e-6, margins
+    assert outputs["hierarchical_qp"].bounds_active
+
+
+def test_qp_controllers_use_joint_acceleration_bounds(helpers):
+    """A joint-bounds object's v̇ bounds hold in the solution (the seam for `wbcspec.bounds`)."""
+    robot = humanoid(helpers)
+
+    @dataclasses.dataclass
+    class Bounds:
+        limit: float
+
+        def acceleration_bounds(self, state):
+            return np.full(state.nv, -self.limit), np.full(state.nv, self.limit)
+
+    for controller_class in (WeightedQPController, HierarchicalQPController):
+        unbounded = controller_class(robot, helpers.hands_com_posture_levels(robot))
+        free, state = bound_then_evaluated(robot, helpers, unbounded, 2, spread=0.2)
+        largest = np.abs(joint_accelerations(free, state)).max()
+        bounds = Bounds(0.8 * largest)
+        controller = controller_class(
+            robot, helpers.hands_com_posture_levels(robot), joint_bounds=bounds
+        )
+        output, state = bound_then_evaluated(robot, helpers, controller, 2, spread=0.2)
+        assert output.bounds_active
+        assert np.abs(joint_accelerations(output, state)).max() <= bounds.limit * (1 + 1e-6)
+
+
+def test_warm_start_gives_the_cold_solution(helpers):
+    """The multipliers of the previous tick only start the active set: the same tick solved
+    again (warm) and by a fresh controller (cold) agree."""
+    robot = humanoid(helpers)
+    for controller_class in (WeightedQPController, HierarchicalQPController):
+        hand = helpers.left_hand(
+            robot, Constant([1.0, 0.0, 0.0], relative=True), stiffness=1e4, damping=200.0
+        )
+        controller = controller_class(
+            robot, [Level(0, [hand]), Level(1, [posture(robot, helpers)])]
+        )
+        state = RobotState(robot)
+        state.update(*robot.keyframe("stand"), 0.0)
+        cold = controller.compute(state).commanded
+        assert controller._warm
+        warm = controller.compute(state).commanded
+        np.testing.assert_allclose(warm, cold, atol=1e-6)
+
+
+def test_compiled_files_build_the_named_controller():
+    compiled = compile_behavior(ROOT / "behaviors" / "paper" / "elbow_oscillation.yaml")
+    for name in CONTROLLERS:
+        controller = compiled.build_controller(name)
+        assert controller.controller == name
+    assert isinstance(compiled.build_controller("weighted_qp"), WeightedQPController)
+    assert isinstance(compiled.build_controller("hierarchical_qp"), HierarchicalQPController)
