@@ -1194,8 +1194,9 @@ class BehaviorFile(_Model):
     )
     controller: ControllerName = Field(
         default="dynamically_consistent",
-        description="How lower-priority behaviors are projected into the null space of "
-        "higher ones.",
+        description="The controller: the paper's dynamically consistent one or its eq. (28), "
+        "or the field's weighted QP (priorities as weights) or hierarchical QP (one QP per "
+        "priority, Euclidean metric).",
     )
     initial: Initial = Field(default_factory=Initial, description="Initial state of the robot.")
     obstacles: list[Obstacle] = Field(default=[], description="Static obstacles in the scene.")
