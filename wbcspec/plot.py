@@ -24,6 +24,7 @@ HEADER_IN = 1.1
 FONT_SIZE = 13
 INACTIVE_COLOR = "0.6"
 PHASE_BAND_COLOR = "tab:blue"
+LINE_STYLES = ("-", "--", "-.", ":")
 
 
 def runs_from_results(results: dict) -> list[RunErrors]:
@@ -132,9 +133,17 @@ def plot_runs(title: str, runs: list[RunErrors], path: Path, phases: list[dict] 
             ]
             first = series[0]
             idle_everywhere = None
-            for run, behavior in zip(runs, series, strict=True):
+            for index, (run, behavior) in enumerate(zip(runs, series, strict=True)):
                 color = np.array(run.color) / 255.0
-                (line,) = axis.plot(behavior.times, behavior.errors, color=color, linewidth=1.8)
+                # A dash pattern per run keeps curves that coincide (the hierarchical QP on the
+                # paper's controller) visible.
+                (line,) = axis.plot(
+                    behavior.times,
+                    behavior.errors,
+                    color=color,
+                    linewidth=1.8,
+                    linestyle=LINE_STYLES[index % len(LINE_STYLES)],
+                )
                 handles.setdefault(run.label, line)
                 idle = inactive(behavior)
                 idle_everywhere = (

@@ -14,17 +14,26 @@ _UNSAFE = re.compile(r"[^A-Za-z0-9_.\-]")
 CONTROLLER_LABELS = {
     "dynamically_consistent": "dynamically consistent",
     "non_dynamically_consistent": "eq. (28)",
+    "weighted_qp": "weighted QP",
+    "hierarchical_qp": "hierarchical QP",
 }
 """Short names of the controllers in legends and view titles (the README's words)."""
 
 CONTROLLER_COLORS = {
     "dynamically_consistent": (40, 120, 230),
     "non_dynamically_consistent": (240, 120, 20),
+    "weighted_qp": (40, 170, 90),
+    "hierarchical_qp": (200, 50, 170),
 }
 """One colour per controller, in every series and 3D view of a comparison (RGB)."""
 
 _OTHER_COLORS = [(40, 170, 90), (200, 50, 170), (120, 90, 200), (190, 160, 20)]
-COLOR_NAMES = {(40, 120, 230): "blue", (240, 120, 20): "orange"}
+COLOR_NAMES = {
+    (40, 120, 230): "blue",
+    (240, 120, 20): "orange",
+    (40, 170, 90): "green",
+    (200, 50, 170): "magenta",
+}
 
 BARRIER_TYPES = frozenset({"obstacle", "joint_limits"})
 """Behavior types whose error is 0 exactly while they do not act (outside their zone)."""
