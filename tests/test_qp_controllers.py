@@ -141,29 +141,33 @@ def test_hierarchical_qp_equals_the_paper_controller_on_complementary_levels(hel
 @property_settings
 @given(seed=seeds)
 def test_weighted_qp_with_one_behavior_is_exact_inverse_dynamics(helpers, seed):
-    """A posture over every joint: Γ = A F* + h, to the regularization's ε relative."""
+    """A posture over every joint: Γ = A F* + h, to the regularization ε = 10⁻⁴ relative."""
     robot = humanoid(helpers)
     controller = WeightedQPController(robot, [Level(0, [posture(robot, helpers)])])
     output, state = bound_then_evaluated(robot, helpers, controller, seed)
     command = output.evaluations["posture"].command
     expected = state.mass_matrix @ command + state.bias
     np.testing.assert_allclose(
-        output.commanded, expected, rtol=0, atol=1e-5 * np.abs(expected).max()
+        output.commanded, expected, rtol=0, atol=3e-4 * np.abs(expected).max()
     )
 
 
 @property_settings
 @given(seed=seeds)
 def test_weighted_qp_gives_a_lone_hand_its_commanded_acceleration(helpers, seed):
+    """As the regularization vanishes (here 10⁻⁹; the default's 10⁻⁴ shifts a direction of
+    singular value σ [m/rad] by 10⁻⁴ / σ² relative), J v̇ + J̇ v = F*."""
     robot = humanoid(helpers)
     hand = helpers.left_hand(robot)
-    controller = WeightedQPController(robot, [Level(0, [hand])])
+    controller = WeightedQPController(
+        robot, [Level(0, [hand])], qp_settings=QPSettings(regularization=1e-9)
+    )
     output, state = bound_then_evaluated(robot, helpers, controller, seed)
     evaluation = output.evaluations["hand"]
     acceleration = evaluation.jacobian @ joint_accelerations(output, state) + evaluation.drift
     assert np.linalg.norm(evaluation.command) > 0.1, "the target must be bound elsewhere"
     miss = np.linalg.norm(acceleration - evaluation.command)
-    assert miss <= 1e-4 * np.linalg.norm(evaluation.command)
+    assert miss <= 1e-5 * np.linalg.norm(evaluation.command)
 
 
 @pytest.mark.parametrize("ratio", [100.0, 10.0])
@@ -180,7 +184,7 @@ def test_weighted_qp_trades_levels_off_as_a_weighted_least_squares(helpers, rati
     )
     output, state = bound_then_evaluated(robot, helpers, controller, 5)
     assert not output.bounds_active
-    epsilon = qp_settings.regularization
+    epsilon = qp_settings.regularization / ratio  # ρ^(1−L) with L = 2 levels
     normal = epsilon * np.eye(robot.nv)
     moment = epsilon * (-controller.settings.null_space_damping * state.v)
     for task, weight in ((hand, 1.0), (joints, 3.0 / ratio)):

@@ -30,12 +30,14 @@ exactly (on a fixed base, v̇₀ = 0, Z_v = I and there is no f).
 with w_b = weight_b · ρ^(−k), k the level's place in priority order (0 for the most important)
 and ρ = `QPSettings.level_weight_ratio` (100: weights 1, 10⁻², 10⁻⁴, …), a_b the behavior's
 activation per row (a barrier's zone, a schedule's blend), in the behaviors' own units (m/s²,
-rad/s²: no normalization, as those tools do). The regularization ε (`regularization`) damps
-what no behavior uses, towards the same v̇ = −K_d v the paper's controller gives its free space.
+rad/s²: no normalization, as those tools do). The regularization ε, `regularization` times the
+least level weight ρ^(1−L) so that it outweighs no behavior, damps what no behavior uses,
+towards the v̇ = −K_d v the paper's controller gives its free space.
 Priorities are soft: every behavior gives way to every other by its weight ratio, a level above
 is disturbed by a conflicting level below in proportion to ρ^(−1), and nothing is dynamically
 consistent; with one behavior and no active bound it is exact inverse dynamics (J v̇ + J̇ v = F*
-up to ε / w).
+up to ε / w = 10⁻⁴). The Hessian's conditioning grows as ρ^(L−1) / ε: a file of six levels
+spans 10¹⁴, about what double precision and the solver still take.
 
 **`hierarchical_qp`** (Escande, Mansard and Wieber 2014; OpenSoT, the stack of tasks) is one QP
 per level, in priority order, over what the levels above leave:
@@ -109,7 +111,8 @@ class QPSettings:
     Attributes:
         level_weight_ratio: ρ, the weight ratio between consecutive levels of `weighted_qp`
             (level k's behaviors weigh weight · ρ^(−k)).
-        regularization: ε, the weight of ‖v̇ + K_d v‖² in `weighted_qp` [(s²/rad)²].
+        regularization: ε relative to the least level weight: ‖v̇ + K_d v‖² weighs
+            ε ρ^(1−L) in `weighted_qp` (L levels) [(s²/rad)²].
         force_regularization: ε_f, the weight of the internal contact wrenches ‖y_f‖² [1/N²].
         stillness: δ, the Hessian of the directions a level of `hierarchical_qp` does not see.
         min_normal_force: f_min, the least normal force at a support [N].
@@ -117,7 +120,7 @@ class QPSettings:
     """
 
     level_weight_ratio: float = 100.0
-    regularization: float = 1e-6
+    regularization: float = 1e-4
     force_regularization: float = 1e-4
     stillness: float = 1e-4
     min_normal_force: float = 10.0
@@ -584,7 +587,8 @@ class WeightedQPController(_QPController):
         nf = 0 if problem.internal is None else problem.internal.shape[1]
         start = problem.start_acceleration
         ratio = self.qp_settings.level_weight_ratio
-        epsilon = self.qp_settings.regularization
+        # ε below the least level weight, so that it never outweighs a behavior.
+        epsilon = self.qp_settings.regularization * ratio ** (1 - max(len(self.levels), 1))
         # Σ w ‖M y − r‖² + ε ‖y − y_free‖², as stacked rows √w M and √w r.
         stacked, targets, level_rows = [], [], []
         for index, level in enumerate(self.levels):
