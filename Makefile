@@ -5,8 +5,9 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 PIP := $(BIN)/python -m pip --quiet --disable-pip-version-check
-# The paper's experiments: behaviors/paper/<name>.yaml -> docs/figures/<name>.{json,png}.
-FIGURES := elbow_oscillation conflicting_posture multitask
+# The paper's experiments, behaviors/paper/<name>.yaml -> docs/figures/<name>.{json,png}, and
+# standing/multitask.yaml -> docs/figures/standing_multitask.{json,png}.
+FIGURES := paper/elbow_oscillation paper/conflicting_posture paper/multitask standing/multitask
 
 .PHONY: run test test-external lint bench figures clean
 
@@ -38,13 +39,17 @@ lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 
-# Reruns the paper's experiments under both controllers, then rewrites the README's table from
-# the JSON files (tests/test_paper_table.py fails when the README and the JSON disagree).
+# Reruns the experiments under all four controllers, then rewrites the README's table from the
+# JSON files (tests/test_paper_table.py fails when the README and the JSON disagree). A run that
+# diverges exits 1 but writes its JSON: the table says where it diverged.
 figures: $(STAMP)
-	@for name in $(FIGURES); do \
-	  echo "$(BIN)/wbc compare controllers behaviors/paper/$$name.yaml"; \
-	  $(BIN)/wbc compare controllers behaviors/paper/$$name.yaml --no-record --quiet \
-	    --overwrite --json docs/figures/$$name.json --plot docs/figures/$$name.png || exit 1; \
+	@for file in $(FIGURES); do \
+	  name=$$(echo $$file | sed 's|^paper/||; s|/|_|'); \
+	  echo "$(BIN)/wbc compare controllers behaviors/$$file.yaml"; \
+	  rm -f docs/figures/$$name.json; \
+	  $(BIN)/wbc compare controllers behaviors/$$file.yaml --no-record --quiet \
+	    --overwrite --json docs/figures/$$name.json --plot docs/figures/$$name.png \
+	    || test -s docs/figures/$$name.json || exit 1; \
 	done
 	$(BIN)/python -m wbcspec.paper_table docs/figures --readme README.md
 

@@ -1,7 +1,8 @@
 """The README's table of the paper's experiments, computed from the JSON that `make figures` writes.
 
-`make figures` runs ``wbc compare controllers`` on each ``behaviors/paper/<name>.yaml`` into
-``docs/figures/<name>.json``; this module turns those files into the markdown table, so the
+`make figures` runs ``wbc compare controllers`` (all four controllers) on each
+``behaviors/paper/<name>.yaml`` into ``docs/figures/<name>.json``, and on
+``behaviors/standing/multitask.yaml`` into ``docs/figures/standing_multitask.json``; this module turns those files into the markdown table, so the
 README never holds a typed number::
 
     python -m wbcspec.paper_table docs/figures                      # print the table
@@ -36,6 +37,7 @@ class Row:
         label: what the row measures, in words.
         measure: ``rms`` (RMS error), ``max`` (largest error) or ``start_end`` (initial → final).
         claim: what the paper says about it (empty for a second row of an experiment).
+        file: the behavior file under ``behaviors/``; default ``paper/<experiment>.yaml``.
     """
 
     experiment: str
@@ -43,6 +45,11 @@ class Row:
     label: str
     measure: str
     claim: str = ""
+    file: str = ""
+
+    @property
+    def behavior_file(self) -> str:
+        return self.file or f"paper/{self.experiment}.yaml"
 
 
 ROWS = (
@@ -62,6 +69,7 @@ ROWS = (
         "the dynamically consistent controller locally minimizes the posture error; (28) "
         "increases it (Figs. 7-8)",
     ),
+    Row("conflicting_posture", ("left_hand",), "held hand, max error", "max"),
     Row(
         "multitask",
         ("left_hand", "right_hand"),
@@ -70,7 +78,26 @@ ROWS = (
         "both hands fixed, CoM controlled, distance kept to an obstacle (Fig. 3)",
     ),
     Row("multitask", ("keep_away",), "deepest entry into the obstacle threshold", "max"),
+    Row(
+        "standing_multitask",
+        ("left_hand", "right_hand"),
+        "hands, max error",
+        "max",
+        "not in the paper: Fig. 3's behaviors standing on the feet",
+        "standing/multitask.yaml",
+    ),
+    Row(
+        "standing_multitask", ("balance",), "CoM, max error", "max", file="standing/multitask.yaml"
+    ),
 )
+
+# Column headings, in the order of `CONTROLLERS`.
+HEADINGS = {
+    "dynamically_consistent": "dynamically consistent",
+    "non_dynamically_consistent": "eq. (28)",
+    "weighted_qp": "weighted QP",
+    "hierarchical_qp": "hierarchical QP",
+}
 
 
 def _number(value: float, unit: str) -> str:
@@ -79,6 +106,8 @@ def _number(value: float, unit: str) -> str:
 
 
 def _cell(metrics: dict, row: Row) -> str:
+    if metrics.get("diverged"):
+        return f"diverged at {metrics.get('diverged_time_s', metrics['duration_s']):.2f} s"
     by_name = {behavior["name"]: behavior for behavior in metrics["behaviors"]}
     values = []
     for name in row.behaviors:
@@ -111,22 +140,44 @@ def table(figures: dict[str, dict]) -> str:
     first = figures[ROWS[0].experiment]["controllers"][CONTROLLERS[0]]
     rate = round(1.0 / first["control_dt_s"])
     rate_text = f"{rate / 1000:g} kHz" if rate >= 1000 else f"{rate} Hz"
-    conditions = f"{first['base']}-base {first['robot']}, {rate_text}, {first['duration_s']:g} s"
+    # Every file on the first one's base, but those named.
+    others = sorted(
+        {
+            f"`{row.behavior_file}`"
+            for row in ROWS
+            if _any_controller(figures[row.experiment])["base"] != first["base"]
+        }
+    )
+    base = f"{first['base']} base" + (
+        f" (floating: {', '.join(others)})" if others and first["base"] == "fixed" else ""
+    )
+    conditions = f"{first['robot']}, {base}, {rate_text}, {first['duration_s']:g} s"
     lines = [
         f"Measured with `make figures` ({conditions}; errors as the Euclidean norm of each "
         "behavior's error vector):",
         "",
-        "| file | behavior | dynamically consistent | eq. (28) | paper's claim |",
-        "|---|---|---|---|---|",
+        "| file | behavior | "
+        + " | ".join(HEADINGS[name] for name in CONTROLLERS)
+        + " | paper's claim |",
+        "|---|---|" + "---|" * len(CONTROLLERS) + "---|",
     ]
     previous = None
     for row in ROWS:
         controllers = figures[row.experiment]["controllers"]
-        name = f"`paper/{row.experiment}.yaml`" if row.experiment != previous else ""
+        missing = [name for name in CONTROLLERS if name not in controllers]
+        if missing:
+            raise ValueError(
+                f"{row.experiment}: no figures for {', '.join(missing)} in the JSON: run `make figures`"
+            )
+        name = f"`{row.behavior_file}`" if row.experiment != previous else ""
         cells = [_cell(controllers[controller], row) for controller in CONTROLLERS]
-        lines.append(f"| {name} | {row.label} | {cells[0]} | {cells[1]} | {row.claim} |")
+        lines.append(f"| {name} | {row.label} | {' | '.join(cells)} | {row.claim} |")
         previous = row.experiment
     return "\n".join(lines) + "\n"
+
+
+def _any_controller(payload: dict) -> dict:
+    return next(iter(payload["controllers"].values()))
 
 
 def _block_span(text: str) -> tuple[int, int]:
