@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from wbcspec.controller_names import CONTROLLERS
+from wbcspec.recording.paths import CONTROLLER_LABELS
 from wbcspec.units import display_scale, display_unit
 
 BEGIN = "<!-- paper-table: written by `make figures` from docs/figures/*.json -->"
@@ -91,13 +92,6 @@ ROWS = (
     ),
 )
 
-# Column headings, in the order of `CONTROLLERS`.
-HEADINGS = {
-    "dynamically_consistent": "dynamically consistent",
-    "non_dynamically_consistent": "eq. (28)",
-    "weighted_qp": "weighted QP",
-    "hierarchical_qp": "hierarchical QP",
-}
 
 
 def _number(value: float, unit: str) -> str:
@@ -157,7 +151,7 @@ def table(figures: dict[str, dict]) -> str:
         "behavior's error vector):",
         "",
         "| file | behavior | "
-        + " | ".join(HEADINGS[name] for name in CONTROLLERS)
+        + " | ".join(CONTROLLER_LABELS[name] for name in CONTROLLERS)
         + " | paper's claim |",
         "|---|---|" + "---|" * len(CONTROLLERS) + "---|",
     ]
