@@ -93,7 +93,6 @@ ROWS = (
 )
 
 
-
 def _number(value: float, unit: str) -> str:
     # Lengths in mm with three significant digits; angles in rad to the mrad.
     return f"{value * display_scale(unit):.3g}" if unit == "m" else f"{value:.3f}"
