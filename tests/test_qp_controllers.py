@@ -25,6 +25,7 @@ from wbcspec.qp_controllers import (
 )
 from wbcspec.spec.compiler import compile_behavior
 from wbcspec.state import RobotState
+from wbcspec.supports import BOUND_MARGIN
 from wbcspec.tasks import PoseTask, PostureTask
 from wbcspec.trajectories import Constant, Hold
 
@@ -260,43 +261,40 @@ def test_qp_controllers_hold_the_supports_within_admissible_wrenches(helpers, na
         evaluation = output.evaluations[task.name]
         achieved = evaluation.jacobian @ acceleration + evaluation.drift
         np.testing.assert_allclose(achieved, evaluation.command, atol=1e-6)
-    qp = controller.qp_settings
-    mu = controller.settings.friction / np.sqrt(2.0)
-    for task, wrench, sole in zip(feet, wrenches, controller._soles, strict=True):
+    assert_admissible(controller, feet, state, wrenches)
+
+
+def assert_admissible(controller, feet, state, wrenches, tolerance=1e-6) -> None:
+    """Each wrench in its sole's axes: f_z ≥ f_min, inside the friction pyramid and with its
+    centre of pressure inside the sole, both shrunk by the bound margin."""
+    for task, wrench, sole in zip(feet, wrenches, controller._support_split.soles, strict=True):
         rotation = state.frame_placement(task.translation.frame_id).rotation
         force, moment = rotation.T @ wrench[:3], rotation.T @ wrench[3:]
-        tolerance = 1e-6
-        assert force[2] >= qp.min_normal_force - tolerance
+        mu = BOUND_MARGIN * sole.friction / np.sqrt(2.0)
+        half_x, half_y = (BOUND_MARGIN * size for size in sole.half_size)
+        centre_x, centre_y = sole.centre
+        assert force[2] >= controller.settings.min_normal_force - tolerance
         assert abs(force[0]) <= mu * force[2] + tolerance
         assert abs(force[1]) <= mu * force[2] + tolerance
-        assert abs(moment[0]) <= sole[1] * force[2] + tolerance
-        assert abs(moment[1]) <= sole[0] * force[2] + tolerance
+        pressure = np.array([-moment[1], moment[0]]) / force[2]
+        assert abs(pressure[0] - centre_x) <= half_x + tolerance, pressure
+        assert abs(pressure[1] - centre_y) <= half_y + tolerance, pressure
 
 
-def test_the_paper_controller_breaks_the_wrench_bounds_the_qps_keep(helpers):
-    """A CoM pulled sideways past what the soles carry: the paper's least-norm split asks a
-    foot for a centre of pressure outside its sole; the QPs do not (their test above)."""
+@pytest.mark.parametrize("name", CONTROLLERS)
+def test_every_controller_keeps_the_contact_wrenches_admissible(helpers, name):
+    """A CoM pulled sideways past what the soles carry: the least-norm split would ask a foot
+    for a centre of pressure outside its sole; no controller's wrenches leave the bounds."""
     robot = helpers.robot("humanoid", "floating")
-    outputs = {}
-    for name in ("dynamically_consistent", "hierarchical_qp"):
-        levels, feet = standing(robot, helpers)
-        levels[2].tasks[0].target = Constant([0.0, 0.3, 0.0], relative=True)
-        levels[2].tasks[0].stiffness = 400.0
-        state = RobotState(robot)
-        state.update(*robot.keyframe("stand"), 0.0)
-        outputs[name] = build(name, robot, levels, feet).compute(state)
-    qp = HierarchicalQPController(robot, [], supports=feet)
-    margins = []
-    for name, output in outputs.items():
-        worst = -np.inf
-        for task, wrench, sole in zip(feet, output.supports.wrenches, qp._soles, strict=True):
-            rotation = state.frame_placement(task.translation.frame_id).rotation
-            force, moment = rotation.T @ wrench[:3], rotation.T @ wrench[3:]
-            worst = max(worst, abs(moment[0]) - sole[1] * force[2])
-        margins.append((name, worst))
-    assert margins[0][1] > 1.0, margins
-    assert margins[1][1] <= 1e-6, margins
-    assert outputs["hierarchical_qp"].bounds_active
+    levels, feet = standing(robot, helpers)
+    levels[2].tasks[0].target = Constant([0.0, 0.3, 0.0], relative=True)
+    levels[2].tasks[0].stiffness = 400.0
+    state = RobotState(robot)
+    state.update(*robot.keyframe("stand"), 0.0)
+    controller = build(name, robot, levels, feet)
+    output = controller.compute(state)
+    assert output.bounds_active
+    assert_admissible(controller, feet, state, output.supports.wrenches)
 
 
 def test_qp_controllers_use_joint_acceleration_bounds(helpers):

@@ -1,19 +1,20 @@
 """The field's two QP formulations of prioritized whole-body control, beside the paper's.
 
 Both solve, every tick, for the joint accelerations v̇ (n), the actuator torques τ and the
-contact wrenches f (6 per support, [force; moment] in world axes at the support frame) of
+contact wrenches f (per support [force; moment], or a force for a point contact, in world axes
+at the support frame) of
 
     A v̇ + h = Sᵀ τ + J_sᵀ f          (equations of motion; S selects the actuated coordinates)
     J_s v̇ + J̇_s v = F*_s             (the supports; F*_s is the supports' command, zero
                                        acceleration plus the stiffness that holds each sole where
                                        it stood, as for the paper's controller)
 
-under the bounds: |τ_i| ≤ τ_max,i; per support, in the sole's axes, the friction pyramid
-|f_x|, |f_y| ≤ (μ/√2) f_z, a least normal force f_z ≥ f_min, the centre of pressure inside the
-sole shrunk by `QPSettings.sole_margin` (|m_x| ≤ Y f_z, |m_y| ≤ X f_z) and a yaw moment
-|m_z| ≤ (μ/√2) min(X, Y) f_z; and the joint-acceleration bounds of a `joint_bounds` object when
-one is given (position and velocity limits read as v̇ bounds; soft: violated only when nothing
-else is feasible). Behaviors are acceleration tasks, J_k v̇ + J̇_k v = F*_k.
+under the bounds: |τ_i| ≤ τ_max,i; per support the admissible wrenches of `wbcspec.supports`
+(in the sole's axes a friction pyramid inside the cone, a least normal force, the centre of
+pressure inside the sole, a bounded yaw moment: the rows G f ≤ g the paper's controller keeps
+its own split in); and the joint-acceleration bounds of a `joint_bounds` object when one is
+given (position and velocity limits read as v̇ bounds; hard, made soft only on a tick where
+they contradict the others). Behaviors are acceleration tasks, J_k v̇ + J̇_k v = F*_k.
 
 **The equalities are eliminated**, not handed to the solver: the actuated rows of the equations
 of motion give τ = (A v̇ + h − J_sᵀ f)_act; the supports leave v̇ = v̇₀ + Z_v y with v̇₀ their
@@ -78,7 +79,6 @@ from typing import Protocol
 
 import daqp
 import eigenpy
-import mujoco
 import numpy as np
 
 from wbcspec.controller import (
@@ -86,12 +86,18 @@ from wbcspec.controller import (
     ControlOutput,
     Level,
     LevelDiagnostics,
-    SupportForces,
 )
 from wbcspec.controller_names import ControllerName
 from wbcspec.robot import Robot
 from wbcspec.state import RobotState
-from wbcspec.tasks import Task, TaskEvaluation
+from wbcspec.supports import (
+    Sole,
+    SoleError,
+    SupportSplit,
+    find_sole,
+    support_frame_id,
+)
+from wbcspec.tasks import PoseTask, Task, TaskEvaluation
 
 # daqp's constraint types (its `sense` argument).
 _INEQUALITY = 0
@@ -115,16 +121,12 @@ class QPSettings:
             ε ρ^(1−L) in `weighted_qp` (L levels) [(s²/rad)²].
         force_regularization: ε_f, the weight of the internal contact wrenches ‖y_f‖² [1/N²].
         stillness: δ, the Hessian of the directions a level of `hierarchical_qp` does not see.
-        min_normal_force: f_min, the least normal force at a support [N].
-        sole_margin: the fraction of the sole's half sizes the centre of pressure stays within.
     """
 
     level_weight_ratio: float = 100.0
     regularization: float = 1e-4
     force_regularization: float = 1e-4
     stillness: float = 1e-4
-    min_normal_force: float = 10.0
-    sole_margin: float = 0.9
 
 
 class AccelerationBounds(Protocol):
@@ -135,68 +137,23 @@ class AccelerationBounds(Protocol):
         ...
 
 
-def sole_half_sizes(robot: Robot, task: Task, default: float) -> tuple[float, float]:
-    """(X, Y) [m]: half length and half width of the sole under a support's frame.
-
-    The support body's colliding box (its half sizes along the frame's x and y, the box taken
-    centred under the frame and aligned with it), or a round geom's radius; ``default`` for
-    both without one.
-    """
-    model = robot.mj_model
-    name = robot.model.frames[task.translation.frame_id].name
-    site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, name)
-    body = int(model.site_bodyid[site]) if site >= 0 else robot.mj_body_id(name)
-    for geom in range(model.ngeom):
-        if model.geom_bodyid[geom] != body or not (
-            model.geom_contype[geom] or model.geom_conaffinity[geom]
-        ):
-            continue
-        size = model.geom_size[geom]
-        if model.geom_type[geom] == mujoco.mjtGeom.mjGEOM_BOX:
-            return float(size[0]), float(size[1])
-        if model.geom_type[geom] in (
-            mujoco.mjtGeom.mjGEOM_SPHERE,
-            mujoco.mjtGeom.mjGEOM_CAPSULE,
-            mujoco.mjtGeom.mjGEOM_CYLINDER,
-        ):
-            return float(size[0]), float(size[0])
-    return default, default
-
-
-def contact_wrench_rows(
-    rotation: np.ndarray, half_sizes: tuple[float, float], friction: float, min_normal: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Linear bounds ``lower ≤ C w ≤ upper`` on one support's wrench w = [f; m] (world axes).
-
-    In the sole's axes (z its normal): the friction pyramid inscribed in the cone of coefficient
-    μ, |f_x|, |f_y| ≤ (μ/√2) f_z; f_z ≥ f_min; the centre of pressure inside the sole,
-    |m_x| ≤ Y f_z, |m_y| ≤ X f_z; and |m_z| ≤ (μ/√2) min(X, Y) f_z, a yaw moment the sole's
-    friction carries without sliding. Eleven rows.
-
-    Args:
-        rotation: the support frame's orientation in the world (3 x 3).
-        half_sizes: (X, Y), the admissible centre-of-pressure region's half sizes [m].
-        friction: μ.
-        min_normal: f_min [N].
-    """
-    mu = friction / math.sqrt(2.0)
-    half_x, half_y = half_sizes
-    local = np.zeros((11, 6))
-    local[0, 2] = 1.0  # f_z ≥ f_min
-    for row, (axis, ratio) in enumerate(
-        [(0, mu), (1, mu), (3, half_y), (4, half_x), (5, mu * min(half_x, half_y))]
-    ):
-        # ± w_axis − ratio f_z ≤ 0
-        local[1 + 2 * row, axis] = 1.0
-        local[2 + 2 * row, axis] = -1.0
-        local[1 + 2 * row : 3 + 2 * row, 2] = -ratio
-    world_to_sole = np.zeros((6, 6))
-    world_to_sole[:3, :3] = rotation.T
-    world_to_sole[3:, 3:] = rotation.T
-    lower = np.full(11, -np.inf)
-    upper = np.zeros(11)
-    lower[0], upper[0] = min_normal, np.inf
-    return local @ world_to_sole, lower, upper
+def find_soles(robot: Robot, supports: list[Task], settings: ControllerSettings) -> list[Sole]:
+    """The supports' contacts: the settings', or each found from the model's geometry (as the
+    paper's controller finds them)."""
+    if settings.soles:
+        if len(settings.soles) != len(supports):
+            raise ValueError(f"{len(settings.soles)} soles for {len(supports)} supports")
+        return list(settings.soles)
+    soles = []
+    for task in supports:
+        kind = "flat" if isinstance(task, PoseTask) else "point"
+        name = robot.model.frames[support_frame_id(task)].name
+        try:
+            soles.append(find_sole(robot.mj_model, name, kind))
+        except SoleError:
+            arm = settings.support_moment_arm
+            soles.append(Sole(kind, settings.friction, (arm, arm)))
+    return soles
 
 
 @dataclass
@@ -273,13 +230,17 @@ class _QPController:
         self._actuated = np.flatnonzero(robot.actuated)
         self._base = np.flatnonzero(~robot.actuated)
         self._support_names = tuple(task.name for task in self.supports)
-        arm = self.settings.support_moment_arm
-        self._support_metric = np.tile(np.array([1.0, 1.0, 1.0, arm, arm, arm]), len(self.supports))
-        margin = self.qp_settings.sole_margin
-        self._soles = [
-            tuple(margin * size for size in sole_half_sizes(robot, task, arm))
-            for task in self.supports
-        ]
+        # The contact-wrench bounds and their report are the paper controller's
+        # (`wbcspec.supports`): G f ≤ g per support in its sole's axes.
+        self._support_split = SupportSplit(
+            find_soles(robot, self.supports, self.settings),
+            [support_frame_id(task) for task in self.supports],
+            self._support_names,
+            self._base,
+            self.settings.support_moment_arm,
+            self.settings.min_normal_force,
+        )
+        self._support_metric = self._support_split.metric
         # Per solve (a level of the hierarchy, or the one weighted QP): the last multipliers.
         self._warm: dict[object, np.ndarray] = {}
 
@@ -334,18 +295,8 @@ class _QPController:
         mass = state.mass_matrix
         force_map = pseudo @ mass[base]
         force_offset = pseudo @ state.bias[base]
-        rows, lows, highs = [], [], []
-        for task, sole in zip(self.supports, self._soles, strict=True):
-            rotation = state.frame_placement(task.translation.frame_id).rotation
-            row, low, high = contact_wrench_rows(
-                rotation, sole, self.settings.friction, self.qp_settings.min_normal_force
-            )
-            rows.append(row)
-            lows.append(low)
-            highs.append(high)
-        contact = np.zeros((11 * len(rows), 6 * len(rows)))
-        for index, row in enumerate(rows):
-            contact[11 * index : 11 * index + 11, 6 * index : 6 * index + 6] = row
+        contact, contact_upper = self._support_split.admissible(state)
+        contact_lower = np.full(len(contact_upper), -np.inf)
         return _Problem(
             start,
             free,
@@ -354,8 +305,8 @@ class _QPController:
             internal,
             jacobian,
             contact,
-            np.concatenate(lows),
-            np.concatenate(highs),
+            contact_lower,
+            contact_upper,
             lower,
             upper,
             bounded,
@@ -534,7 +485,7 @@ class _QPController:
         saturated = np.abs(torque - commanded) > _SATURATION_TOLERANCE
         supports = None
         if wrench is not None:
-            supports = self._support_forces(wrench)
+            supports = self._support_split.report(state, wrench)
         return ControlOutput(
             torque=torque,
             commanded=commanded,
@@ -543,20 +494,6 @@ class _QPController:
             evaluations=evaluations,
             supports=supports,
             bounds_active=active or bool(saturated.any()),
-        )
-
-    def _support_forces(self, wrench: np.ndarray) -> SupportForces:
-        wrenches = wrench.reshape(len(self.supports), 6)
-        normal = wrenches[:, 2]
-        tangential = np.hypot(wrenches[:, 0], wrenches[:, 1])
-        pushing = normal > 0.0
-        ratio = np.full(len(normal), math.nan)
-        ratio[pushing] = tangential[pushing] / (self.settings.friction * normal[pushing])
-        return SupportForces(
-            wrenches=wrenches,
-            friction_ratio=ratio,
-            unilateral_violation=normal < 0.0,
-            names=self._support_names,
         )
 
     def _support_diagnostics(self, state: RobotState, problem: _Problem) -> list[LevelDiagnostics]:

@@ -269,6 +269,20 @@ class SupportSplit:
         forces.scale = scale
         return torque, forces, active
 
+    def admissible(self, state) -> tuple[np.ndarray, np.ndarray]:
+        """(G, g): the admissible wrenches at the state, G f ≤ g on the stacked world wrenches
+        (for a controller that keeps them inside its own problem)."""
+        rotations = [state.frame_placement(frame).rotation for frame in self.frame_ids]
+        return self._world_bounds(rotations), self._limits
+
+    def report(self, state, wrench: np.ndarray) -> SupportForces:
+        """The `SupportForces` of stacked world wrenches chosen elsewhere, with each support's
+        bounds checked for activity."""
+        rotations = [state.frame_placement(frame).rotation for frame in self.frame_ids]
+        return self._report(
+            state, rotations, wrench, self._world_bounds(rotations), self._limits, True
+        )
+
     def _world_bounds(self, rotations: list[np.ndarray]) -> np.ndarray:
         """G: the bounds on the stacked world wrenches, G_l blockdiag(Rᵀ, Rᵀ) per support."""
         total = self._bound_rows[-1]
