@@ -347,3 +347,40 @@ def test_compiled_files_build_the_named_controller():
         assert controller.controller == name
     assert isinstance(compiled.build_controller("weighted_qp"), WeightedQPController)
     assert isinstance(compiled.build_controller("hierarchical_qp"), HierarchicalQPController)
+
+
+# On the feet at `stand` the least-norm internal wrench of the hierarchy's first level already
+# leaves a sole's centre-of-pressure bound (the solver then shapes it): no floating case for it.
+@pytest.mark.parametrize(
+    ("controller_class", "base"),
+    [
+        (WeightedQPController, "fixed"),
+        (HierarchicalQPController, "fixed"),
+        (WeightedQPController, "floating"),
+    ],
+)
+def test_the_unconstrained_shortcut_is_the_solvers_solution(
+    helpers, monkeypatch, controller_class, base
+):
+    """Where the unconstrained minimizer keeps every bound it is taken without calling the
+    solver: the same torques as daqp's (at `stand` with small joint speeds, where no bound
+    binds)."""
+    robot = helpers.robot("humanoid", base)
+
+    def commanded() -> tuple[np.ndarray, bool]:
+        levels, feet = standing(robot, helpers)
+        controller = controller_class(robot, levels, supports=feet if robot.floating else None)
+        rng = np.random.default_rng(4)
+        state = RobotState(robot)
+        state.update(*robot.keyframe("stand"), 0.0)
+        controller.compute(state)
+        state.update(*helpers.near_keyframe(robot, rng, spread=0.0, speed=0.05), time=0.01)
+        output = controller.compute(state)
+        return output.commanded, output.bounds_active
+
+    shortcut, active = commanded()
+    assert not active
+    monkeypatch.setattr(controller_class, "_within_bounds", lambda *args: False)
+    solved, _ = commanded()
+    scale = np.abs(solved).max()
+    np.testing.assert_allclose(shortcut, solved, rtol=0, atol=1e-8 * scale)

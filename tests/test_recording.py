@@ -16,6 +16,7 @@ import rerun as rr
 from rerun.chunk import RrdReader
 
 from wbcspec.controller import Level, PrioritizedController, Stack
+from wbcspec.qp_controllers import QP_CONTROLLERS
 from wbcspec.recording import (
     CONTROLLER_COLORS,
     FLUSH_EVERY,
@@ -66,9 +67,10 @@ def make_controller(
                 schedule=Schedule(start=late_start),
             )
         )
-    return PrioritizedController(
-        robot, [Level(0, first_level), Level(1, [posture])], controller=controller
-    )
+    levels = [Level(0, first_level), Level(1, [posture])]
+    if controller in QP_CONTROLLERS:
+        return QP_CONTROLLERS[controller](robot, levels)
+    return PrioritizedController(robot, levels, controller=controller)
 
 
 def simulate(
@@ -514,6 +516,8 @@ def test_comparison_one_colour_per_controller(robot: Robot, tmp_path: Path) -> N
     assert [view.name for view in scenes] == [
         "dynamically consistent (blue)",
         "eq. (28) (orange)",
+        "weighted QP (green)",
+        "hierarchical QP (magenta)",
     ]
     for view in shown:
         if view.class_identifier == "TimeSeries" and view.name.startswith("P"):

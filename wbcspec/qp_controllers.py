@@ -351,14 +351,23 @@ class _QPController:
         size = len(gradient)
         steps = size if basis is None else basis.shape[1]
         nf = size - steps
-        # Every bound row, as G z with lower ≤ G z ≤ upper around the point.
-        acceleration_rows = self._identity_or(basis, state.nv)  # v̇ per unit y
         wrench = None
-        wrench_rows = None
         if problem.force_map is not None:
             wrench = self._wrench(problem, point.acceleration, point.internal_force)
-            wrench_rows = np.hstack([problem.force_map @ acceleration_rows, problem.internal])
         torque_now = self._generalized_force(state, problem, point.acceleration, wrench)
+        # The unconstrained minimizer first: when it keeps every bound it is the QP's solution,
+        # and the rows below need not be built (most ticks of a file that stays inside them).
+        candidate = eigenpy.LLT(hessian).solve(-gradient)
+        if self._within_bounds(
+            state, problem, point, basis, candidate, steps, wrench, torque_now, widen
+        ):
+            self._warm.pop(key, None)
+            return candidate[:steps], candidate[steps:], False
+        # Every bound row, as G z with lower ≤ G z ≤ upper around the point.
+        acceleration_rows = self._identity_or(basis, state.nv)  # v̇ per unit y
+        wrench_rows = None
+        if wrench is not None:
+            wrench_rows = np.hstack([problem.force_map @ acceleration_rows, problem.internal])
         torque_rows = state.mass_matrix @ acceleration_rows
         if wrench_rows is not None:
             torque_rows = np.hstack([torque_rows, np.zeros((state.nv, nf))])
@@ -426,6 +435,55 @@ class _QPController:
         self._warm[key] = multipliers
         active = bool(np.any(multipliers != 0.0))
         return solution[:steps], solution[steps:], active
+
+    def _within_bounds(
+        self,
+        state: RobotState,
+        problem: _Problem,
+        point: _Point,
+        basis: np.ndarray | None,
+        step: np.ndarray,
+        steps: int,
+        wrench_now: np.ndarray | None,
+        torque_now: np.ndarray,
+        widen: bool,
+    ) -> bool:
+        """Whether the point moved by ``step`` keeps every bound (those the point breaks, when
+        ``widen``, no further than the point does)."""
+        y = step[:steps]
+        acceleration = point.acceleration + (y if basis is None else basis @ y)
+        wrench = None
+        if wrench_now is not None:
+            wrench = self._wrench(problem, acceleration, point.internal_force + step[steps:])
+        torque = self._generalized_force(state, problem, acceleration, wrench)
+        actuated = self._actuated
+        limits = self._limits[actuated]
+        checks = [(torque[actuated], torque_now[actuated], -limits, limits)]
+        if wrench is not None:
+            checks.append(
+                (
+                    problem.contact_rows @ wrench,
+                    problem.contact_rows @ wrench_now,
+                    problem.contact_lower,
+                    problem.contact_upper,
+                )
+            )
+        if problem.acceleration_bounded is not None:
+            bounded = problem.acceleration_bounded
+            checks.append(
+                (
+                    acceleration[bounded],
+                    point.acceleration[bounded],
+                    problem.acceleration_lower[bounded],
+                    problem.acceleration_upper[bounded],
+                )
+            )
+        for value, now, lower, upper in checks:
+            if widen:
+                lower, upper = np.minimum(lower, now), np.maximum(upper, now)
+            if np.any(value < lower) or np.any(value > upper):
+                return False
+        return True
 
     @staticmethod
     def _identity_or(basis: np.ndarray | None, n: int) -> np.ndarray:

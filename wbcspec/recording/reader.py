@@ -77,9 +77,14 @@ def read_errors(path: Path) -> tuple[dict[str, str], list[RunErrors]]:
         elif not chunk.is_static and entity.endswith("/error"):
             temporal[entity].append(chunk.to_record_batch())
     runs = []
+    # In the order the runs were given (the `controllers` property), else as the file has them.
+    given = [name.strip() for name in properties.get("controllers", "").split(",")]
     prefixes = sorted(
         (entity.removesuffix("/run") for entity in static if entity.endswith("/run")),
-        key=lambda prefix: list(static).index(prefix + "/run"),
+        key=lambda prefix: (
+            given.index(prefix.strip("/")) if prefix.strip("/") in given else len(given),
+            list(static).index(prefix + "/run"),
+        ),
     )
     several = len(prefixes) > 1
     for index, prefix in enumerate(prefixes):
