@@ -384,3 +384,21 @@ def test_the_unconstrained_shortcut_is_the_solvers_solution(
     solved, _ = commanded()
     scale = np.abs(solved).max()
     np.testing.assert_allclose(shortcut, solved, rtol=0, atol=1e-8 * scale)
+
+
+def test_a_comparison_plot_takes_a_run_that_stopped_early(tmp_path: Path):
+    """eq. (28) diverges on `standing/multitask.yaml` after half a second: the figure of the
+    comparison still draws every run, the short one up to where it stopped."""
+    from wbcspec.plot import plot_runs
+    from wbcspec.recording.reader import BehaviorErrors, RunErrors
+
+    def run(name: str, ticks: int) -> RunErrors:
+        times = np.arange(ticks) * 1e-3
+        errors = np.where(times < 0.1, 0.0, times)  # a barrier: idle (0) at first
+        behavior = BehaviorErrors("keep_away", "obstacle", 0, "mm", times, errors)
+        return RunErrors(name, name, (40, 120, 230), [behavior])
+
+    figure = plot_runs("stopped", [run("long", 400), run("short", 150)], tmp_path / "p.png")
+    (axis,) = figure.axes
+    assert [len(line.get_xdata()) for line in axis.lines] == [400, 150]
+    assert axis.patches, "the interval where both runs are idle is shaded"

@@ -149,7 +149,9 @@ def plot_runs(title: str, runs: list[RunErrors], path: Path, phases: list[dict] 
                 idle_everywhere = (
                     idle
                     if idle_everywhere is None
-                    else idle_everywhere & idle[: len(idle_everywhere)]
+                    # Runs of different lengths (one diverged): idle where all are, up to the
+                    # shortest.
+                    else idle_everywhere[: len(idle)] & idle[: len(idle_everywhere)]
                 )
             spans = _intervals(first.times[: len(idle_everywhere)], idle_everywhere)
             for start, stop in spans:
