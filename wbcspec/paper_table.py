@@ -2,8 +2,8 @@
 
 `make figures` runs ``wbc compare controllers`` (all four controllers) on each
 ``behaviors/paper/<name>.yaml`` into ``docs/figures/<name>.json``, and on
-``behaviors/standing/multitask.yaml`` into ``docs/figures/standing_multitask.json``; this module turns those files into the markdown table, so the
-README never holds a typed number::
+``behaviors/standing/multitask.yaml`` into ``docs/figures/standing_multitask.json``; this module
+turns those files into the markdown table, so the README never holds a typed number::
 
     python -m wbcspec.paper_table docs/figures                      # print the table
     python -m wbcspec.paper_table docs/figures --readme README.md   # rewrite it in the README
