@@ -15,7 +15,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from wbcspec.controller import Level, PrioritizedController
+from wbcspec.controller import Level, PrioritizedController, Stack
 from wbcspec.controller_names import CONTROLLERS
 from wbcspec.qp_controllers import (
     QP_CONTROLLERS,
@@ -23,6 +23,7 @@ from wbcspec.qp_controllers import (
     QPSettings,
     WeightedQPController,
 )
+from wbcspec.simulator import Simulator
 from wbcspec.spec.compiler import compile_behavior
 from wbcspec.state import RobotState
 from wbcspec.supports import BOUND_MARGIN
@@ -298,27 +299,59 @@ def test_every_controller_keeps_the_contact_wrenches_admissible(helpers, name):
 
 
 def test_qp_controllers_use_joint_acceleration_bounds(helpers):
-    """A joint-bounds object's v̇ bounds hold in the solution (the seam for `wbcspec.bounds`)."""
+    """A joint-bounds object's v̇ bounds hold in the solution (any object with `v_indices` and
+    `acceleration_bounds`, as `wbcspec.bounds.JointBounds`)."""
     robot = humanoid(helpers)
 
     @dataclasses.dataclass
     class Bounds:
         limit: float
+        v_indices: np.ndarray
 
         def acceleration_bounds(self, state):
-            return np.full(state.nv, -self.limit), np.full(state.nv, self.limit)
+            count = len(self.v_indices)
+            return np.full(count, -self.limit), np.full(count, self.limit)
 
     for controller_class in (WeightedQPController, HierarchicalQPController):
-        unbounded = controller_class(robot, helpers.hands_com_posture_levels(robot))
+        unbounded = controller_class(
+            robot,
+            helpers.hands_com_posture_levels(robot),
+            joint_bounds=Bounds(0.0, np.zeros(0, dtype=int)),
+        )
         free, state = bound_then_evaluated(robot, helpers, unbounded, 2, spread=0.2)
         largest = np.abs(joint_accelerations(free, state)).max()
-        bounds = Bounds(0.8 * largest)
+        bounds = Bounds(0.8 * largest, np.arange(robot.nv))
         controller = controller_class(
             robot, helpers.hands_com_posture_levels(robot), joint_bounds=bounds
         )
         output, state = bound_then_evaluated(robot, helpers, controller, 2, spread=0.2)
         assert output.bounds_active
         assert np.abs(joint_accelerations(output, state)).max() <= bounds.limit * (1 + 1e-6)
+
+
+@pytest.mark.parametrize("name", CONTROLLERS)
+def test_every_controller_keeps_a_joint_off_its_limit(helpers, name):
+    """The elbow driven at its upper limit at 3 rad/s, 0.1 rad away: each controller's bounds
+    (`wbcspec.bounds.JointBounds`, the same for all four) stop it within its range."""
+    robot = humanoid(helpers)
+    elbow = robot.joint("left_elbow")
+    pushing = posture(robot, helpers, "elbow", ["left_elbow"])
+    pushing.target = Constant([elbow.upper + 0.5], relative=False)
+    pushing.stiffness, pushing.damping = 400.0, 0.0
+    controller = build(name, robot, [Level(0, [pushing])])
+    simulator = Simulator(robot)
+    q, v = robot.keyframe("stand")
+    q[elbow.q_index] = elbow.upper - 0.1
+    v[elbow.v_index] = 3.0
+    simulator.reset(q, v)
+    stack = Stack(robot, controller)
+    highest = -np.inf
+    for _ in range(300):
+        q, v = simulator.state()
+        output = stack.tick(q, v, simulator.time)
+        simulator.step(output.torque)
+        highest = max(highest, float(simulator.state()[0][elbow.q_index]))
+    assert highest <= elbow.upper, f"{name}: the elbow reached {highest:.4f} > {elbow.upper:.4f}"
 
 
 def test_warm_start_gives_the_cold_solution(helpers):

@@ -12,8 +12,9 @@ at the support frame) of
 under the bounds: |τ_i| ≤ τ_max,i; per support the admissible wrenches of `wbcspec.supports`
 (in the sole's axes a friction pyramid inside the cone, a least normal force, the centre of
 pressure inside the sole, a bounded yaw moment: the rows G f ≤ g the paper's controller keeps
-its own split in); and the joint-acceleration bounds of a `joint_bounds` object when one is
-given (position and velocity limits read as v̇ bounds; hard, made soft only on a tick where
+its own split in); and the joint-acceleration bounds of `wbcspec.bounds.JointBounds`, the
+paper's controller's (each limited joint kept inside its range less a margin and below its
+speed limit, read as v̇ bounds one control period ahead; hard, made soft only on a tick where
 they contradict the others). Behaviors are acceleration tasks, J_k v̇ + J̇_k v = F*_k.
 
 **The equalities are eliminated**, not handed to the solver: the actuated rows of the equations
@@ -81,6 +82,7 @@ import daqp
 import eigenpy
 import numpy as np
 
+from wbcspec.bounds import JointBounds
 from wbcspec.controller import (
     ControllerSettings,
     ControlOutput,
@@ -130,10 +132,14 @@ class QPSettings:
 
 
 class AccelerationBounds(Protocol):
-    """Joint-acceleration bounds from position and velocity limits (`wbcspec.bounds`)."""
+    """Joint-acceleration bounds from position and velocity limits, as `wbcspec.bounds`'s
+    `JointBounds` gives them."""
+
+    v_indices: np.ndarray
+    """The bounded velocity coordinates."""
 
     def acceleration_bounds(self, state: RobotState) -> tuple[np.ndarray, np.ndarray]:
-        """(lower, upper) on v̇ (n each, ±inf where unbounded) [rad/s² or m/s²]."""
+        """(lower, upper) on v̇ at ``v_indices`` [rad/s² or m/s²]."""
         ...
 
 
@@ -223,7 +229,12 @@ class _QPController:
         self.supports = supports or []
         self.settings = settings or ControllerSettings()
         self.qp_settings = qp_settings or QPSettings()
-        self.joint_bounds = joint_bounds
+        # The paper's controller's joint bounds (`wbcspec.bounds`), unless others are given.
+        self.joint_bounds = (
+            joint_bounds
+            if joint_bounds is not None
+            else JointBounds(robot, self.settings.control_period, self.settings.bounds)
+        )
         if robot.floating and not self.supports:
             raise ValueError("a floating-base robot needs at least one support")
         self._limits = robot.torque_limits
@@ -263,11 +274,11 @@ class _QPController:
     def _problem(self, state: RobotState, evaluations: dict) -> _Problem:
         n = state.nv
         lower = upper = bounded = None
-        if self.joint_bounds is not None:
-            lower, upper = self.joint_bounds.acceleration_bounds(state)
+        if self.joint_bounds is not None and len(self.joint_bounds.v_indices):
+            indices = self.joint_bounds.v_indices
+            lower, upper = np.full(n, -np.inf), np.full(n, np.inf)
+            lower[indices], upper[indices] = self.joint_bounds.acceleration_bounds(state)
             bounded = np.flatnonzero(np.isfinite(lower) | np.isfinite(upper))
-            if len(bounded) == 0:
-                lower = upper = bounded = None
         if not self.supports:
             return _Problem(
                 np.zeros(n), None, None, None, None, None, None, None, None, lower, upper, bounded
