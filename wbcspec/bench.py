@@ -2,19 +2,21 @@
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
 import pinocchio as pin
 
-from wbcspec.controller import Level, PrioritizedController
+from wbcspec.bounds import BoundSettings
+from wbcspec.controller import ControllerSettings, Level, PrioritizedController
 from wbcspec.controller_names import ControllerName
 from wbcspec.qp_controllers import QP_CONTROLLERS
 from wbcspec.robot import BaseType, load_robot
 from wbcspec.spec.compiler import DEFAULT_CONTACTS
 from wbcspec.state import RobotState
 from wbcspec.tasks import ComTask, PointTask, PoseTask, PostureTask
-from wbcspec.trajectories import Hold
+from wbcspec.trajectories import Constant, Hold
 
 
 def _percentiles(samples: np.ndarray) -> dict[str, float]:
@@ -114,6 +116,13 @@ def benchmark_tick(
 
     tick_samples, floor_samples = _time_in_turn((tick, floor), ticks)
     isolated_floor = float(np.median(_time_in_turn((floor,), ticks)))
+    # The paper's controllers: what their bounded solve costs (the QP controllers have theirs in
+    # every tick).
+    bounds = (
+        None
+        if controller_name in QP_CONTROLLERS
+        else _bounds_cost(robot, levels, supports, state, q, v, ticks)
+    )
     tick_stats = _percentiles(tick_samples)
     dynamics_floor = float(np.median(floor_samples))
     return {
@@ -126,6 +135,50 @@ def benchmark_tick(
         "ratio_isolated": tick_stats["median"] / isolated_floor,
         "nv": robot.nv,
         "levels": len(levels) + (1 if supports else 0),
+        "bounds": bounds,
+    }
+
+
+def _bounds_cost(robot, levels, supports, state, q, v, ticks: int) -> dict:
+    """What the torque and joint bounds (`wbcspec.bounds`) cost per tick [µs, median and p99].
+
+    ``unchecked``: the bench's stack without the bounds (the paper's torque alone); the bench's
+    own tick is the same stack with the bounds checked and, at its state, none reached.
+    ``active``: the same stack with the posture 1000 times stiffer, whose torque breaks the
+    actuators' limits, so that every tick solves the bounded hierarchy.
+    """
+    paper = PrioritizedController(
+        robot,
+        levels,
+        supports=supports,
+        settings=ControllerSettings(bounds=BoundSettings(enforce=False)),
+    )
+    stiff_posture = levels[-1].tasks[0]
+    stiff = PostureTask(
+        "posture",
+        stiff_posture.q_indices,
+        stiff_posture.v_indices,
+        robot.nv,
+        # The joints' zeros, away from the bench's state: an error for the stiff posture.
+        target=Constant(np.zeros(len(stiff_posture.q_indices))),
+        stiffness=1000.0 * stiff_posture.stiffness,
+        damping=math.sqrt(1000.0) * stiff_posture.damping,
+        max_speed=math.inf,
+    )
+    bounded = PrioritizedController(
+        robot, [*levels[:-1], Level(levels[-1].priority, [stiff])], supports=supports
+    )
+    active = [0]
+
+    def tick(controller) -> None:
+        state.update(q, v, 0.01)
+        active[0] += controller.compute(state).bounds_active
+
+    samples = _time_in_turn((lambda: tick(paper), lambda: tick(bounded)), ticks)
+    return {
+        "unchecked_us": _percentiles(samples[0]),
+        "active_us": _percentiles(samples[1]),
+        "active_fraction": active[0] / (2 * (200 + ticks)),
     }
 
 

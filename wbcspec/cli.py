@@ -1028,18 +1028,28 @@ def bench(
     if json_output:
         sys.stdout.write(json.dumps(figures) + "\n")
         return
-    _say(
+    lines = [
         f"humanoid, {base} base, nv {figures['nv']}, {figures['levels']} levels, {ticks} ticks, "
-        f"{controller}\n"
+        f"{controller}",
         f"controller tick   median {figures['tick_us']['median']:.1f} µs, "
-        f"p99 {figures['tick_us']['p99']:.1f} µs\n"
+        f"p99 {figures['tick_us']['p99']:.1f} µs",
         f"dynamics floor    median {figures['dynamics_floor_us']:.1f} µs "
         f"(Pinocchio: mass matrix, bias, kinematics, Jacobians, drifts; timed in turn with "
-        f"the tick)\n"
-        f"ratio             {figures['ratio']:.2f}\n"
+        f"the tick)",
+        f"ratio             {figures['ratio']:.2f}",
         f"floor on its own  median {figures['dynamics_floor_isolated_us']:.1f} µs "
-        f"(back to back, warm caches), ratio {figures['ratio_isolated']:.2f}"
-    )
+        f"(back to back, warm caches), ratio {figures['ratio_isolated']:.2f}",
+    ]
+    bounds = figures["bounds"]
+    if bounds is not None:
+        lines += [
+            f"without bounds    median {bounds['unchecked_us']['median']:.1f} µs "
+            f"(the paper's torque alone; the tick above checks the bounds, none reached)",
+            f"bounds active     median {bounds['active_us']['median']:.1f} µs, "
+            f"p99 {bounds['active_us']['p99']:.1f} µs (the posture 1000x stiffer: its torque "
+            f"breaks the actuators' limits on every tick)",
+        ]
+    _say("\n".join(lines))
 
 
 # --- sweeps --------------------------------------------------------------------------------

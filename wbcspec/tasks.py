@@ -960,6 +960,8 @@ class LookAtTask(Task):
     """
 
     type_name = "look_at"
+    # Its coordinates are sines of the angles off the target, ≈ rad near it: ≈ 3 rad/s.
+    default_max_speed = 3.0
     unit = "rad"
 
     def __init__(
@@ -1055,6 +1057,7 @@ class DistanceTask(Task):
     """
 
     type_name = "distance"
+    default_max_speed = 1.0
     unit = "m"
 
     def __init__(

@@ -59,10 +59,19 @@ def test_wbc_schema_output_validates(path: Path, printed_schema: dict) -> None:
     jsonschema.validate(load_yaml_source(path).data, printed_schema)
 
 
+# Files shipped to show what the controller does with what it cannot do, and what `wbc check`
+# says of them.
+EXPECTED_WARNINGS = {"examples/out_of_reach.yaml": ["target out of reach"]}
+
+
 @pytest.mark.parametrize("path", SHIPPED, ids=name_of)
 def test_compiles_without_warnings_and_runs_without_diverging(path: Path) -> None:
     compiled = compile_behavior(path)
-    assert [str(warning) for warning in compiled.warnings] == []
+    expected = EXPECTED_WARNINGS.get(name_of(path), [])
+    warnings = [str(warning) for warning in compiled.warnings]
+    assert len(warnings) == len(expected)
+    for warning, text in zip(warnings, expected, strict=True):
+        assert text in warning
     assert all(row.shadowed != "fully" for row in compiled.summary)
     result = run_behavior(compiled, duration=RUN_SECONDS)
     metrics = result.metrics
@@ -77,7 +86,11 @@ def test_compiles_without_warnings_and_runs_without_diverging(path: Path) -> Non
 def test_wbc_check_accepts_every_shipped_file() -> None:
     result = CliRunner().invoke(app, ["check", *map(str, SHIPPED)])
     assert result.exit_code == 0, result.output
-    assert "warning" not in result.output
+    warned = [line for line in result.output.splitlines() if "warning" in line]
+    assert len(warned) == sum(map(len, EXPECTED_WARNINGS.values()))
+    for name, texts in EXPECTED_WARNINGS.items():
+        for text in texts:
+            assert any(name in line and text in line for line in warned), (name, text)
 
 
 def test_examples_cover_every_behavior_type_target_form_schedule_and_gain_form(helpers) -> None:

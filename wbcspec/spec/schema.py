@@ -1050,6 +1050,13 @@ class LookAtBehavior(BehaviorBase):
     """Point an axis of a robot frame at a world point or at a point on another frame."""
 
     type: Literal["look_at"] = Field(description="Kind of behavior.")
+    max_speed: Positive | None = Field(
+        default=None,
+        le=1e3,
+        description="Largest speed the behavior's command asks for [1/s, about rad/s]; a target far away "
+        "is approached at this speed and an unreachable one held at the reachable boundary "
+        "(default 3.0).",
+    )
     frame: Name = Field(description="Name of the robot site or body whose axis points.")
     axis: Vec3 = Field(
         default=[1.0, 0.0, 0.0],
@@ -1082,6 +1089,13 @@ class DistanceBehavior(BehaviorBase):
     """Keep the distance between points on two robot frames at a target [m]."""
 
     type: Literal["distance"] = Field(description="Kind of behavior.")
+    max_speed: Positive | None = Field(
+        default=None,
+        le=1e3,
+        description="Largest speed the behavior's command asks for [m/s]; a target far away "
+        "is approached at this speed and an unreachable one held at the reachable boundary "
+        "(default 1.0).",
+    )
     frame: Name = Field(description="Name of the first robot site or body.")
     point: BodyOffset = Field(
         default=[0.0, 0.0, 0.0], description="The point on the first frame, as an offset [m]."
