@@ -435,3 +435,28 @@ def test_a_comparison_plot_takes_a_run_that_stopped_early(tmp_path: Path):
     (axis,) = figure.axes
     assert [len(line.get_xdata()) for line in axis.lines] == [400, 150]
     assert axis.patches, "the interval where both runs are idle is shaded"
+
+
+@pytest.mark.parametrize("name", sorted(QP_CONTROLLERS))
+def test_a_file_names_a_qp_controller(tmp_path: Path, monkeypatch, name):
+    """`controller: NAME` in a file runs that controller; `wbc check` compiles it."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from wbcspec import cli
+
+    text = (ROOT / "behaviors" / "paper" / "elbow_oscillation.yaml").read_text(encoding="utf-8")
+    assert "\ncontroller:" not in text
+    behavior = tmp_path / "elbow.yaml"
+    behavior.write_text(text.replace("\nduration:", f"\ncontroller: {name}\nduration:", 1))
+    monkeypatch.chdir(tmp_path)
+    runner = CliRunner()
+    checked = runner.invoke(cli.app, ["check", str(behavior)])
+    assert checked.exit_code == 0, checked.output
+    assert name in checked.stdout
+    ran = runner.invoke(
+        cli.app, ["run", str(behavior), "--duration", "0.02", "--no-record", "--metrics", "m.json"]
+    )
+    assert ran.exit_code == 0, ran.output
+    assert json.loads((tmp_path / "m.json").read_text())["controller"] == name
