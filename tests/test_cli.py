@@ -278,6 +278,24 @@ def test_bad_options_fail_on_one_line(in_tmp_dir: Path, args: list, words: list[
     assert not list(in_tmp_dir.iterdir())  # nothing simulated, nothing written
 
 
+@pytest.mark.parametrize(
+    ("args", "usage", "commands"),
+    [
+        ([], "Usage: wbc ", ["run", "compare", "check"]),
+        (["compare"], "Usage: wbc compare ", ["controllers"]),
+    ],
+)
+def test_a_group_alone_prints_its_help(args: list[str], usage: str, commands: list[str]) -> None:
+    """`wbc` or `wbc compare` without a command: the group's help and exit code 2, no error line."""
+    result = wbc(*args)
+    assert result.exit_code == 2
+    assert usage in result.output
+    for command in commands:
+        assert command in result.output
+    assert ": error:" not in result.output
+    assert result.exception is None or isinstance(result.exception, SystemExit)
+
+
 def write(path: Path, text: str) -> Path:
     path.write_text(text)
     return path

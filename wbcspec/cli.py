@@ -23,9 +23,6 @@ from rich import box
 from rich.console import Console
 from rich.table import Table
 
-# Typer 0.29 vendors click privately and exposes no public path to its exceptions; pyproject.toml
-# keeps typer below 0.30 for this import.
-from typer._click.exceptions import ClickException, NoArgsIsHelpError, UsageError
 from typer.core import TyperGroup
 
 from wbcspec import __version__
@@ -42,23 +39,32 @@ class _OneLineErrors(TyperGroup):
     better with ``wbc run: error: …`` alone.
     """
 
+    def parse_args(self, ctx: typer.Context, args: list[str]) -> list[str]:
+        # `wbc` or `wbc compare` alone prints the help and exits with 2, as click's
+        # `no_args_is_help` does, without its exception (which Typer does not export).
+        if not args and self.no_args_is_help and not ctx.resilient_parsing:
+            help_text = ctx.get_help()  # Rich prints the help itself and returns ""
+            if help_text.strip():
+                typer.echo(help_text, err=True)
+            ctx.exit(2)
+        return super().parse_args(ctx, args)
+
     def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
         if not standalone_mode:
             return super().main(args, prog_name, complete_var, standalone_mode, **extra)
         try:
             # In non-standalone mode typer returns the exit code of a `typer.Exit` (or None).
             code = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
-        except NoArgsIsHelpError as error:
-            message = error.format_message()
-            if message.strip():
-                typer.echo(message, err=True)
-            sys.exit(error.exit_code)
-        except UsageError as error:
-            command = error.ctx.command_path if error.ctx is not None else "wbc"
-            _say_error(f"{command}: error: {error.format_message()} (see {command} --help)")
-            sys.exit(error.exit_code)
-        except ClickException as error:
-            _say_error(f"error: {error.format_message()}")
+        except typer.TyperException as error:
+            # Typer exports click's exceptions only through their base class; a usage error
+            # (an unknown option, a bad value, a missing argument) is the one with exit code 2,
+            # and carries the context of the command it was raised in.
+            if error.exit_code == 2:
+                context = getattr(error, "ctx", None)
+                command = context.command_path if context is not None else "wbc"
+                _say_error(f"{command}: error: {error.format_message()} (see {command} --help)")
+            else:
+                _say_error(f"error: {error.format_message()}")
             sys.exit(error.exit_code)
         except typer.Abort:
             _say_error("aborted")
@@ -77,7 +83,9 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
-compare_app = typer.Typer(help="Compare runs of one behavior file.", no_args_is_help=True)
+compare_app = typer.Typer(
+    cls=_OneLineErrors, help="Compare runs of one behavior file.", no_args_is_help=True
+)
 app.add_typer(compare_app, name="compare")
 
 
