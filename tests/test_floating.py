@@ -272,7 +272,7 @@ def test_a_centre_of_mass_sent_down_faster_than_gravity_pulls_on_the_floor(
 def test_a_run_that_asks_the_feet_to_pull_counts_its_ticks_or_gives_way(tmp_path):
     """A CoM sent down at 3 g: with the contact bounds off the run counts the ticks on which the
     expected wrenches pull on the floor; with them on (the default) no wrench pulls, and the CoM
-    level gives way instead (its scale below 1, the supports' kept)."""
+    level gives way instead (the supports never do)."""
     text = (STANDING / "balance.yaml").read_text()
     text = text.replace("duration: 10.0", "duration: 0.2").replace(
         "    target: hold\n  - name: posture",
@@ -286,15 +286,15 @@ def test_a_run_that_asks_the_feet_to_pull_counts_its_ticks_or_gives_way(tmp_path
     unbounded = compiled.build_controller(settings=ControllerSettings(contact_bounds=False))
     metrics = run_behavior(compiled, unbounded).metrics
     assert metrics["supports"]["unilateral_violation_ticks"] > 0
-    scales = []
+    ticks = []
     metrics = run_behavior(
-        compiled, observer=lambda time, simulator, output: scales.append(output.supports.scale)
+        compiled, observer=lambda time, simulator, output: ticks.append(output.supports.given_way)
     ).metrics
     assert metrics["supports"]["unilateral_violation_ticks"] == 0
-    given_way = [scale for scale in scales if scale is not None]
+    given_way = [levels for levels in ticks if levels is not None and levels.any()]
     assert given_way, "no tick gave way"
-    assert all(scale[0] == 1.0 for scale in given_way)
-    assert min(scale[1] for scale in given_way) < 1.0
+    assert not any(levels[0] for levels in given_way)
+    assert any(levels[1] for levels in given_way)
 
 
 def test_convex_hull_of_contact_corners():

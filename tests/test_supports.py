@@ -18,7 +18,7 @@ from wbcspec.errors import SpecError
 from wbcspec.runner import run_behavior
 from wbcspec.spec.compiler import Push, compile_behavior
 from wbcspec.state import RobotState
-from wbcspec.supports import BOUND_MARGIN, capture_bounds, support_polygon
+from wbcspec.supports import BOUND_MARGIN, FRICTION_MARGIN, capture_bounds, support_polygon
 from wbcspec.tasks import ComTask, PoseTask, PostureTask
 from wbcspec.trajectories import Hold
 
@@ -33,12 +33,12 @@ def assert_admissible(output, state, controller, tolerance=1e-6):
     split = controller._support_split
     forces = output.supports
     for index, sole in enumerate(split.soles):
-        rotation = state.frame_placement(split.frame_ids[index]).rotation
+        rotation = split._contact_axes(state)[index]
         force = rotation.T @ forces.wrenches[index, :3]
         moment = rotation.T @ forces.wrenches[index, 3:]
         normal = force[2]
         scale = tolerance * max(1.0, abs(normal))
-        mu = BOUND_MARGIN * sole.friction / math.sqrt(2.0)
+        mu = FRICTION_MARGIN * sole.friction / math.sqrt(2.0)
         assert normal >= controller.settings.min_normal_force - scale, (index, force)
         assert abs(force[0]) <= mu * normal + scale and abs(force[1]) <= mu * normal + scale
         if sole.kind == "flat":
@@ -168,12 +168,12 @@ def test_levels_that_do_not_give_way_keep_their_accelerations(humanoid_floating,
         state.update(*pushed_state(robot, rng, 1.2), 0.001)
         output = bounded.compute(state)
         expected = reference.compute(state)
-        scale = output.supports.scale
+        given_way = output.supports.given_way
         assert_admissible(output, state, bounded)
-        if scale is None or scale.min() == 1.0:
+        if given_way is None or not given_way.any():
             continue
         # Levels in the controller's order, the supports first; those above the first given way.
-        kept = int(np.argmax(scale < 1.0))
+        kept = int(np.argmax(given_way))
         assert kept >= 1
         support_jacobian = np.vstack([output.evaluations[f"support/{n}"].jacobian for n in FEET])
         accelerations = []

@@ -85,6 +85,7 @@ admissible), the levels giving way from the lowest up when no admissible f reali
 from __future__ import annotations
 
 import bisect
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -348,6 +349,17 @@ class PrioritizedController:
         self._torque_bounds = (-self._limits[actuated_rows], self._limits[actuated_rows])
         self._saturation_tolerance = 1e-9 * (self._limits + 1.0)
 
+    def _level_jacobians(self, evaluations: dict[str, TaskEvaluation]) -> list[np.ndarray | None]:
+        """Per level (the supports first) the stacked Jacobian of its evaluated behaviors, None
+        for a level with none (for the supports' giving way, `wbcspec.supports`)."""
+        jacobians = []
+        for level in self._all_levels:
+            rows = [
+                evaluations[task.name].jacobian for task in level.tasks if task.name in evaluations
+            ]
+            jacobians.append(np.vstack(rows) if rows else None)
+        return jacobians
+
     def _soles(self, robot: Robot) -> list[Sole]:
         """The supports' contacts: the settings', or each found from the model's geometry."""
         settings = self.settings
@@ -478,8 +490,9 @@ class PrioritizedController:
         """Actuator torques of a generalized force: (clipped, commanded, supports, J_s, whether
         a contact bound shaped the wrenches).
 
-        On a floating base the supports carry their share of Γ (`wbcspec.supports`, which may
-        scale the levels' columns of `level_torques` where no admissible wrench realizes them);
+        On a floating base the supports carry their share of Γ (`wbcspec.supports`, which adds
+        to the levels' columns of `level_torques` what they give way where no admissible wrench
+        realizes them);
         the unactuated base gets no torque.
         """
         supports = None
@@ -490,7 +503,11 @@ class PrioritizedController:
                 [evaluations[task.name].jacobian for task in self.supports]
             )
             generalized, supports, contact_bound = self._support_split.split(
-                state, support_jacobian, generalized, level_torques
+                state,
+                support_jacobian,
+                generalized,
+                level_torques,
+                functools.partial(self._level_jacobians, evaluations),
             )
         commanded = generalized
         commanded[self._base] = 0.0

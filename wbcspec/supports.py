@@ -8,12 +8,15 @@ flat feet 12 wrench components meet 6 equations, so 6 internal wrenches are free
 f_l = Rᵀ f, m_l = Rᵀ m about the frame's origin, which lies on the sole plane):
 
 * unilateral: f_z ≥ f_min (a small minimum normal force, so a foot never unloads to nothing);
-* friction, a pyramid inside the cone: |f_x|, |f_y| ≤ μ' f_z with μ' = κ μ / √2 (κ < 1 a margin);
-* centre of pressure p = (−m_y / f_z, m_x / f_z) inside the sole's rectangle shrunk by κ:
+* friction, a pyramid inside the cone: |f_x|, |f_y| ≤ μ' f_z with μ' = κ_f μ / √2 (κ_f =
+  `FRICTION_MARGIN`: a lightly loaded sole creeps on MuJoCo's soft contacts well inside the cone);
+* centre of pressure p = (−m_y / f_z, m_x / f_z) inside the sole's rectangle shrunk by κ
+  (`BOUND_MARGIN`):
   c_x − κ X ≤ p_x ≤ c_x + κ X and the same in y (X, Y its half sizes, c its centre);
 * yaw moment: |m_z| ≤ μ' κ min(X, Y) f_z, a conservative bound on what friction allows.
 
-A point contact has the first two only (a force, no moment). Every row is linear in f: G f ≤ g.
+A point contact has the first two only (a force, no moment), in world axes (the floor's normal z,
+whatever the tilt of its frame). Every row is linear in f: G f ≤ g.
 
 **Split.** The least-norm split (the least Σ ‖f_i‖² + ‖m_i‖² / ℓ², a load spread over a sole of
 half width ℓ, `ControllerSettings.support_moment_arm`) is kept whenever it is admissible; the
@@ -26,20 +29,24 @@ admissible one in the same metric that still realizes the base rows: with f = D 
 a small QP solved by `daqp` (a dual active-set solver for small dense problems), warm-started
 from the previous tick's active set.
 
-**Giving way.** When no admissible wrench realizes Γ_b, the levels give way from the lowest up.
-The force of every level below the supports lies in their dynamically consistent null space
-(J_s A⁻¹ Γ_k = 0), so scaling it, Γ(α) = Γ − Σ_k (1 − α_k) Γ_k, keeps the supports at rest, and
-since it lies in the null space of every level above it too, those keep their accelerations
-exactly. First what no level controls (the free space's damping and gravity compensation), then
-the lowest level, and so on: for each in turn α ∈ [0, 1] is maximized (a heavily weighted
-‖α − 1‖² beside the wrench's cost) with the levels below it at 0 and those above at 1. Only when
-even the supports' own force (α = 0 for every level) has no admissible wrench are the base rows
-given up, in least squares with the bounds kept.
+**Giving way.** When no admissible wrench realizes Γ_b, the levels give way from the lowest up,
+the supports last. First what no level controls (the free space's damping and gravity
+compensation) is dropped; then the lowest level may change its accelerations, then it and the one
+above, and so on: level k changes by a whitened force Q_kᵀ y_k along its own directions taken
+orthogonal to those of the supports and of every level above it (`SupportSplit._give_way`), so
+the supports stay at rest and every level above k keeps its accelerations exactly, while the
+QP chooses y_k (weighted, the lowest level cheapest) together with the wrench. Each level keeps
+its share of gravity compensation: only what it adds to its accelerations changes. A posture
+that gives way this way turns the upper body to carry the moment the soles cannot (the hip
+strategy); a centre of mass that gives way accelerates no more than the soles' centres of
+pressure allow. Only when even the supports' own force has no admissible wrench are the base
+rows given up, in least squares with the bounds kept.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -53,13 +60,23 @@ SupportKind = Literal["flat", "point"]
 # Margin κ on the friction pyramid and the sole's footprint: the planned wrench stays this far
 # inside what the floor and the sole allow, so model errors do not tip it over the edge.
 BOUND_MARGIN = 0.9
+# Margin on the friction pyramid: a sole loaded lightly slides on MuJoCo's soft contacts well
+# before the cone's edge, so the planned tangential force keeps further inside it.
+FRICTION_MARGIN = 0.6
+# Weight of the tangential forces and yaw moments in the wrench's cost.
+TANGENTIAL_WEIGHT = 0.0
 # Smallest normal force a support is asked for [N].
 MIN_NORMAL_FORCE = 10.0
-# Weight of the level's scale against the wrench's distance (both in N): large, so that α is
-# maximized first, but not so large that the QP loses its conditioning.
-_GIVE_WAY_WEIGHT = 1e4
+# The cost of a level's giving way grows by this factor per level up (the lowest gives way
+# first), over at most this many levels, so that the QP keeps its conditioning.
+_GIVE_WAY_STEP = 100.0
+_GIVE_WAY_LEVELS = 4
 # A bound counts as active when the planned wrench is within this of it [N, N m].
 _ACTIVE_TOLERANCE = 1e-6
+
+
+_WORLD_AXES = np.eye(3)
+_WORLD_AXES.setflags(write=False)
 
 
 @dataclass(frozen=True)
@@ -84,7 +101,7 @@ class Sole:
 
     def local_bounds(self, min_normal_force: float) -> tuple[np.ndarray, np.ndarray]:
         """(G_l, g): the bounds G_l [f_l; m_l] ≤ g in the sole's axes (see the module's notes)."""
-        mu = BOUND_MARGIN * self.friction / math.sqrt(2.0)
+        mu = FRICTION_MARGIN * self.friction / math.sqrt(2.0)
         rows = [
             [0.0, 0.0, -1.0],
             [1.0, 0.0, -mu],
@@ -127,8 +144,9 @@ class SupportForces:
             point contact's own point; NaN where the support does not push).
         bound_active: per support, one of its bounds (friction, minimum normal force, centre of
             pressure, yaw moment) shaped the wrench.
-        scale: per level (in the controller's order, the supports first), the fraction α of
-            its force that was realized: 1 unless the level gave way.
+        given_way: per level (in the controller's order, the supports first), whether it gave
+            way (its accelerations changed so that an admissible wrench exists); None on a tick
+            with no bound active.
     """
 
     wrenches: np.ndarray
@@ -137,7 +155,7 @@ class SupportForces:
     names: tuple[str, ...]
     centre_of_pressure: np.ndarray | None = None
     bound_active: np.ndarray | None = None
-    scale: np.ndarray | None = field(default=None)
+    given_way: np.ndarray | None = field(default=None)
 
 
 def support_frame_id(task) -> int:
@@ -214,6 +232,12 @@ class SupportSplit:
         self._bound_rows = np.cumsum([0, *(len(bounds[0]) for bounds in self._local)])
         self._limits = np.concatenate([bounds[1] for bounds in self._local] or [np.zeros(0)])
         self._friction = np.array([sole.friction for sole in soles])
+        # Cost ‖u − u₀‖² + w ‖u_t‖² with u_t the tangential forces and yaw moments: the nearest
+        # admissible wrench also leans on friction as little as it can (no internal shear).
+        tangential = np.concatenate(
+            [np.array([1.0, 1.0, 0.0, 0.0, 0.0, 1.0])[:dim] for dim in self.dims] or [np.zeros(0)]
+        )
+        self._cost = np.diag(1.0 + TANGENTIAL_WEIGHT * tangential)
         self._wrench_solver = _Solver()
         self._give_way_solver = _Solver()
         self._least_squares_solver = _Solver()
@@ -232,17 +256,21 @@ class SupportSplit:
         support_jacobian: np.ndarray,
         generalized: np.ndarray,
         level_torques: np.ndarray | None = None,
+        level_jacobians: Callable[[], list[np.ndarray | None]] | None = None,
     ) -> tuple[np.ndarray, SupportForces, bool]:
         """(τ, the wrenches, whether a bound shaped them) for Γ = `generalized`.
 
         Args:
-            state: the updated robot state (the support frames' placements).
+            state: the updated robot state (the support frames' placements, A and W).
             support_jacobian: the supports' stacked Jacobian J_s (level 0's rows).
             generalized: Γ (n).
             level_torques: per level its generalized force (n x levels, the supports first);
-                Γ minus their sum is what no level controls. None: no level may give way. The
-                columns of the levels that give way are scaled in place, so that they show what
-                was realized and still add up, with the rest, to the torque.
+                Γ minus their sum is what no level controls. The force of a level that gives
+                way is added to its column in place, so that the columns show what was realized
+                and still add up, with the rest, to the torque.
+            level_jacobians: gives per level its stacked Jacobian (None for a level with no
+                rows), the supports first; asked only on a tick where levels must give way.
+                None (or no `level_torques`): no level gives way.
         """
         base = self.base
         # Least weighted norm f = D u with J_bᵀ D u = Γ_b (J_b: the supports' base columns, full
@@ -251,37 +279,52 @@ class SupportSplit:
         scaled = support_jacobian[:, base].T * self.metric
         gram = eigenpy.LLT(scaled @ scaled.T)
         wrench = self.metric * (scaled.T @ gram.solve(generalized[base]))
-        rotations = [state.frame_placement(frame).rotation for frame in self.frame_ids]
+        rotations = self._contact_axes(state)
         active = False
-        scale = None
+        given_way = None
         bounds = limits = None
         if self.bounded:
             bounds = self._world_bounds(rotations)
             limits = self._limits
             if np.any(bounds @ wrench > limits):
                 active = True
-                generalized, wrench, scale = self._admissible(
-                    scaled, bounds, limits, wrench, generalized, level_torques
+                generalized, wrench, given_way = self._admissible(
+                    state,
+                    scaled,
+                    bounds,
+                    limits,
+                    wrench,
+                    generalized,
+                    level_torques,
+                    level_jacobians,
                 )
         torque = generalized - support_jacobian.T @ wrench
         torque[base] = 0.0
         forces = self._report(state, rotations, wrench, bounds, limits, active)
-        forces.scale = scale
+        forces.given_way = given_way
         return torque, forces, active
 
     def admissible(self, state) -> tuple[np.ndarray, np.ndarray]:
         """(G, g): the admissible wrenches at the state, G f ≤ g on the stacked world wrenches
         (for a controller that keeps them inside its own problem)."""
-        rotations = [state.frame_placement(frame).rotation for frame in self.frame_ids]
+        rotations = self._contact_axes(state)
         return self._world_bounds(rotations), self._limits
 
     def report(self, state, wrench: np.ndarray) -> SupportForces:
         """The `SupportForces` of stacked world wrenches chosen elsewhere, with each support's
         bounds checked for activity."""
-        rotations = [state.frame_placement(frame).rotation for frame in self.frame_ids]
+        rotations = self._contact_axes(state)
         return self._report(
             state, rotations, wrench, self._world_bounds(rotations), self._limits, True
         )
+
+    def _contact_axes(self, state) -> list[np.ndarray]:
+        """Per support the axes its bounds are taken in: a sole's frame (its normal the frame's
+        z), the world's for a point contact (the floor's normal, whatever the frame's tilt)."""
+        return [
+            _WORLD_AXES if sole.kind == "point" else state.frame_placement(frame).rotation
+            for sole, frame in zip(self.soles, self.frame_ids, strict=True)
+        ]
 
     def _world_bounds(self, rotations: list[np.ndarray]) -> np.ndarray:
         """G: the bounds on the stacked world wrenches, G_l blockdiag(Rᵀ, Rᵀ) per support."""
@@ -295,17 +338,47 @@ class SupportSplit:
                 bounds[rows, start + 3 : start + 6] = local[:, 3:] @ rotation.T
         return bounds
 
+    @staticmethod
+    def _level_directions(state, jacobians: list[np.ndarray | None]) -> list[np.ndarray | None]:
+        """Per level below the supports, Q_k: orthonormal whitened directions (rows) of its own
+        rows, orthogonal to those of the supports and of every level above it.
+
+        A whitened force ũ = Q_kᵀ y, the generalized force A W Q_kᵀ y, then accelerates neither
+        the supports nor any level above k (J_i A⁻¹ A W Q_kᵀ = J̃_i Q_kᵀ = 0), only level k and
+        the levels below it.
+        """
+        whitening = state.whitening
+        taken = None
+        directions: list[np.ndarray | None] = [None]
+        for index, jacobian in enumerate(jacobians):
+            if jacobian is None or not len(jacobian):
+                if index:
+                    directions.append(None)
+                continue
+            rows = jacobian @ whitening
+            if taken is not None:
+                rows = rows - (rows @ taken.T) @ taken
+            _, singular, vectors = np.linalg.svd(rows, full_matrices=False)
+            scale = max(float(np.linalg.norm(jacobian @ whitening, 2)), 1e-300)
+            own = vectors[singular > 1e-6 * scale]
+            if index:
+                directions.append(own if len(own) else None)
+            taken = own if taken is None else np.vstack((taken, own))
+        return directions
+
     def _admissible(
         self,
+        state,
         scaled: np.ndarray,
         bounds: np.ndarray,
         limits: np.ndarray,
         least_norm: np.ndarray,
         generalized: np.ndarray,
         level_torques: np.ndarray | None,
+        level_jacobians,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-        """(Γ as realized, the admissible wrench, the levels' scales) when the least-norm split
-        is not admissible."""
+        """(Γ as realized, the admissible wrench, per level whether it gave way) when the
+        least-norm split is not admissible."""
         metric = self.metric
         size = len(metric)
         base = self.base
@@ -314,61 +387,53 @@ class SupportSplit:
         equalities = scaled  # J_bᵀ D
         rows = len(equalities)
         constraints = np.vstack((equalities, inequalities))
-        lower = np.concatenate((np.zeros(rows), np.full(len(limits), -1e30)))
         sense = np.zeros(len(constraints), dtype=np.int32)
         sense[:rows] = 5
+        free_below = np.full(len(limits), -1e30)
         wanted = generalized[base]
-        upper = np.concatenate((wanted, limits))
-        lower[:rows] = wanted
         solution = self._wrench_solver.solve(
-            np.eye(size), -target, constraints, upper, lower, sense
+            self._cost,
+            -target,
+            constraints,
+            np.concatenate((wanted, limits)),
+            np.concatenate((wanted, free_below)),
+            sense,
         )
         count = 0 if level_torques is None else level_torques.shape[1]
-        scale = np.ones(count) if count else None
+        given_way = np.zeros(count, dtype=bool) if count else None
         if solution is not None:
-            return generalized, metric * solution, scale
-        if level_torques is not None:
-            # What may give way, lowest first: the free space, then the levels up to the first
-            # below the supports (column 0, the supports' own force, is never scaled here).
+            return generalized, metric * solution, given_way
+        if level_torques is not None and level_jacobians is not None:
+            # First what no level controls gives way (its damping and gravity compensation in
+            # the free space), wholly: it has no acceleration to keep.
             free = generalized - level_torques.sum(axis=1)
-            parts = [(None, free)] + [
-                (index, level_torques[:, index].copy()) for index in range(count - 1, 0, -1)
-            ]
-            realized = generalized.copy()
-            for index, part in parts:
-                contribution = part[base]
-                magnitude = float(np.linalg.norm(contribution))
-                realized = realized - part
-                if magnitude < 1e-12:
-                    if index is not None:
-                        scale[index] = 0.0
-                        level_torques[:, index] = 0.0
-                    continue
-                # x = [β; u], β = α ‖c‖: J_bᵀ D u − (c / ‖c‖) β = Γ_b without this part.
-                direction = contribution / magnitude
-                hessian = np.eye(size + 1)
-                hessian[0, 0] = _GIVE_WAY_WEIGHT
-                linear = np.concatenate(([-_GIVE_WAY_WEIGHT * magnitude], -target))
-                augmented = np.zeros((len(constraints), size + 1))
-                augmented[:, 1:] = constraints
-                augmented[:rows, 0] = -direction
-                wanted = realized[base]
-                upper = np.concatenate(([magnitude], wanted, limits))
-                lower_bounds = np.concatenate(([0.0], wanted, np.full(len(limits), -1e30)))
-                sense_bounds = np.concatenate(([0], sense)).astype(np.int32)
-                solution = self._give_way_solver.solve(
-                    hessian, linear, augmented, upper, lower_bounds, sense_bounds
+            if float(np.linalg.norm(free[base])) > 1e-9 * max(1.0, float(np.abs(wanted).max())):
+                generalized = generalized - free
+                wanted = generalized[base]
+                solution = self._wrench_solver.solve(
+                    self._cost,
+                    -target,
+                    constraints,
+                    np.concatenate((wanted, limits)),
+                    np.concatenate((wanted, free_below)),
+                    sense,
                 )
                 if solution is not None:
-                    alpha = min(max(solution[0] / magnitude, 0.0), 1.0)
-                    if index is not None:
-                        scale[index] = alpha
-                        level_torques[:, index] *= alpha
-                    return realized + alpha * part, metric * solution[1:], scale
-                if index is not None:
-                    scale[index] = 0.0
-                    level_torques[:, index] = 0.0
-            generalized = realized
+                    return generalized, metric * solution, given_way
+            realized = self._give_way(
+                state,
+                constraints,
+                sense,
+                rows,
+                limits,
+                target,
+                generalized,
+                level_torques,
+                level_jacobians(),
+                given_way,
+            )
+            if realized is not None:
+                return realized
         # Not even the supports' own force has an admissible wrench: the base rows are met in
         # least squares (in N and N m, as the Jacobian gives them) with every bound kept.
         wanted = generalized[base]
@@ -379,12 +444,81 @@ class SupportSplit:
             linear,
             inequalities,
             limits,
-            np.full(len(limits), -1e30),
+            free_below,
             np.zeros(len(limits), dtype=np.int32),
         )
         if solution is None:
-            return generalized, least_norm, scale
-        return generalized, metric * solution, scale
+            return generalized, least_norm, given_way
+        return generalized, metric * solution, given_way
+
+    def _give_way(
+        self,
+        state,
+        constraints: np.ndarray,
+        sense: np.ndarray,
+        rows: int,
+        limits: np.ndarray,
+        target: np.ndarray,
+        generalized: np.ndarray,
+        level_torques: np.ndarray,
+        jacobians: list[np.ndarray | None],
+        given_way: np.ndarray,
+    ):
+        """Levels give way from the lowest up: (Γ, f, given way) of the first set of lowest
+        levels whose accelerations can change so that an admissible wrench exists; None when
+        not even all of them can.
+
+        Level k gives way by a whitened force Q_kᵀ y_k in its own directions (see
+        `_level_directions`), which leaves the supports and the levels above it untouched. With
+        the levels k and below free, x = [y_k; …; y_last; u] solves
+
+            minimize ‖u − u₀‖² + Σ_j c_j ‖y_j‖²   subject to   J_bᵀ D u − Σ_j B_j y_j = Γ_b,
+            G D u ≤ g,
+
+        B_j = (A W Q_jᵀ)_base, c_j growing a hundredfold per level up (the lowest cheapest).
+        """
+        base = self.base
+        directions = self._level_directions(state, jacobians)
+        force_maps = [
+            None if rows_k is None else state.mass_matrix @ (state.whitening @ rows_k.T)
+            for rows_k in directions
+        ]
+        levels = [index for index in range(1, len(directions)) if directions[index] is not None]
+        size = len(target)
+        wanted = generalized[base]
+        for first in range(len(levels) - 1, -1, -1):
+            free = levels[first:]
+            widths = [len(directions[index]) for index in free]
+            extra = sum(widths)
+            weights = np.concatenate(
+                [
+                    np.full(width, _GIVE_WAY_STEP ** min(position, _GIVE_WAY_LEVELS))
+                    for position, width in zip(range(len(free) - 1, -1, -1), widths, strict=True)
+                ]
+            )
+            hessian = np.zeros((extra + size, extra + size))
+            hessian[np.arange(extra), np.arange(extra)] = weights
+            hessian[extra:, extra:] = self._cost
+            linear = np.concatenate((np.zeros(extra), -target))
+            augmented = np.zeros((len(constraints), extra + size))
+            augmented[:, extra:] = constraints
+            augmented[:rows, :extra] = -np.hstack([force_maps[index][base] for index in free])
+            upper = np.concatenate((wanted, limits))
+            lower = np.concatenate((wanted, np.full(len(limits), -1e30)))
+            solution = self._give_way_solver.solve(hessian, linear, augmented, upper, lower, sense)
+            if solution is None:
+                continue
+            start = 0
+            for index, width in zip(free, widths, strict=True):
+                y = solution[start : start + width]
+                start += width
+                if float(np.linalg.norm(y)) > 0.0:
+                    change = force_maps[index] @ y
+                    generalized = generalized + change
+                    level_torques[:, index] += change
+                    given_way[index] = True
+            return generalized, self.metric * solution[extra:], given_way
+        return None
 
     def _report(
         self,
