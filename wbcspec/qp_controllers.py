@@ -38,7 +38,7 @@ towards the v̇ = −K_d v the paper's controller gives its free space.
 Priorities are soft: every behavior gives way to every other by its weight ratio, a level above
 is disturbed by a conflicting level below in proportion to ρ^(−1), and nothing is dynamically
 consistent; with one behavior and no active bound it is exact inverse dynamics (J v̇ + J̇ v = F*
-up to ε / w = 10⁻⁴). The Hessian's conditioning grows as ρ^(L−1) / ε: a file of six levels
+up to the regularization, a relative 10⁻⁴ / σ² along a direction of singular value σ). The Hessian's conditioning grows as ρ^(L−1) / ε: a file of six levels
 spans 10¹⁴, about what double precision and the solver still take.
 
 **`hierarchical_qp`** (Escande, Mansard and Wieber 2014; OpenSoT, the stack of tasks) is one QP
@@ -65,9 +65,10 @@ once their scaled singular value crosses the rank midpoint: a hard switch for th
 as in the formulation's own implementations (the paper's controller interpolates whole stacks
 instead).
 
-Both call `daqp` (a dual active-set solver made for small dense and hierarchical QPs), warm
-started from the previous tick's multipliers of the same constraint rows (per level for the
-hierarchy). Each level's bounds are widened where the point found above sits outside them by the
+Each QP first tries its unconstrained minimizer (one Cholesky solve): when it keeps every bound
+it is the solution. Otherwise the bound rows are projected into the QP's freedom and `daqp` (a
+dual active-set solver made for small dense and hierarchical QPs) solves it, warm-started from
+the previous tick's multipliers of the same constraint rows (per level for the hierarchy). Each level's bounds are widened where the point found above sits outside them by the
 solver's tolerance, so that staying put is always feasible below; a QP infeasible even so (the
 bounds contradict the supports) is solved without its inequalities and the torque clipped.
 """
