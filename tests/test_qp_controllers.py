@@ -26,7 +26,7 @@ from wbcspec.qp_controllers import (
 from wbcspec.simulator import Simulator
 from wbcspec.spec.compiler import compile_behavior
 from wbcspec.state import RobotState
-from wbcspec.supports import BOUND_MARGIN
+from wbcspec.supports import BOUND_MARGIN, FRICTION_MARGIN
 from wbcspec.tasks import PoseTask, PostureTask
 from wbcspec.trajectories import Constant, Hold
 
@@ -267,11 +267,11 @@ def test_qp_controllers_hold_the_supports_within_admissible_wrenches(helpers, na
 
 def assert_admissible(controller, feet, state, wrenches, tolerance=1e-6) -> None:
     """Each wrench in its sole's axes: f_z ≥ f_min, inside the friction pyramid and with its
-    centre of pressure inside the sole, both shrunk by the bound margin."""
+    centre of pressure inside the sole, each shrunk by its margin."""
     for task, wrench, sole in zip(feet, wrenches, controller._support_split.soles, strict=True):
         rotation = state.frame_placement(task.translation.frame_id).rotation
         force, moment = rotation.T @ wrench[:3], rotation.T @ wrench[3:]
-        mu = BOUND_MARGIN * sole.friction / np.sqrt(2.0)
+        mu = FRICTION_MARGIN * sole.friction / np.sqrt(2.0)
         half_x, half_y = (BOUND_MARGIN * size for size in sole.half_size)
         centre_x, centre_y = sole.centre
         assert force[2] >= controller.settings.min_normal_force - tolerance
