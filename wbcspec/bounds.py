@@ -50,6 +50,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import daqp
+import eigenpy
 import numpy as np
 
 from wbcspec.robot import Robot
@@ -219,11 +220,20 @@ class BoundedHierarchy:
         rank_midpoint: normalized singular value at which the paper's controller counts a
             direction as controlled (its directions at or above it leave the free space).
         singular_floor: the paper's floor on a direction's normalized singular value.
+        rank_threshold: the paper's normalized singular value below which a direction is no
+            direction of the level.
     """
 
-    def __init__(self, settings: BoundSettings, rank_midpoint: float, singular_floor: float):
+    def __init__(
+        self,
+        settings: BoundSettings,
+        rank_midpoint: float,
+        singular_floor: float,
+        rank_threshold: float,
+    ):
         self.settings = settings
-        self.rank_midpoint = rank_midpoint
+        self.midpoint_square = rank_midpoint**2
+        self.dropped_square = rank_threshold**2
         self.floor_squared = max(singular_floor, settings.weak_singular_value) ** 2
 
     def solve(
@@ -263,12 +273,18 @@ class BoundedHierarchy:
             projected = level.rows if basis is None else level.rows @ basis
             weighted = root[:, None] * projected
             residual = root * (level.rows @ force - level.target)
-            _, singular, right = np.linalg.svd(weighted, full_matrices=True)
+            # The level's directions in the free space: eigenvectors of MᵀM, σ² its eigenvalues
+            # (ascending), without an SVD's cost.
+            gram = weighted.T @ weighted
+            solver = eigenpy.SelfAdjointEigenSolver(gram)
+            squares, vectors = solver.eigenvalues(), solver.eigenvectors()
             # The paper's floor: a direction of σ below it is commanded as if σ were the floor,
-            # i.e. regularized towards no force by floor² − σ².
-            shortfall = np.maximum(self.floor_squared - singular**2, 0.0)
-            kept = right[: len(singular)]
-            hessian = weighted.T @ weighted + (kept.T * shortfall) @ kept
+            # i.e. regularized towards no step by floor² − σ². Directions below the paper's rank
+            # band are no directions of the level (the levels below may need them freely).
+            shortfall = np.where(
+                squares >= self.dropped_square, np.maximum(self.floor_squared - squares, 0.0), 0.0
+            )
+            hessian = gram + (vectors * shortfall) @ vectors.T
             hessian[np.diag_indices_from(hessian)] += epsilon
             linear = weighted.T @ residual
             reduced = constraints if basis is None else constraints @ basis
@@ -284,11 +300,11 @@ class BoundedHierarchy:
                 solution = np.zeros(free)
             force = force + (solution if basis is None else basis @ solution)
             # The directions the level controls leave the free space.
-            controlled = int(np.count_nonzero(singular >= self.rank_midpoint))
-            if not controlled:
+            kept = int(np.searchsorted(squares, self.midpoint_square))
+            if kept == len(squares):
                 directions.append(None)
                 continue
-            taken, remaining = right[:controlled].T, right[controlled:].T
+            taken, remaining = vectors[:, kept:], vectors[:, :kept]
             directions.append(taken if basis is None else basis @ taken)
             basis = remaining if basis is None else basis @ remaining
         level_forces = np.zeros((n, len(levels)))

@@ -342,7 +342,10 @@ class PrioritizedController:
         )
         self._joint_bounds = JointBounds(robot, self.settings.control_period, self.settings.bounds)
         self._bounded = BoundedHierarchy(
-            self.settings.bounds, self.rank_midpoint, self.settings.singular_floor
+            self.settings.bounds,
+            self.rank_midpoint,
+            self.settings.singular_floor,
+            self.settings.rank_threshold,
         )
         actuated_rows = np.flatnonzero(self._actuated)
         self._actuated_rows = actuated_rows
