@@ -125,6 +125,38 @@ derived:
     assert [p.values for p in reseeded.points] != [p.values for p in sweep.points]
 
 
+def test_a_sweep_adds_a_list_entry_the_behavior_file_does_not_have(tmp_path):
+    balance = ROOT / "behaviors" / "standing" / "balance.yaml"
+    text = f"""\
+sweep: {balance}
+parameters:
+  - path: pushes.0.body
+    values: [pelvis_link]
+  - path: pushes.0.start
+    values: [0.5]
+  - path: pushes.0.duration
+    values: [0.1]
+  - name: force
+    values: [80.0]
+derived:
+  - path: pushes.0.force
+    polar: {{angle_deg: force, magnitude: force}}
+metrics: [pushes.0.max_body_displacement_m]
+"""
+    sweep = load_sweep(write(tmp_path, text))
+    [push] = sweep.point_data(sweep.points[0])["pushes"]
+    assert push["body"] == "pelvis_link" and push["duration"] == 0.1
+    assert push["force"] == pytest.approx(
+        [80 * math.cos(math.radians(80)), 80 * math.sin(math.radians(80)), 0]
+    )
+    incomplete = text.replace("  - path: pushes.0.duration\n    values: [0.1]\n", "")
+    with pytest.raises(SpecError) as caught:
+        load_sweep(write(tmp_path, incomplete, "incomplete.yaml"))
+    # The push the sweep adds lacks its duration: reported where the sweep starts the entry.
+    assert str(caught.value).endswith("pushes.0.duration: required field is missing")
+    assert str(caught.value).startswith(f"{tmp_path / 'incomplete.yaml'}:3:11:")
+
+
 def test_a_random_design_draws_its_samples_within_the_options(tmp_path):
     text = f"""\
 sweep: {ELBOW}
@@ -201,7 +233,7 @@ BAD_FILES = {
     "index out of range": (
         "  - path: behaviors.7.priority\n    values: [1]\n",
         (3, 11),
-        "parameters.0.path: unknown path: behaviors has 3 entries, so no index 7",
+        "parameters.0.path: unknown path: behaviors has 3 entries, so no index 7 (index 3 adds an entry)",
     ),
 }
 

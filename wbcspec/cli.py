@@ -1159,7 +1159,11 @@ def sweep(
     ] = None,
     ray_address: Annotated[
         str | None,
-        typer.Option("--ray", help="Run on a Ray cluster: HOST:PORT of its head, or auto."),
+        typer.Option(
+            "--ray",
+            help="Run on a Ray cluster: HOST:PORT of its head, auto (the one `ray start` left "
+            "running here), or local (a Ray instance started for this sweep).",
+        ),
     ] = None,
     resume: Annotated[
         bool, typer.Option(help="Run only the points the results folder is missing.")

@@ -22,7 +22,7 @@ import copy
 import math
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
-from itertools import product
+from itertools import pairwise, product
 from pathlib import Path
 from typing import Any
 
@@ -195,9 +195,9 @@ def _describe(value: Any) -> str:
 def resolve_path(data: dict[str, Any], dotted: str) -> tuple[YamlPath | None, str | None]:
     """Resolves a dotted path into a behavior file's mapping.
 
-    A list entry is named by its index or by its ``name`` field (``behaviors.left_elbow``); a
-    mapping key that is not in the file yet is taken as given (the schema decides whether the
-    field exists).
+    A list entry is named by its index or by its ``name`` field (``behaviors.left_elbow``); the
+    index one past the end (0 for a list the file does not have) adds an entry. A mapping key
+    that is not in the file yet is taken as given (the schema decides whether the field exists).
 
     Returns:
         The path of keys and indices, or None and what is wrong.
@@ -212,10 +212,15 @@ def resolve_path(data: dict[str, Any], dotted: str) -> tuple[YamlPath | None, st
         if isinstance(node, list):
             if part.isdigit():
                 index = int(part)
-                if index >= len(node):
+                if index == len(node):
+                    # One past the end: a new entry (a push added to a file that has none).
+                    resolved.append(index)
+                    node = None
+                    continue
+                if index > len(node):
                     return None, (
                         f"{where} has {len(node)} entr{'y' if len(node) == 1 else 'ies'}, "
-                        f"so no index {index}"
+                        f"so no index {index} (index {len(node)} adds an entry)"
                     )
             else:
                 names = [entry.get("name") for entry in node if isinstance(entry, dict)]
@@ -230,24 +235,31 @@ def resolve_path(data: dict[str, Any], dotted: str) -> tuple[YamlPath | None, st
             resolved.append(part)
             node = node.get(part)
         elif node is None:
-            if part.isdigit():
-                return (
-                    None,
-                    f"the behavior file has no list {quoted(where)} to take entry {part} of",
+            if part.isdigit() and part != "0":
+                return None, (
+                    f"the behavior file has no list {quoted(where)}: index 0 starts a new one, "
+                    f"not {part}"
                 )
-            resolved.append(part)
+            resolved.append(int(part) if part.isdigit() else part)
         else:
             return None, f"{where} is a single value ({_describe(node)}), it has no field {part}"
     return tuple(resolved), None
 
 
 def _set_path(data: dict[str, Any], path: YamlPath, value: Any) -> None:
+    """Writes a value at a path, making the mappings and list entries it needs on the way."""
     node: Any = data
-    for element in path[:-1]:
-        if isinstance(node, dict) and node.get(element) is None:
-            node[element] = {}
+    for element, below in pairwise(path):
+        empty: Any = [] if isinstance(below, int) else {}
+        if isinstance(node, list) and element == len(node):
+            node.append(empty)
+        elif isinstance(node, dict) and node.get(element) is None:
+            node[element] = empty
         node = node[element]
-    node[path[-1]] = copy.deepcopy(value)
+    if isinstance(node, list) and path[-1] == len(node):
+        node.append(copy.deepcopy(value))
+    else:
+        node[path[-1]] = copy.deepcopy(value)
 
 
 def metric_value(metrics: dict[str, Any], dotted: str) -> Any:
@@ -486,7 +498,12 @@ def load_sweep(path: Path | str, allow_large: bool = False, check_values: bool =
             problems.add((*loc, "path"), f"unknown path: {message}")
         derived_paths.append(resolved)
 
-    known = _known_metrics(data)
+    # The metrics of the points: a push the sweep adds reports its own.
+    varied = copy.deepcopy(data)
+    for varied_path in [p.path for p in parameters] + derived_paths:
+        if varied_path is not None:
+            _set_path(varied, varied_path, None)
+    known = _known_metrics(varied)
     metrics = spec.metrics if spec.metrics is not None else _default_metrics(data)
     for index, metric in enumerate(spec.metrics or []):
         if metric not in known:
@@ -619,16 +636,17 @@ def _point_document(sweep: Sweep, assigned: list[_Assignment]) -> YamlDocument:
     for assignment in assigned:
         _set_path(data, assignment.path, assignment.value)
         here = sweep.document.location(assignment.source)
+        written_path = sweep.document.location(assignment.path_source)
         for table in (values, keys):
             for loc in [loc for loc in table if loc[: len(assignment.path)] == assignment.path]:
                 del table[loc]
         for depth in range(1, len(assignment.path) + 1):
             prefix = assignment.path[:depth]
             if prefix not in values:
-                values[prefix] = here
-                keys[prefix] = here
+                # A mapping or entry the sweep adds: located at the path that adds it.
+                values[prefix] = keys[prefix] = written_path
         values[assignment.path] = here
-        keys[assignment.path] = sweep.document.location(assignment.path_source)
+        keys[assignment.path] = written_path
     return YamlDocument(path=base.path, data=data, _value_locations=values, _key_locations=keys)
 
 

@@ -261,6 +261,7 @@ class RayEngine:
 
     def __init__(self, address: str | None = None) -> None:
         self.address = address
+        self.workers: int | None = None  # the cluster's CPUs, once connected
         self.description = f"Ray at {address}" if address else "Ray"
 
     def run(
@@ -273,7 +274,9 @@ class RayEngine:
 
         started_here = False
         if not ray.is_initialized():
-            ray.init(address=self.address, logging_level="ERROR", log_to_driver=False)
+            # "local": a Ray instance of this machine, started here and stopped at the end.
+            address = None if self.address == "local" else self.address
+            ray.init(address=address, logging_level="ERROR", log_to_driver=False)
             started_here = True
         try:
             self._run(ray, tasks, on_result)
@@ -284,6 +287,7 @@ class RayEngine:
     def _run(self, ray, tasks: Iterable[PointTask], on_result: ResultCallback) -> None:
         remote = ray.remote(num_cpus=1, max_retries=0)(run_point)
         cpus = int(ray.cluster_resources().get("CPU", 1))
+        self.workers = cpus
         window = max(2 * cpus, 2)
         pending = deque(tasks)
         running: dict[Any, PointTask] = {}

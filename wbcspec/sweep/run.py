@@ -3,6 +3,8 @@ finish; then the table."""
 
 from __future__ import annotations
 
+import math
+import statistics
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -191,7 +193,7 @@ def run_sweep(
         "ran_this_time": ran,
         "interrupted": interrupted,
         "wall_time_s": wall,
-        "points_per_second": ran / wall if wall > 0 else None,
+        **_throughput(counting, started, getattr(engine, "workers", None)),
         "reasons": failure_reasons(rows),
         "columns": sweep.columns,
         "metrics": sweep.metrics,
@@ -200,11 +202,49 @@ def run_sweep(
     return SweepOutcome(rows, files, ran, len(finished), interrupted, wall)
 
 
+def _throughput(counting: _Counting, started: float, workers: int | None) -> dict[str, Any]:
+    """Points per second once the workers are up, and the time each point costs beyond its run.
+
+    The start-up (workers spawned, a cluster connected) ends when the first point began. After
+    it, n points on w workers in a time T cost w T / n each; the point itself took its
+    ``wall_time_s`` (compile and run, timed in the worker), so the difference is the engine's
+    overhead per point (sending the point, scheduling, the row back), plus the idle time of
+    workers waiting for the last points.
+    """
+    if counting.first_began is None or counting.last_finished is None:
+        return {"startup_s": None, "points_per_second": None}
+    working = counting.last_finished - counting.first_began
+    figures: dict[str, Any] = {
+        "startup_s": counting.first_began - started,
+        "points_per_second": counting.count / working if working > 0 else None,
+        "mean_point_wall_time_s": statistics.fmean(counting.point_times),
+    }
+    if workers and counting.count:
+        figures["workers"] = workers
+        figures["cost_per_point_s"] = workers * working / counting.count
+        figures["overhead_per_point_s"] = (
+            figures["cost_per_point_s"] - figures["mean_point_wall_time_s"]
+        )
+    return figures
+
+
 class _Counting:
+    """Counts the rows, and times the start-up: when the first point began [s, perf_counter]."""
+
     def __init__(self, keep: Callable[[dict[str, Any]], None]) -> None:
         self.keep = keep
         self.count = 0
+        self.first_began: float | None = None
+        self.last_finished: float | None = None
+        self.point_times: list[float] = []
 
     def __call__(self, row: dict[str, Any]) -> None:
+        now = time.perf_counter()
+        wall = row.get("wall_time_s")
+        if isinstance(wall, float) and math.isfinite(wall):
+            self.point_times.append(wall)
+            if self.first_began is None:
+                self.first_began = now - wall
+        self.last_finished = now
         self.count += 1
         self.keep(row)
