@@ -184,7 +184,7 @@ def _heat_map(figure, axis, rows, x: str, y: str, metric: str) -> str:
     boundary = [
         max((ys[i] for i in range(len(ys)) if passed[i, j]), default=np.nan) for j in range(len(xs))
     ]
-    axis.step(xs, boundary, where="mid", color="white", linewidth=2, label="largest passing")
+    axis.step(xs, boundary, where="mid", color="black", linewidth=2, label="largest passing")
     for i in range(len(ys)):
         for j in range(len(xs)):
             if not passed[i, j] and (xs[j], ys[i]) in cells:
