@@ -198,3 +198,31 @@ def test_a_file_that_asks_the_impossible_stays_calm(name):
         plateau = reach[-1000:]
         assert plateau.max() - plateau.min() <= 0.01 * plateau.mean()
         assert reach[0] > 2.0 * plateau.mean()
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_random_stacks_where_no_bound_acts_give_the_papers_torque(humanoid_fixed, helpers, seed):
+    """Random stacks run with the bounds; the paper's controller over the same tasks, at every
+    same state, gives the same torque on every tick where no bound is reached."""
+    from test_controller import random_stack
+
+    robot = humanoid_fixed
+    rng = np.random.default_rng(2000 + seed)
+    bounded = random_stack(robot, helpers, rng)
+    paper = PrioritizedController(
+        robot, bounded.levels, controller=bounded.controller, settings=PAPER
+    )
+    simulator = Simulator(robot)
+    simulator.reset(*helpers.near_keyframe(robot, rng, spread=0.05, speed=0.2))
+    state = RobotState(robot)
+    compared = 0
+    for _ in range(300):
+        state.update(*simulator.state(), simulator.time)
+        output = bounded.compute(state)
+        if not output.bounds_active:
+            reference = paper.compute(state).torque
+            scale = np.abs(reference).max() + 1.0
+            assert np.abs(output.torque - reference).max() <= 1e-9 * scale
+            compared += 1
+        simulator.step(output.torque)
+    assert compared > 0
