@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import copy
 import math
+import os
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from itertools import pairwise, product
@@ -425,7 +426,8 @@ def _derived_value(derived, values: dict[str, Any]) -> Any:
 
 def _behavior_path(path: Path, spec: SweepFile) -> Path:
     behavior = Path(spec.sweep).expanduser()
-    return behavior if behavior.is_absolute() else path.parent / behavior
+    # Normalized, so that messages say behaviors/x.yaml rather than sweeps/../behaviors/x.yaml.
+    return Path(os.path.normpath(behavior if behavior.is_absolute() else path.parent / behavior))
 
 
 def load_sweep(path: Path | str, allow_large: bool = False, check_values: bool = True) -> Sweep:
