@@ -440,6 +440,20 @@ def test_push_is_applied_recorded_and_survived(tmp_path):
     assert np.nanmax(ratios) == pytest.approx(metrics["supports"]["max_friction_ratio"])
     pulling = np.concatenate([series(f"/supports/{foot}/pulling") for foot in feet])
     assert pulling.sum() == metrics["supports"]["unilateral_violation_ticks"] == 0
+    assert metrics["supports"]["friction_violation_ticks"] == 0
+    # Each sole's centre of pressure lies inside it: within its half width (5 cm) of the sole's
+    # centre line, which stands 21 cm from the middle in this wide stance.
+    for foot, side in zip(feet, (1.0, -1.0), strict=True):
+        lateral = series(f"/supports/{foot}/centre_of_pressure_y")
+        assert len(lateral) == metrics["ticks"]
+        assert np.all(np.abs(lateral - side * 0.21) < 0.05), foot
+        moment = series(f"/supports/{foot}/moment_x")
+        force = series(f"/supports/{foot}/normal_force")
+        # p_y ≈ y_frame + m_x / f_z in a nearly level sole: the moment and the CoP agree.
+        assert np.corrcoef(moment / force, lateral)[0, 1] > 0.9
+        assert set(series(f"/supports/{foot}/bound_active").tolist()) <= {0.0, 1.0}
+    # The capture point left the polygon by about a centimetre during the push, and came back.
+    assert -0.03 < metrics["supports"]["capture_margin_min"] < 0.0
 
 
 def test_a_force_off_the_centre_of_mass_comes_with_its_moment(humanoid_floating):

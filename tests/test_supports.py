@@ -306,3 +306,43 @@ def test_supports_off_the_floor_are_refused_with_the_gap(tmp_path, humanoid_floa
     sunk = f"  base_position: [0.0, 0.0, {q[2] - 0.006:.6f}]\n"
     assert "6.0 mm into the floor" in check_errors(humanoid_file(tmp_path, initial=sunk))[0]
     compile_behavior(humanoid_file(tmp_path))
+
+
+def test_wbc_check_prints_the_capture_point_bound_of_a_standing_file(humanoid_floating):
+    """The bound per direction is m ω₀ d, d from the CoM's ground projection to the soles'
+    polygon edge: backwards to the heels, sideways to the outer sole edge (24 x 10 cm soles)."""
+    from typer.testing import CliRunner
+
+    from wbcspec import cli
+
+    result = CliRunner().invoke(cli.app, ["check", str(STANDING / "balance.yaml")])
+    assert result.exit_code == 0, result.output
+    (line,) = [line for line in result.output.splitlines() if "capture-point bound" in line]
+    robot = humanoid_floating
+    state = RobotState(robot)
+    state.update(*robot.keyframe("stand"), 0.0)
+    left = state.frame_placement(robot.frame_id("left_foot")).translation
+    mass = sum(inertia.mass for inertia in robot.model.inertias)
+    omega = math.sqrt(9.81 / (state.com[2] - left[2]))
+    backwards = mass * omega * (state.com[0] - (left[0] - 0.12))
+    forwards = mass * omega * (left[0] + 0.12 - state.com[0])
+    sideways = mass * omega * (left[1] + 0.05 - state.com[1])
+    assert f"180° {backwards:.1f}" in line and f"0° {forwards:.1f}," in line, line
+    assert f"90° {sideways:.1f}" in line and f"270° {sideways:.1f}" in line, line
+    assert 17.0 < backwards < 18.0 and 29.0 < sideways < 31.0 and 34.0 < forwards < 36.0
+    assert f"ω0 {omega:.2f} 1/s" in line
+
+
+def test_runs_report_the_capture_margin_and_friction_violations():
+    """Standing still, the capture point stays where the CoM stands: its margin is the CoM's
+    distance to the nearest polygon edge (the heels); no tick leaves the friction cone."""
+    compiled = compile_behavior(STANDING / "balance.yaml")
+    metrics = run_behavior(compiled, duration=0.3).metrics
+    state = RobotState(compiled.robot)
+    state.update(compiled.initial_q, compiled.initial_v, 0.0)
+    controller = compiled.build_controller()
+    polygon = support_polygon(controller._support_split.footprint(state))
+    normals, offsets = polygon
+    standing = float(np.min(offsets - normals @ state.com[:2]))
+    assert metrics["supports"]["capture_margin_min"] == pytest.approx(standing, abs=1e-3)
+    assert metrics["supports"]["friction_violation_ticks"] == 0

@@ -22,7 +22,6 @@ import typer
 from rich import box
 from rich.console import Console
 from rich.table import Table
-
 from typer.core import TyperGroup
 
 from wbcspec import __version__
@@ -311,6 +310,18 @@ def _compile_or_exit(path: Path, quiet: bool):
     return compiled
 
 
+def _capture_line(compiled) -> str:
+    """The capture-point bound of a standing file: the largest push impulse per direction."""
+    from wbcspec.spec.compiler import capture_bounds_at_start
+
+    bounds, omega, height = capture_bounds_at_start(compiled)
+    listed = ", ".join(f"{bound.angle:g}° {bound.impulse:.1f}" for bound in bounds)
+    return (
+        f"capture-point bound, the largest push without stepping [N s] (0° forwards, 90° "
+        f"left): {listed} (CoM {height:.3f} m high, ω0 {omega:.2f} 1/s)"
+    )
+
+
 def _print_warnings(compiled) -> None:
     for warning in compiled.warnings:
         _say_error(warning.format(str(compiled.path)))
@@ -367,6 +378,8 @@ def check(
             _print_phases(compiled)
         else:
             out.print(_stack_table(compiled, compiled.summary))
+        if compiled.robot.floating:
+            _say(_capture_line(compiled))
         _print_warnings(compiled)
     if failed:
         raise typer.Exit(1)

@@ -112,6 +112,9 @@ def run_behavior(
     lowest_height = initial_height
     worst_friction = 0.0
     unilateral_ticks = 0
+    friction_ticks = 0
+    capture_margin = math.inf
+    support_split = getattr(stack.controller, "_support_split", None)
     supports = stack.controller.supports
     support_travel = np.zeros(len(supports))
     ground = _GroundContacts(robot, support_bodies(robot, supports)) if robot.floating else None
@@ -149,6 +152,11 @@ def run_behavior(
                     if ratio > worst_friction:
                         worst_friction = ratio
                 unilateral_ticks += int(output.supports.unilateral_violation.any())
+                # A NaN compares false: a support that pulls is counted above, not here.
+                friction_ticks += int(any(r > 1.0 for r in output.supports.friction_ratio.tolist()))
+                if support_split is not None:
+                    _, margin = support_split.capture_point(stack.state)
+                    capture_margin = min(capture_margin, margin)
                 for index, task in enumerate(supports):
                     # The support's error is its displacement from where it stood at the start.
                     moved = float(np.linalg.norm(output.evaluations[task.name].error[:3]))
@@ -221,6 +229,10 @@ def run_behavior(
         metrics["supports"] = {
             "max_friction_ratio": worst_friction,
             "unilateral_violation_ticks": unilateral_ticks,
+            "friction_violation_ticks": friction_ticks,
+            # The capture point's smallest distance inside the support polygon's edge (negative:
+            # it left the polygon, a push no controller that only moves the CoM absorbs).
+            "capture_margin_min": capture_margin if math.isfinite(capture_margin) else None,
             "max_displacement_m": {
                 task.name.removeprefix("support/"): float(travel)
                 for task, travel in zip(supports, support_travel, strict=True)

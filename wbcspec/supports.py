@@ -250,6 +250,17 @@ class SupportSplit:
             corners.append(sole_corners(sole, placement.rotation, placement.translation))
         return np.vstack(corners)
 
+    def capture_point(self, state) -> tuple[np.ndarray, float]:
+        """(ξ, its margin [m]): the instantaneous capture point ξ = x + ẋ / ω₀ on the ground
+        (ω₀ = √(g / z), z the CoM's height above the supports), and its signed distance to the
+        nearest edge of the supports' polygon (> 0 inside; `polygon_margin`)."""
+        footprint = self.footprint(state)
+        ground = float(footprint[:, 2].mean())
+        omega = math.sqrt(GRAVITY / max(float(state.com[2]) - ground, 1e-3))
+        point = state.com[:2] + state.com_velocity[:2] / omega
+        capture = np.array([point[0], point[1], ground])
+        return capture, polygon_margin(support_polygon(footprint), capture)
+
     def split(
         self,
         state,
@@ -767,12 +778,36 @@ def sole_corners(sole: Sole, rotation: np.ndarray, origin: np.ndarray) -> np.nda
     return origin + local @ rotation.T
 
 
+def _convex_hull(points: np.ndarray) -> np.ndarray:
+    """Vertices of the convex hull of 2D points, counter-clockwise (Andrew's monotone chain).
+
+    Points are rounded to a nanometre first, so that corners that are collinear up to rounding
+    (the heels of two level soles) are taken as collinear and none of the hull's corners is
+    lost to a sliver; collinear points are dropped.
+    """
+    unique = sorted(set(map(tuple, np.round(points, 9).tolist())))
+    if len(unique) < 3:
+        return np.array(unique, dtype=float).reshape(-1, 2)
+
+    def cross(o, a, b) -> float:
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    def chain(ordered) -> list:
+        hull: list = []
+        for point in ordered:
+            while len(hull) >= 2 and cross(hull[-2], hull[-1], point) <= 1e-15:
+                hull.pop()
+            hull.append(point)
+        return hull
+
+    lower, upper = chain(unique), chain(unique[::-1])
+    return np.array(lower[:-1] + upper[:-1])
+
+
 def support_polygon(corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(n, b): the support polygon, the convex hull of the corners' ground projections, as the
     half-planes n_e · x ≤ b_e of its edges (n_e outward unit normals)."""
-    from wbcspec.recording import convex_hull_2d
-
-    hull = convex_hull_2d(corners[:, :2])
+    hull = _convex_hull(corners[:, :2])
     if len(hull) < 3:
         raise ValueError("the supports' footprint has no area: no support polygon")
     edges = np.roll(hull, -1, axis=0) - hull

@@ -33,7 +33,10 @@ A `RunRecorder`'s entities sit under ``/<prefix>/`` (nothing for a single run):
   every `MARKER_EVERY` steps.
 * ``supports/<support>/normal_force`` [N], ``friction_ratio`` (‖f_t‖ / μ f_n, above 1 outside
   the cone) and ``pulling`` (1 while the normal force pulls on the floor): the contact wrench
-  the controller expects at each support (floating base), every step.
+  the controller expects at each support (floating base), every step; with ``bound_active`` (1
+  while one of the support's bounds shaped its wrench, `wbcspec.supports`),
+  ``centre_of_pressure_x``/``_y`` [m, world] and the wrench's other components ``force_x``,
+  ``force_y`` [N], ``moment_x``, ``moment_y``, ``moment_z`` [N m] (world axes, at the frame).
 * ``pushes``: external forces applied by the simulator (scheduled pushes) as arrows along their
   line of action, ending where it meets the robot's surface (outside the body), scaled by
   `PUSH_FORCE_SCALE` [m/N], every step while one acts.
@@ -99,7 +102,19 @@ CROSSHAIR_HALF = 0.1
 PATH_MOVES = 1e-3
 """A reference that moves more than this is drawn as a path [m]."""
 LEVEL_QUANTITIES = ("rank", "dropped", "min_singular_value", "log10_min_singular_value")
-SUPPORT_QUANTITIES = ("normal_force", "friction_ratio", "pulling")
+SUPPORT_QUANTITIES = (
+    "normal_force",
+    "friction_ratio",
+    "pulling",
+    "bound_active",
+    "centre_of_pressure_x",
+    "centre_of_pressure_y",
+    "force_x",
+    "force_y",
+    "moment_x",
+    "moment_y",
+    "moment_z",
+)
 
 _TARGET_COLOR = np.array([255, 40, 40, 255], dtype=np.uint8)
 _CURRENT_COLOR = np.array([[255, 230, 40, 255]], dtype=np.uint8)
@@ -457,12 +472,20 @@ class RunRecorder:
                     name.removeprefix("support/") for name in supports.names
                 )
                 shape = (self._capacity, len(self._support_names), 3)
-                self._support_values = np.full(shape, np.nan)
+                self._support_values = np.full(
+                    (self._capacity, len(self._support_names), len(SUPPORT_QUANTITIES)), np.nan
+                )
                 self._support_forces = np.full(shape, np.nan)
             row = self._support_values[i]
             row[:, 0] = supports.wrenches[:, 2]
             row[:, 1] = supports.friction_ratio
             row[:, 2] = supports.unilateral_violation
+            if supports.bound_active is not None:
+                row[:, 3] = supports.bound_active
+            if supports.centre_of_pressure is not None:
+                row[:, 4:6] = supports.centre_of_pressure[:, :2]
+            row[:, 6:8] = supports.wrenches[:, :2]
+            row[:, 8:11] = supports.wrenches[:, 3:6]
             self._support_forces[i] = supports.wrenches[:, :3]
         if self._step % CONTACT_EVERY == 0:
             if data.ncon or self._contacts.shown:

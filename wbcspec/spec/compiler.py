@@ -49,7 +49,15 @@ from wbcspec.spec.schema import (
 )
 from wbcspec.spec.yaml_source import YamlDocument
 from wbcspec.state import RobotState
-from wbcspec.supports import SoleError, find_sole, sole_corners, support_frame_id
+from wbcspec.supports import (
+    GRAVITY,
+    SoleError,
+    capture_bounds,
+    find_sole,
+    sole_corners,
+    support_frame_id,
+    support_polygon,
+)
 from wbcspec.tasks import (
     ComTask,
     DistanceTask,
@@ -1153,6 +1161,21 @@ def compile_behavior(path: Path | str, document: YamlDocument | None = None) -> 
     compiled.summary, shadow_warnings = _summarize(controller, compiled)
     compiled.warnings.extend(shadow_warnings)
     return compiled
+
+
+def capture_bounds_at_start(compiled: CompiledBehavior) -> tuple[list, float, float]:
+    """(the capture-point bound per 45° direction, ω₀ [1/s], CoM height [m]) of a standing file
+    at its initial state: its supports' footprints' polygon and its centre of mass
+    (`wbcspec.supports.capture_bounds`)."""
+    controller = compiled.build_controller()
+    state = RobotState(compiled.robot)
+    state.update(compiled.initial_q, compiled.initial_v, 0.0)
+    footprint = controller._support_split.footprint(state)
+    ground = float(footprint[:, 2].mean())
+    mass = sum(inertia.mass for inertia in compiled.robot.model.inertias)
+    bounds = capture_bounds(mass, state.com, support_polygon(footprint), ground)
+    height = float(state.com[2] - ground)
+    return bounds, math.sqrt(GRAVITY / height), height
 
 
 def _own_rank(jacobian: np.ndarray, whitening: np.ndarray, threshold: float) -> int:
