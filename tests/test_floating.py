@@ -452,8 +452,12 @@ def test_push_is_applied_recorded_and_survived(tmp_path):
         # p_y ≈ y_frame + m_x / f_z in a nearly level sole: the moment and the CoP agree.
         assert np.corrcoef(moment / force, lateral)[0, 1] > 0.9
         assert set(series(f"/supports/{foot}/bound_active").tolist()) <= {0.0, 1.0}
-    # The capture point left the polygon by about a centimetre during the push, and came back.
-    assert -0.03 < metrics["supports"]["capture_margin_min"] < 0.0
+    # The capture point stayed inside the polygon, never farther from its edge than where the
+    # robot stood still (the CoM's distance to the heels; the sideways push had room to spare).
+    state = RobotState(compiled.robot)
+    state.update(compiled.initial_q, compiled.initial_v, 0.0)
+    still = compiled.build_controller()._support_split.capture_point(state)[1]
+    assert 0.0 < metrics["supports"]["capture_margin_min"] <= still + 1e-6
 
 
 def test_a_force_off_the_centre_of_mass_comes_with_its_moment(humanoid_floating):
