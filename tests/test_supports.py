@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from wbcspec.bounds import BoundSettings
 from wbcspec.controller import ControllerSettings, Level, PrioritizedController, Stack
 from wbcspec.errors import SpecError
 from wbcspec.runner import run_behavior
@@ -154,12 +155,17 @@ def test_levels_that_do_not_give_way_keep_their_accelerations(humanoid_floating,
     checked = 0
     for _ in range(8):
         levels = helpers.hands_com_posture_levels(robot)
-        bounded = PrioritizedController(robot, levels, supports=feet(robot))
+        # The contact bounds alone: these pushed states also break torque limits, whose bounded
+        # solve (tests/test_bounds.py) would change the reference too.
+        paper = BoundSettings(enforce=False)
+        bounded = PrioritizedController(
+            robot, levels, supports=feet(robot), settings=ControllerSettings(bounds=paper)
+        )
         reference = PrioritizedController(
             robot,
             helpers.hands_com_posture_levels(robot),
             supports=feet(robot),
-            settings=ControllerSettings(contact_bounds=False),
+            settings=ControllerSettings(contact_bounds=False, bounds=paper),
         )
         state = RobotState(robot)
         state.update(*robot.keyframe("stand"), 0.0)

@@ -42,6 +42,7 @@ FIXED = {
     "controller": "dynamically_consistent",
     "initial": {"keyframe": "stand", "joints": {"left_elbow": -0.5}},
     "obstacles": OBSTACLES,
+    "limits": {"joint_margin": 0.005, "max_joint_speed": 8.0},
     "behaviors": [
         {
             "name": "hand",
@@ -49,6 +50,7 @@ FIXED = {
             "frame": "left_hand",
             "point": [0, 0, 0],
             "axes": "xyz",
+            "max_speed": 1.0,
             "priority": 0,
             "weight": 1.0,
             "gains": {"frequency": 2.0, "damping_ratio": 1.0},
@@ -73,13 +75,15 @@ FIXED = {
             "type": "pose",
             "frame": "right_hand",
             "point": [0, 0, 0],
+            "max_speed": 1.0,
+            "max_angular_speed": 3.0,
             "priority": 2,
             "target": {
                 "waypoints": [{"time": 0.2, "value": [0, 0, 0.01, 0, 0, 0]}],
                 "relative": True,
             },
         },
-        {"name": "head", "type": "orientation", "frame": "head", "priority": 2},
+        {"name": "head", "type": "orientation", "frame": "head", "priority": 2, "max_speed": 3.0},
         {
             "name": "head_value",
             "type": "orientation",
@@ -87,11 +91,19 @@ FIXED = {
             "priority": 3,
             "target": {"value": [1, 0, 0, 0]},
         },
-        {"name": "com", "type": "com", "axes": "xy", "priority": 2, "target": {"offset": [0, 0]}},
+        {
+            "name": "com",
+            "type": "com",
+            "axes": "xy",
+            "max_speed": 0.3,
+            "priority": 2,
+            "target": {"offset": [0, 0]},
+        },
         {
             "name": "elbow",
             "type": "posture",
             "joints": ["left_elbow"],
+            "max_speed": 3.0,
             "priority": 3,
             "target": {"value": {"left_elbow": -0.5}},
         },
@@ -142,6 +154,7 @@ FIXED = {
             "axis": [1, 0, 0],
             "at": "left_hand",
             "at_point": [0, 0, 0],
+            "max_speed": 3.0,
             "priority": 3,
         },
         {
@@ -151,6 +164,7 @@ FIXED = {
             "point": [0, 0, 0],
             "to": "right_hand",
             "to_point": [0, 0, 0],
+            "max_speed": 1.0,
             "priority": 3,
             "target": {"value": [0.4]},
         },
@@ -167,7 +181,7 @@ FLOATING = {
         "base_position": [0, 0, 0.946],
         "base_orientation": [1, 0, 0, 0],
     },
-    "contacts": ["left_foot", "right_foot"],
+    "contacts": [{"frame": "left_foot", "type": "flat", "friction": 1.0}, "right_foot"],
     "pushes": [
         {
             "body": "torso_link",
