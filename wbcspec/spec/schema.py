@@ -738,6 +738,18 @@ def _vector_target_problems(
 # --------------------------------------------------------------------------------------------
 
 
+def _max_speed(unit: str, default: float, applies_to: str = "") -> Any:
+    """The `max_speed` field of a behavior whose command is bounded (`wbcspec.tasks`)."""
+    where = f", for {applies_to}" if applies_to else ""
+    return Field(
+        default=None,
+        le=1e3,
+        description=f"Largest speed the behavior's command asks for [{unit}]; a target far away "
+        f"is approached at this speed and an unreachable one held at the reachable boundary "
+        f"(default {default:g}{where}).",
+    )
+
+
 class BehaviorBase(_Model):
     """Fields common to every behavior."""
 
@@ -805,13 +817,7 @@ class PositionBehavior(BehaviorBase):
     """Move a point of a robot frame to a target position in world."""
 
     type: Literal["position"] = Field(description="Kind of behavior.")
-    max_speed: Positive | None = Field(
-        default=None,
-        le=1e3,
-        description="Largest speed the behavior's command asks for [m/s]; a target far away "
-        "is approached at this speed and an unreachable one held at the reachable boundary "
-        "(default 1.0).",
-    )
+    max_speed: Positive | None = _max_speed("m/s", 1.0)
     frame: Name = Field(description="Name of a robot site or body.")
     point: BodyOffset = Field(
         default=[0.0, 0.0, 0.0], description="The controlled point, as an offset in the frame [m]."
@@ -840,13 +846,7 @@ class OrientationBehavior(BehaviorBase):
     """Turn a robot frame to a target orientation in world."""
 
     type: Literal["orientation"] = Field(description="Kind of behavior.")
-    max_speed: Positive | None = Field(
-        default=None,
-        le=1e3,
-        description="Largest speed the behavior's command asks for [rad/s]; a target far away "
-        "is approached at this speed and an unreachable one held at the reachable boundary "
-        "(default 3.0).",
-    )
+    max_speed: Positive | None = _max_speed("rad/s", 3.0)
     frame: Name = Field(description="Name of a robot site or body.")
     target: VectorTarget = Field(
         default="hold",
@@ -864,13 +864,7 @@ class PoseBehavior(BehaviorBase):
     """Move a point of a robot frame to a target position and orientation in world."""
 
     type: Literal["pose"] = Field(description="Kind of behavior.")
-    max_speed: Positive | None = Field(
-        default=None,
-        le=1e3,
-        description="Largest speed the behavior's command asks for [m/s]; a target far away "
-        "is approached at this speed and an unreachable one held at the reachable boundary "
-        "(default 1.0, for the position).",
-    )
+    max_speed: Positive | None = _max_speed("m/s", 1.0, "the position")
     max_angular_speed: Positive | None = Field(
         default=None,
         le=1e3,
@@ -896,13 +890,7 @@ class ComBehavior(BehaviorBase):
     """Move the robot's center of mass to a target position in world."""
 
     type: Literal["com"] = Field(description="Kind of behavior.")
-    max_speed: Positive | None = Field(
-        default=None,
-        le=1e3,
-        description="Largest speed the behavior's command asks for [m/s]; a target far away "
-        "is approached at this speed and an unreachable one held at the reachable boundary "
-        "(default 0.3).",
-    )
+    max_speed: Positive | None = _max_speed("m/s", 0.3)
     axes: Axes = Field(default="xyz", description="World axes that are controlled.")
     target: VectorTarget = Field(
         default="hold", description="Target position [m] of the controlled axes."
@@ -954,13 +942,7 @@ class PostureBehavior(BehaviorBase):
     """Move joints to a target configuration."""
 
     type: Literal["posture"] = Field(description="Kind of behavior.")
-    max_speed: Positive | None = Field(
-        default=None,
-        le=1e3,
-        description="Largest speed the behavior's command asks for [rad/s]; a target far away "
-        "is approached at this speed and an unreachable one held at the reachable boundary "
-        "(default 3.0, for the fastest joint).",
-    )
+    max_speed: Positive | None = _max_speed("rad/s", 3.0, "the fastest joint")
     joints: JointSelection = Field(
         default="all", description="Controlled joints: 'all' or a list of MuJoCo joint names."
     )
@@ -1050,13 +1032,7 @@ class LookAtBehavior(BehaviorBase):
     """Point an axis of a robot frame at a world point or at a point on another frame."""
 
     type: Literal["look_at"] = Field(description="Kind of behavior.")
-    max_speed: Positive | None = Field(
-        default=None,
-        le=1e3,
-        description="Largest speed the behavior's command asks for [1/s, about rad/s]; a target far away "
-        "is approached at this speed and an unreachable one held at the reachable boundary "
-        "(default 3.0).",
-    )
+    max_speed: Positive | None = _max_speed("1/s, about rad/s", 3.0)
     frame: Name = Field(description="Name of the robot site or body whose axis points.")
     axis: Vec3 = Field(
         default=[1.0, 0.0, 0.0],
@@ -1089,13 +1065,7 @@ class DistanceBehavior(BehaviorBase):
     """Keep the distance between points on two robot frames at a target [m]."""
 
     type: Literal["distance"] = Field(description="Kind of behavior.")
-    max_speed: Positive | None = Field(
-        default=None,
-        le=1e3,
-        description="Largest speed the behavior's command asks for [m/s]; a target far away "
-        "is approached at this speed and an unreachable one held at the reachable boundary "
-        "(default 1.0).",
-    )
+    max_speed: Positive | None = _max_speed("m/s", 1.0)
     frame: Name = Field(description="Name of the first robot site or body.")
     point: BodyOffset = Field(
         default=[0.0, 0.0, 0.0], description="The point on the first frame, as an offset [m]."
