@@ -73,7 +73,8 @@ class BoundSettings:
             paper's own equations; behavior files cannot turn the bounds off).
         joint_margin: distance inside each joint's range the bound holds [rad or m], so that
             the simulator's own limit constraint never has to act.
-        max_joint_speed: speed limit of a joint whose model gives none [rad/s or m/s].
+        max_joint_speed: speed limit of every joint [rad/s or m/s]; a model's own lower
+            velocity limit (a URDF's) is kept.
         braking_fraction: share of a joint's torque left after its bias torque that the bound
             may demand to brake it (the rest stays for the behaviors and for coupling).
         max_braking: largest braking deceleration assumed for any joint [rad/s²], for joints
@@ -136,7 +137,14 @@ class JointBounds:
         middle = 0.5 * (lower + upper)
         self.lower = np.minimum(lower + margin, middle)
         self.upper = np.maximum(upper - margin, middle)
-        self.max_speed = np.full(len(joints), settings.max_joint_speed)
+        # The model's own velocity limit where it gives one (a URDF's), else the setting's.
+        model_limits = np.asarray(robot.model.velocityLimit, dtype=float)[self.v_indices]
+        given = np.isfinite(model_limits) & (model_limits > 0.0) & (model_limits < 1e6)
+        self.max_speed = np.where(
+            given,
+            np.minimum(model_limits, settings.max_joint_speed),
+            settings.max_joint_speed,
+        )
         self.torque_limits = robot.torque_limits[self.v_indices]
 
     def __len__(self) -> int:

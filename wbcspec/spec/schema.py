@@ -1146,7 +1146,11 @@ class Limits(_Model):
         "the range itself.",
     )
     max_joint_speed: FiniteFloat = Field(
-        default=8.0, gt=0.0, le=100.0, description="Speed limit of every joint [rad/s or m/s]."
+        default=8.0,
+        gt=0.0,
+        le=30.0,
+        description="Speed limit of every joint [rad/s or m/s] (a model's own lower velocity "
+        "limit is kept); at most the 30 rad/s beyond which a run counts as diverged.",
     )
 
 
