@@ -493,7 +493,10 @@ def test_the_same_push_tips_over_the_narrow_stance_without_contact_bounds(tmp_pa
     path.write_text(text.replace(stance, "").replace("../../schema", str(ROOT / "schema")))
     compiled = compile_behavior(path)
     (push,) = compiled.pushes
-    unbounded = compiled.build_controller(settings=ControllerSettings(contact_bounds=False))
+    # Without any bound (the torque and joint bounds off too): the paper's torque as it is.
+    unbounded = compiled.build_controller(
+        settings=ControllerSettings(contact_bounds=False, bounds=BoundSettings(enforce=False))
+    )
     metrics = run_behavior(compiled, unbounded).metrics
     assert metrics["fell"] or metrics["diverged"]
     assert (metrics["fell_at_s"] or metrics["diverged_time_s"]) > push.start
