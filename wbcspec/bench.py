@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import time
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -15,7 +16,8 @@ from wbcspec.qp_controllers import QP_CONTROLLERS
 from wbcspec.robot import BaseType, load_robot
 from wbcspec.spec.compiler import DEFAULT_CONTACTS
 from wbcspec.state import RobotState
-from wbcspec.tasks import ComTask, PointTask, PoseTask, PostureTask
+from wbcspec.supports import support_frame_id
+from wbcspec.tasks import ComTask, PointTask, PoseTask, PostureTask, Task
 from wbcspec.trajectories import Constant, Hold
 
 
@@ -57,7 +59,7 @@ def benchmark_tick(
     q_joint = [joint.q_index for joint in joints]
     q[q_joint] += rng.uniform(-0.1, 0.1, len(joints))
     v = rng.uniform(-0.5, 0.5, robot.nv)
-    gains = {"stiffness": 100.0, "damping": 20.0}
+    gains: dict[str, Any] = {"stiffness": 100.0, "damping": 20.0}
     hands = [
         PointTask(side, robot.frame_id(side), target=Hold(), **gains)
         for side in ("left_hand", "right_hand")
@@ -80,7 +82,7 @@ def benchmark_tick(
             ],
         ),
     ]
-    supports = []
+    supports: list[Task] = []
     if robot.floating:
         supports = [
             PoseTask(f"support/{foot}", robot.frame_id(foot), target=Hold(), **gains)
@@ -92,7 +94,7 @@ def benchmark_tick(
         controller = PrioritizedController(robot, levels, controller_name, supports=supports)
     state = RobotState(robot)
     frames = [robot.frame_id(name) for name in ("left_hand", "right_hand")]
-    frames += [task.translation.frame_id for task in supports]
+    frames += [support_frame_id(task) for task in supports]
 
     def tick() -> None:
         state.update(q, v, 0.01)

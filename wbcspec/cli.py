@@ -16,7 +16,7 @@ import subprocess
 import sys
 import warnings
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, overload
 
 import typer
 from rich import box
@@ -454,6 +454,10 @@ def _identity(path: Path) -> tuple:
     return ("file", status.st_dev, status.st_ino)
 
 
+@overload
+def _pending(path: Path, overwrite: bool, numbered: bool = False) -> PendingOutput: ...
+@overload
+def _pending(path: None, overwrite: bool, numbered: bool = False) -> None: ...
 def _pending(path: Path | None, overwrite: bool, numbered: bool = False) -> PendingOutput | None:
     if path is None:
         return None
@@ -577,8 +581,10 @@ def _simulate(compiled, controller: str, duration, recording, prefix: str, quiet
             prefix, compiled.robot, tasks, levels, pushes=pushes, controller=controller
         )
 
-        def observer(now: float, simulator, output) -> None:
+        def log_step(now: float, simulator, output) -> None:
             recorder.log_step(now, simulator.data, output)
+
+        observer = log_step
 
     progress = None if quiet else _Progress(controller)
     result = run_behavior(
@@ -754,7 +760,7 @@ def _report_run(metrics: dict) -> int:
         else:
             _say_error("interrupted: the recording holds what was simulated")
             code = 128 + signal.SIGINT
-    elif _termination.requested:
+    elif _termination.received is not None:
         # The signal came after the last tick: the outputs are complete, the exit code says it.
         code = 128 + _termination.received
     return code

@@ -88,6 +88,7 @@ import bisect
 import functools
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, cast
 
 import eigenpy
 import numpy as np
@@ -96,6 +97,9 @@ from wbcspec.bounds import BoundedHierarchy, BoundedLevel, BoundSettings, JointB
 from wbcspec.controller_names import PAPER_CONTROLLERS, ControllerName
 from wbcspec.robot import Robot
 from wbcspec.state import RobotState
+
+if TYPE_CHECKING:
+    from wbcspec.qp_controllers import QPController  # which imports this module
 from wbcspec.supports import (
     MIN_NORMAL_FORCE,
     Sole,
@@ -297,7 +301,7 @@ class PrioritizedController:
             raise ValueError(f"unknown controller '{controller}' (valid: {valid})")
         self.robot = robot
         self.levels = levels
-        self.controller = controller
+        self.controller: ControllerName = controller
         self.supports = supports or []
         self.settings = settings or ControllerSettings()
         if robot.floating and not self.supports:
@@ -467,7 +471,7 @@ class PrioritizedController:
                 evaluations,
             )
         diagnostics = [
-            LevelDiagnostics(*outcome, level_torques[:, index])
+            LevelDiagnostics(*outcome, torque=level_torques[:, index])
             for index, outcome in enumerate(outcomes)
         ]
         # The bounded solve meets the torque limits to its tolerance: clipping that rounding off
@@ -626,7 +630,8 @@ class PrioritizedController:
                 [math.sqrt(task.weight) for task, *_ in parts],
                 segments,
             )
-            scale = self._row_scale(whitened, stacked)
+            # A per-row scale: the level was stacked with its behaviors' segments.
+            scale = cast(np.ndarray, self._row_scale(whitened, stacked))
             rows = scale[:, None] * whitened
             if consistent or index == 0:
                 target = scale * (stacked.command + whitened @ tick.bias_whitened - stacked.drift)
@@ -674,7 +679,7 @@ class PrioritizedController:
             if stacked is None and blending is None:
                 outcomes[index] = (level.priority, 0, 0, 0, 0.0)
                 continue
-            if blending is not None or stacked.activation is not None:
+            if blending is not None or stacked is None or stacked.activation is not None:
                 break
             rows += len(stacked.command)
             if rows > n:
@@ -692,7 +697,10 @@ class PrioritizedController:
         for stacked in stacks:
             stop = start + len(stacked.command)
             scale = self._row_scale(whitened_jacobian[start:stop], stacked)
-            row_scales += [scale] * (stop - start) if stacked.segments is None else scale.tolist()
+            if isinstance(scale, np.ndarray):  # per row: the level's behaviors have segments
+                row_scales += scale.tolist()
+            else:
+                row_scales += [scale] * (stop - start)
             starts.append(start)
             start = stop
         scale = np.array(row_scales)
@@ -754,7 +762,7 @@ class PrioritizedController:
         free: np.ndarray | None,
         free_rank: int | None,
         whitened_force: np.ndarray,
-        choices: dict[str, bool],
+        choices: dict[str | tuple[str, int], bool],
         evaluations: dict[str, TaskEvaluation],
         level_forces: np.ndarray,
         outcomes: list,
@@ -826,7 +834,7 @@ class PrioritizedController:
             scaled_jacobian = (
                 scale * whitened_jacobian
                 if stacked.segments is None
-                else scale[:, None] * whitened_jacobian
+                else cast(np.ndarray, scale)[:, None] * whitened_jacobian
             )
             projected = scaled_jacobian if free is None else scaled_jacobian @ free
             compensated = consistent or index == 0
@@ -911,12 +919,13 @@ class PrioritizedController:
         if stacked.segments is None:
             mean = float(np.vdot(whitened_jacobian, whitened_jacobian)) / rows
             # Weights only trade behaviors off inside a level: a lone behavior is at unit scale.
-            active = stacked.sqrt_weight > 0.0 and mean > 1e-24
+            active = cast(float, stacked.sqrt_weight) > 0.0 and mean > 1e-24
             return 1.0 / math.sqrt(mean) if active else 0.0
         # Relative weights, so that a common factor changes neither ranks nor torques.
-        largest = max(stacked.sqrt_weight)
+        sqrt_weights = cast(list[float], stacked.sqrt_weight)  # one per segment
+        largest = max(sqrt_weights)
         scale = np.zeros(rows)
-        for sqrt_weight, (start, stop) in zip(stacked.sqrt_weight, stacked.segments, strict=True):
+        for sqrt_weight, (start, stop) in zip(sqrt_weights, stacked.segments, strict=True):
             block = whitened_jacobian[start:stop]
             mean = float(np.vdot(block, block)) / (stop - start)
             if sqrt_weight > 0.0 and mean > 1e-24:
@@ -1020,8 +1029,8 @@ class PrioritizedController:
         level: Level,
         state: RobotState,
         evaluations: dict[str, TaskEvaluation],
-        choices: dict[str, bool],
-    ) -> tuple[_StackedLevel | None, tuple[str, float] | None]:
+        choices: dict[str | tuple[str, int], bool],
+    ) -> tuple[_StackedLevel | None, tuple[str | tuple[str, int], float] | None]:
         """Evaluate the level's active behaviors and stack their acting rows.
 
         Rows whose activation is zero (a barrier's rows outside their zone) are left out before
@@ -1132,7 +1141,7 @@ class PrioritizedController:
     def _eq28_force(
         self,
         stacked: _StackedLevel,
-        scale: np.ndarray,
+        scale: np.ndarray | float,
         scaled_jacobian: np.ndarray,
         projected: np.ndarray,
         whitened_jacobian: np.ndarray,
@@ -1156,7 +1165,7 @@ class Stack:
     """A compiled behavior stack: the robot, its state and the controller driving it."""
 
     robot: Robot
-    controller: PrioritizedController
+    controller: PrioritizedController | QPController
     state: RobotState = field(init=False)
 
     def __post_init__(self) -> None:

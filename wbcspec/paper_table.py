@@ -201,7 +201,7 @@ def readme_block(text: str) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m wbcspec.paper_table", description=__doc__.split("\n\n")[0]
+        prog="python -m wbcspec.paper_table", description=(__doc__ or "").split("\n\n")[0]
     )
     parser.add_argument("folder", type=Path, help="folder of the JSON files (docs/figures)")
     parser.add_argument("--readme", type=Path, help="rewrite the table in this README")

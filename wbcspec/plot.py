@@ -153,6 +153,7 @@ def plot_runs(title: str, runs: list[RunErrors], path: Path, phases: list[dict] 
                     # shortest.
                     else idle_everywhere[: len(idle)] & idle[: len(idle_everywhere)]
                 )
+            assert idle_everywhere is not None, "every axis draws one run at least"
             spans = _intervals(first.times[: len(idle_everywhere)], idle_everywhere)
             for start, stop in spans:
                 axis.axvspan(start, stop, color=INACTIVE_COLOR, alpha=0.25, linewidth=0)

@@ -334,6 +334,7 @@ class _QPController:
         """Γ = A v̇ + h − J_sᵀ f: the actuators' share of the equations of motion."""
         force = state.mass_matrix @ acceleration + state.bias
         if wrench is not None:
+            assert problem.support_jacobian is not None  # a wrench: the robot has supports
             force -= problem.support_jacobian.T @ wrench
         return force
 
@@ -379,9 +380,12 @@ class _QPController:
         acceleration_rows = self._identity_or(basis, state.nv)  # v̇ per unit y
         wrench_rows = None
         if wrench is not None:
+            # A wrench: the robot has supports, and the problem their maps.
+            assert problem.force_map is not None and problem.internal is not None
+            assert problem.support_jacobian is not None
             wrench_rows = np.hstack([problem.force_map @ acceleration_rows, problem.internal])
         torque_rows = state.mass_matrix @ acceleration_rows
-        if wrench_rows is not None:
+        if wrench_rows is not None and problem.support_jacobian is not None:
             torque_rows = np.hstack([torque_rows, np.zeros((state.nv, nf))])
             torque_rows -= problem.support_jacobian.T @ wrench_rows
         actuated = self._actuated
@@ -391,6 +395,7 @@ class _QPController:
         uppers = [limits - torque_now[actuated]]
         senses = [np.full(len(actuated), _INEQUALITY, dtype=np.int32)]
         if problem.contact_rows is not None:
+            assert problem.contact_lower is not None and problem.contact_upper is not None
             rows.append(problem.contact_rows @ wrench_rows)
             now = problem.contact_rows @ wrench
             lowers.append(problem.contact_lower - now)
@@ -398,6 +403,7 @@ class _QPController:
             senses.append(np.full(len(now), _INEQUALITY, dtype=np.int32))
         if problem.acceleration_bounded is not None:
             bounded = problem.acceleration_bounded
+            assert problem.acceleration_lower is not None and problem.acceleration_upper is not None
             block = acceleration_rows[bounded]
             if nf:
                 block = np.hstack([block, np.zeros((len(bounded), nf))])
@@ -472,6 +478,9 @@ class _QPController:
         limits = self._limits[actuated]
         checks = [(torque[actuated], torque_now[actuated], -limits, limits)]
         if wrench is not None:
+            # A wrench: the robot has supports, and their wrench bounds.
+            assert problem.contact_rows is not None
+            assert problem.contact_lower is not None and problem.contact_upper is not None
             checks.append(
                 (
                     problem.contact_rows @ wrench,
@@ -482,6 +491,7 @@ class _QPController:
             )
         if problem.acceleration_bounded is not None:
             bounded = problem.acceleration_bounded
+            assert problem.acceleration_lower is not None and problem.acceleration_upper is not None
             checks.append(
                 (
                     acceleration[bounded],
@@ -569,6 +579,9 @@ class _QPController:
     def _support_diagnostics(self, state: RobotState, problem: _Problem) -> list[LevelDiagnostics]:
         if not self.supports:
             return []
+        # Supports: the problem has their Jacobian, its null space and the internal wrenches.
+        assert problem.support_jacobian is not None and problem.internal is not None
+        assert problem.free is not None
         dim = len(problem.support_jacobian)
         rank = state.nv - problem.free.shape[1]
         torque = self._generalized_force(
@@ -579,6 +592,10 @@ class _QPController:
         )
         torque[self._base] = 0.0
         return [LevelDiagnostics(-1, dim, rank, dim - rank, 1.0, torque)]
+
+    def compute(self, state: RobotState) -> ControlOutput:
+        """The torques of one tick: each controller solves its own programme."""
+        raise NotImplementedError
 
 
 class WeightedQPController(_QPController):

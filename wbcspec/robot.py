@@ -81,10 +81,11 @@ class ObstacleGeometry:
 
     name: str
     shape: str
-    position: tuple[float, float, float]
+    # Tuples of any length to a checker: the file's schema checks the lengths (3, 4, 4).
+    position: tuple[float, ...]
     size: tuple[float, ...]
-    orientation: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
-    rgba: tuple[float, float, float, float] = (0.9, 0.3, 0.2, 0.5)
+    orientation: tuple[float, ...] = (1.0, 0.0, 0.0, 0.0)
+    rgba: tuple[float, ...] = (0.9, 0.3, 0.2, 0.5)
 
 
 @dataclass

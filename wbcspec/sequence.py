@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -44,6 +44,9 @@ from wbcspec.errors import Diagnostic, SpecError, in_file_order, unknown_name_me
 from wbcspec.spec.phases import END, resolve, transitions
 from wbcspec.state import RobotState
 from wbcspec.tasks import Task, TaskEvaluation
+
+if TYPE_CHECKING:
+    from wbcspec.qp_controllers import QPController  # which imports this module
 from wbcspec.trajectories import MinimumJerk, Schedule, smoothstep
 
 SEQUENCE_FAILED_EXIT_CODE = 3
@@ -100,6 +103,8 @@ class BehaviorSlot(Task):
         versions: version name -> its task (all of one type, frame and dimension).
     """
 
+    schedule: PhaseSchedule  # in place of a `Schedule`: the run sets it phase by phase
+
     def __init__(self, name: str, versions: dict[str, Task]) -> None:
         first = next(iter(versions.values()))
         super().__init__(
@@ -109,7 +114,7 @@ class BehaviorSlot(Task):
             first.damping,
             first.weight,
             None,
-            PhaseSchedule(False),
+            cast(Schedule, PhaseSchedule(False)),  # it answers what the controller asks of one
         )
         self.type_name = first.type_name
         self.unit = first.unit
@@ -154,7 +159,7 @@ class BehaviorSlot(Task):
     def evaluate(self, state: RobotState) -> TaskEvaluation:
         new = self.version.evaluate(state)
         progress = self._progress(state.time)
-        if progress >= 1.0:
+        if progress >= 1.0 or self.previous is None:
             self.previous = None
             self.weight = self.version.weight
             return new
@@ -294,7 +299,7 @@ class SequenceRun:
         controller: the run's controller, built from it (holding every version's task).
     """
 
-    def __init__(self, compiled, controller: PrioritizedController) -> None:
+    def __init__(self, compiled, controller: PrioritizedController | QPController) -> None:
         spec = compiled.spec
         self.phases = spec.phases
         resolved = resolve(spec)
@@ -305,7 +310,8 @@ class SequenceRun:
             for stack in resolved.stacks
         ]
         self.graph = transitions(spec)
-        self.slots: dict[str, BehaviorSlot] = {task.name: task for task in controller.tasks}
+        # The tasks of a sequence's controller are its behaviors' slots.
+        self.slots = {task.name: cast(BehaviorSlot, task) for task in controller.tasks}
         self.units = {}
         for stack in self.stacks:
             for name, (slot, _) in stack.items():
@@ -505,7 +511,7 @@ def check_sequence(compiled, controller: PrioritizedController) -> None:
                     message = "no push is scheduled under 'pushes': this condition can never hold"
                     errors.append(_error(document, loc, message))
     slots = slot_names(resolved)
-    by_name = {task.name: task for task in controller.tasks}
+    by_name = {task.name: cast(BehaviorSlot, task) for task in controller.tasks}  # the slots
     locations = {slots[name]: loc for name, loc in reversed(locations.items())}
     for p, (phase, stack) in enumerate(zip(spec.phases, resolved.stacks, strict=True)):
         names = []

@@ -26,16 +26,25 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import eigenpy
 import mujoco
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from wbcspec.robot import Robot
 from wbcspec.state import RobotState
 from wbcspec.trajectories import Schedule, Trajectory, smoothstep_array
+
+if TYPE_CHECKING:
+    from wbcspec.supports import Sole
+
+# Joint indices into q or v: a list or an integer array.
+Indices = Sequence[int] | np.ndarray
 
 AXES = "xyz"
 # Barrier potentials enter the hierarchy over this outer fraction of their zone. Inside the ramp a
@@ -88,6 +97,8 @@ class Task(ABC):
     # The speed a command asks for at most, in the task's unit per second (see the module's
     # notes); None: the type's command is not bounded (barriers, effort).
     default_max_speed: float | None = None
+    # A support's contact, set on the tasks of the supports where they are built (the compiler).
+    sole: Sole
 
     def __init__(
         self,
@@ -162,7 +173,7 @@ class Task(ABC):
         xdd_ref: np.ndarray | None,
     ) -> np.ndarray:
         """F* = ẍ_ref + K_p e + K_d (ẋ_ref − ẋ), its desired velocity bounded by V_max."""
-        if xd_ref is None:
+        if xd_ref is None or xdd_ref is None:  # a trajectory's sample gives both or neither
             plain = self.stiffness * error - self.damping * velocity
         else:
             plain = xdd_ref + self.stiffness * error + self.damping * (xd_ref - velocity)
@@ -350,6 +361,7 @@ class OrientationTask(Task):
     def reference_rotation(self, reference: np.ndarray) -> np.ndarray:
         if self.absolute is not None:
             return self.absolute
+        assert self.start_rotation is not None, "start_value binds the start rotation"
         if not reference.any():
             # A held orientation (the common case) needs no exponential.
             return self.start_rotation
@@ -361,7 +373,7 @@ class OrientationTask(Task):
     def compute_drift(self, state: RobotState) -> np.ndarray:
         return state.frame_drift(self.frame_id)[3:]
 
-    def compute_error(self, state: RobotState, reference: np.ndarray | None) -> np.ndarray:
+    def compute_error(self, state: RobotState, reference: np.ndarray) -> np.ndarray:
         rotation = state.frame_placement(self.frame_id).rotation
         return pin.log3(self.reference_rotation(reference) @ rotation.T)
 
@@ -425,7 +437,7 @@ class PoseTask(Task):
             (self.translation.compute_drift(state), self.rotation.compute_drift(state))
         )
 
-    def compute_error(self, state: RobotState, reference: np.ndarray | None) -> np.ndarray:
+    def compute_error(self, state: RobotState, reference: np.ndarray) -> np.ndarray:
         if self.translation.point is None:
             # One read of the frame's placement for both parts (supports take this path).
             placement = state.frame_placement(self.translation.frame_id)
@@ -462,7 +474,7 @@ class ComTask(Task):
     def compute_drift(self, state: RobotState) -> np.ndarray:
         return state.com_drift[self.rows]
 
-    def compute_error(self, state: RobotState, reference: np.ndarray | None) -> np.ndarray:
+    def compute_error(self, state: RobotState, reference: np.ndarray) -> np.ndarray:
         return reference - state.com[self.rows]
 
 
@@ -478,7 +490,7 @@ class PostureTask(Task):
     unit = "rad"
     default_max_speed = 3.0
 
-    def __init__(self, name: str, q_indices: np.ndarray, v_indices: np.ndarray, nv: int, **kwargs):
+    def __init__(self, name: str, q_indices: Indices, v_indices: Indices, nv: int, **kwargs):
         super().__init__(name, len(q_indices), **kwargs)
         self.q_indices = np.asarray(q_indices, dtype=int)
         self.v_indices = np.asarray(v_indices, dtype=int)
@@ -526,10 +538,10 @@ class JointLimitTask(Task):
     def __init__(
         self,
         name: str,
-        q_indices: np.ndarray,
-        v_indices: np.ndarray,
-        lower: np.ndarray,
-        upper: np.ndarray,
+        q_indices: Indices,
+        v_indices: Indices,
+        lower: ArrayLike,
+        upper: ArrayLike,
         margin: float,
         nv: int,
         **kwargs,
@@ -795,6 +807,7 @@ class ObstacleTask(Task):
         search = self.threshold * (1.0 + ACTIVATION_ZONE)
         for row, (geoms, obstacle_geom, _) in enumerate(self.pairs):
             best, nearest = np.inf, -1
+            robot_point = obstacle_point = self._fromto[:3]  # set with `best` below
             for geom in geoms:
                 distance = mujoco.mj_geomDistance(
                     m, data, geom, obstacle_geom, search, self._fromto
@@ -858,10 +871,10 @@ class ObstacleTask(Task):
         self._measure(state)
         drift = np.zeros(self.dim)
         for row in range(self.dim):
-            normal = self._normals[row]
-            if not normal.any():
+            normal, patch = self._normals[row], self._patches[row]
+            if patch is None or not normal.any():  # no patch: the pair is out of range
                 continue
-            tangent, robot_patch, obstacle_patch, _ = self._patches[row]
+            tangent, robot_patch, obstacle_patch, _ = patch
             frame_id, lever = self._point_kinematics(state, row)
             twist = state.frame_velocity(frame_id)
             omega = twist[3:]
@@ -977,13 +990,16 @@ class LookAtTask(Task):
         self.origin = _FramePoint(frame_id)
         self.axis = np.asarray(axis, float) / np.linalg.norm(axis)
         self.basis = _perpendicular_basis(self.axis)
-        self.world_point = None if target_frame is not None else np.asarray(point, float)
+        self.world_point: np.ndarray | None = (
+            None if target_frame is not None else np.asarray(point, float)
+        )
         self.goal = None if target_frame is None else _FramePoint(target_frame, point)
 
     def _goal(self, state: RobotState) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
         """Target point p [m], its Jacobian (None when fixed), its velocity [m/s]."""
-        if self.goal is None:
+        if self.world_point is not None:
             return self.world_point, None, np.zeros(3)
+        assert self.goal is not None, "a world point or a goal frame"
         return self.goal.position(state), self.goal.jacobian(state), self.goal.velocity(state)
 
     def _direction(self, state: RobotState):
@@ -1095,7 +1111,7 @@ class DistanceTask(Task):
         acceleration = self.second.drift(state) - self.first.drift(state)
         return np.array([float(direction @ acceleration) + float(sliding @ sliding) / distance])
 
-    def compute_error(self, state: RobotState, reference: np.ndarray | None) -> np.ndarray:
+    def compute_error(self, state: RobotState, reference: np.ndarray) -> np.ndarray:
         return reference - self.distance(state)
 
 

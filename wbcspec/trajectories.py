@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 Sample = tuple[np.ndarray, np.ndarray, np.ndarray]
 
@@ -70,7 +70,7 @@ class Constant(Trajectory):
 
     constant = True
 
-    def __init__(self, value: Sequence[float], relative: bool = False) -> None:
+    def __init__(self, value: ArrayLike, relative: bool = False) -> None:
         super().__init__()
         self.value = np.array(value, dtype=float)
         self.relative = relative
@@ -99,10 +99,10 @@ class Sine(Trajectory):
 
     def __init__(
         self,
-        amplitude: Sequence[float],
-        frequency: Sequence[float],
-        phase: Sequence[float],
-        offset: Sequence[float],
+        amplitude: ArrayLike,
+        frequency: ArrayLike,
+        phase: ArrayLike,
+        offset: ArrayLike,
     ) -> None:
         super().__init__()
         self.amplitude = np.array(amplitude, dtype=float)
@@ -134,9 +134,7 @@ class MinimumJerk(Trajectory):
         relative: values are offsets from the start value.
     """
 
-    def __init__(
-        self, times: Sequence[float], values: Sequence[Sequence[float]], relative: bool = False
-    ) -> None:
+    def __init__(self, times: ArrayLike, values: ArrayLike, relative: bool = False) -> None:
         super().__init__()
         self.times = np.array(times, dtype=float)
         self.values = np.array(values, dtype=float)
@@ -153,7 +151,7 @@ class MinimumJerk(Trajectory):
         times = self.times
         if times[0] > 0.0:
             times = np.concatenate(([0.0], times))
-            values = np.vstack((self.origin, values))
+            values = np.vstack((self._origin(), values))
         self._knots = (times, values)
 
     def sample(self, tau: float) -> Sample:

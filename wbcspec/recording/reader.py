@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -62,7 +63,7 @@ def read_errors(path: Path) -> tuple[dict[str, str], list[RunErrors]]:
         chunks = list(RrdReader(path).stream().to_chunks())
     except Exception as error:  # rerun reports a foreign or truncated file in its own types
         raise WbcError(f"{path}: not a readable Rerun recording ({error})") from None
-    static: dict[str, object] = {}
+    static: dict[str, Any] = {}  # entity path to its pyarrow RecordBatch
     temporal: dict[str, list] = defaultdict(list)
     properties: dict[str, str] = {}
     for chunk in chunks:

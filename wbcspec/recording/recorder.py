@@ -324,7 +324,10 @@ class RunRecorder:
             if body not in moving:
                 log(
                     self._body_paths[body],
-                    rr.Transform3D(translation=data.xpos[body], quaternion=xyzw(data.xquat[body])),
+                    rr.Transform3D(
+                        translation=data.xpos[body],
+                        quaternion=rr.Quaternion(xyzw=xyzw(data.xquat[body])),
+                    ),
                     static=True,
                 )
         for geom in range(m.ngeom):
@@ -332,7 +335,9 @@ class RunRecorder:
             if shape is None:
                 continue
             path = f"{self._body_paths[int(m.geom_bodyid[geom])]}/{part(geom_name(m, geom))}"
-            pose = rr.Transform3D(translation=m.geom_pos[geom], quaternion=xyzw(m.geom_quat[geom]))
+            pose = rr.Transform3D(
+                translation=m.geom_pos[geom], quaternion=rr.Quaternion(xyzw=xyzw(m.geom_quat[geom]))
+            )
             log(path, pose, shape, static=True)
         self._log_zones(data)
         # Styles, once: a name and colour per series, a colour and size per marker entity.
@@ -432,7 +437,10 @@ class RunRecorder:
                 mujoco.mju_mat2Quat(rotation, data.geom_xmat[geom])
                 self.stream.log(
                     f"{self.root}/scene/zones/{part(meta.name)}/{part(geom_name(m, geom))}",
-                    rr.Transform3D(translation=data.geom_xpos[geom], quaternion=xyzw(rotation)),
+                    rr.Transform3D(
+                        translation=data.geom_xpos[geom],
+                        quaternion=rr.Quaternion(xyzw=xyzw(rotation)),
+                    ),
                     shape,
                     static=True,
                 )
@@ -467,7 +475,7 @@ class RunRecorder:
                 values[j] = (level.rank, level.dropped, level.min_singular_value)
         supports = output.supports
         if supports is not None:
-            if self._support_values is None:
+            if self._support_values is None or self._support_forces is None:
                 self._support_names = tuple(
                     name.removeprefix("support/") for name in supports.names
                 )
@@ -580,7 +588,7 @@ class RunRecorder:
             self._reference[:n] = np.nan
             self._potential[:n] = np.nan
             self._level_values[:n] = np.nan
-            if self._support_values is not None:
+            if self._support_values is not None and self._support_forces is not None:
                 self._support_values[:n] = np.nan
                 self._support_forces[:n] = np.nan
             self._count = 0
@@ -831,12 +839,14 @@ class RunRecorder:
         """The contact forces the controller expects, as arrows at the support frames, at the
         marker rows (the frame's position is its reference minus its error)."""
         slots = {slot.meta.name.removeprefix("support/"): slot for slot in self.tasks}
+        forces = self._support_forces
+        assert forces is not None, "called for a run with supports"
         origins, vectors, lengths = [], [], []
         for row in rows.tolist():
             count = 0
             for j, name in enumerate(self._support_names):
                 slot = slots.get(name)
-                force = self._support_forces[row, j]
+                force = forces[row, j]
                 if slot is None or not np.isfinite(force).all():
                     continue
                 origin = (

@@ -14,6 +14,7 @@ import uuid
 import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import rerun as rr
@@ -98,6 +99,7 @@ class Recording:
         if live:
             self._connect_live(viewer_port)
         else:
+            assert self.path is not None, "a recording that is not live has a file"
             self.stream.save(self.path)
         atexit.register(self.close)
         self.stream.send_recording_name(recording_name or application_id)
@@ -105,7 +107,9 @@ class Recording:
         self._send_properties(self.properties)
 
     def _connect_live(self, port: int) -> None:
-        sinks = [] if self.path is None else [rr.FileSink(str(self.path))]
+        sinks: list[rr.FileSink | rr.GrpcSink] = (
+            [] if self.path is None else [rr.FileSink(str(self.path))]
+        )
         try:
             # Spawning is skipped when a viewer already listens on the port.
             rr.spawn(port=port, connect=False, recording=self.stream)
@@ -131,7 +135,8 @@ class Recording:
         if not properties:
             return
         try:
-            self.stream.send_property("wbcspec", rr.AnyValues(**properties))
+            values: dict[str, Any] = dict(properties)  # any names, none of AnyValues' options
+            self.stream.send_property("wbcspec", rr.AnyValues(**values))
         except Exception as error:  # the TextDocument below carries them too
             warnings.warn(f"cannot send recording properties: {error}", stacklevel=3)
         lines = []

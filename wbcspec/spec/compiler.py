@@ -13,6 +13,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -52,6 +53,7 @@ from wbcspec.state import RobotState
 from wbcspec.supports import (
     GRAVITY,
     SoleError,
+    SupportKind,
     capture_bounds,
     find_sole,
     sole_corners,
@@ -643,7 +645,7 @@ def _contact_names(spec: BehaviorFile) -> list[str]:
     return [name for name, _, _ in _contact_entries(spec)]
 
 
-def _contact_entries(spec: BehaviorFile) -> list[tuple[str, str, float | None]]:
+def _contact_entries(spec: BehaviorFile) -> list[tuple[str, SupportKind, float | None]]:
     """Per support (frame name, "flat" or "point", friction or None for the model's)."""
     entries = spec.contacts if spec.contacts is not None else DEFAULT_CONTACTS
     return [
@@ -711,7 +713,12 @@ def _build_supports(
             errors.append(_error(document, where, str(error)))
             continue
         frame_id = robot.frame_id(name)
-        gains = {"target": Hold(), "stiffness": SUPPORT_STIFFNESS, "damping": SUPPORT_DAMPING}
+        gains: dict[str, Any] = {
+            "target": Hold(),
+            "stiffness": SUPPORT_STIFFNESS,
+            "damping": SUPPORT_DAMPING,
+        }
+        task: Task
         if kind == "point":
             task = PointTask(f"support/{name}", frame_id, **gains)
         else:
@@ -794,7 +801,7 @@ def _check_support_gaps(
                 )
             )
             continue
-        worst = max(gaps, key=abs)
+        worst = max((gap for gap in gaps if gap is not None), key=abs)  # none is None here
         # Deeper in the floor, the start check (`checks.INSIDE_STATIC`) refuses the whole robot.
         if abs(worst) > SUPPORT_GAP_TOLERANCE and worst >= -INSIDE_STATIC:
             side = "above" if worst > 0 else "into"

@@ -27,6 +27,9 @@ from pydantic import Field, ValidationError
 
 from wbcspec.errors import quoted, unknown_name_message
 from wbcspec.spec import schema
+
+# `AnyGains` is one of the schema's tagged unions, built at run time (see `_tagged_union`).
+# pyright: reportInvalidTypeForm=false
 from wbcspec.spec.schema import (
     AnyGains,
     Behavior,

@@ -22,7 +22,16 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import UnionType
-from typing import Annotated, Any, ClassVar, Literal, Union, get_args, get_origin
+from typing import (
+    TYPE_CHECKING,
+    Annotated,
+    Any,
+    ClassVar,
+    Literal,
+    Union,
+    get_args,
+    get_origin,
+)
 
 from annotated_types import MaxLen, MinLen
 from pydantic import (
@@ -169,6 +178,11 @@ class _FormHint:
 
 
 _FORM_HINTS: dict[str, _FormHint] = {}
+
+
+# The tagged unions below are built at run time by `_tagged_union` (pydantic reads them as
+# types); a static checker sees values, so their use in annotations is not checked here.
+# pyright: reportInvalidTypeForm=false
 
 
 def _tagged_union(
@@ -753,6 +767,9 @@ def _max_speed(unit: str, default: float, applies_to: str = "") -> Any:
 class BehaviorBase(_Model):
     """Fields common to every behavior."""
 
+    if TYPE_CHECKING:
+        target: Any  # declared by each type that has one (read where `_target_layout` is set)
+
     name: str = Field(
         pattern=_NAME_PATTERN,
         description="Unique name: letters, digits, '_' and '-', not starting with a digit or '-'.",
@@ -907,7 +924,9 @@ def _joint_values_of(target: Any) -> list[tuple[YamlPath, Any]]:
     if isinstance(target, JointOffsetTarget):
         return [(("target", "offset"), target.offset)]
     if isinstance(target, JointSineTarget):
-        found = [(("target", "sine", "amplitude"), target.sine.amplitude)]
+        found: list[tuple[YamlPath, Any]] = [
+            (("target", "sine", "amplitude"), target.sine.amplitude)
+        ]
         if target.offset is not None:
             found.append((("target", "offset"), target.offset))
         return found

@@ -15,7 +15,7 @@ import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, ClassVar, cast
 
 import yaml
 from yaml.events import AliasEvent
@@ -199,7 +199,7 @@ class _SpecLoader(yaml.SafeLoader):
             Diagnostic(location=location, field=_field_path(path), message=message)
         )
 
-    def compose_node(self, parent: Node | None, index: Any) -> Node:
+    def compose_node(self, parent: Node | None, index: Any) -> Node | None:
         """Composes one node, refusing aliases and bounding the nesting depth.
 
         Args:
@@ -252,7 +252,7 @@ class _SpecLoader(yaml.SafeLoader):
                 self.report(node.start_mark, path, f"unsupported YAML tag '{_show_tag(node.tag)}'")
                 return None
             return [self.build(item, (*path, index)) for index, item in enumerate(node.value)]
-        return self._build_scalar(node, path)
+        return self._build_scalar(cast(ScalarNode, node), path)  # neither a mapping nor a list
 
     def _build_mapping(self, node: MappingNode, path: YamlPath) -> dict[str, Any]:
         result: dict[str, Any] = {}
@@ -407,7 +407,9 @@ def _decode(raw: bytes, file: str) -> str:
     return text.removeprefix("\ufeff")
 
 
-def _describe_root(node: Node) -> str:
+def _describe_root(node: Node | None) -> str:
+    if node is None:
+        return "an empty document"
     if isinstance(node, SequenceNode):
         return "a list"
     if node.tag == _NULL_TAG:

@@ -286,7 +286,7 @@ def metric_value(metrics: dict[str, Any], dotted: str) -> Any:
 
 def _known_metrics(behavior: dict[str, Any]) -> list[str]:
     """Every scalar metric path a run of this behavior file reports."""
-    known = list(_RUN_METRICS)
+    known: list[str] = list(_RUN_METRICS)
     for entry in behavior.get("behaviors") or []:
         if isinstance(entry, dict) and isinstance(entry.get("name"), str):
             known += [f"behaviors.{entry['name']}.{name}" for name in _BEHAVIOR_METRICS]
@@ -363,11 +363,15 @@ def _check_parameter(problems: _Problems, index: int, parameter: Parameter) -> N
 def _draw(parameter: _ResolvedParameter, generator: np.random.Generator) -> float:
     draw = parameter.spec.random
     assert draw is not None
+    # The fields a distribution takes were checked present (`_check_parameter`).
     if draw.distribution == "uniform":
+        assert draw.low is not None and draw.high is not None
         value = generator.uniform(draw.low, draw.high)
     elif draw.distribution == "loguniform":
+        assert draw.low is not None and draw.high is not None
         value = math.exp(generator.uniform(math.log(draw.low), math.log(draw.high)))
     else:
+        assert draw.mean is not None and draw.std is not None
         value = generator.normal(draw.mean, draw.std)
     return float(value)
 

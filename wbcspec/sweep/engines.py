@@ -11,6 +11,7 @@ per worker (local) or per CPU of the cluster (Ray) running: a Ctrl-C loses only 
 
 from __future__ import annotations
 
+import logging
 import math
 import multiprocessing
 import os
@@ -221,6 +222,7 @@ class LocalEngine:
                             continue
                     if worker.process.sentinel in ready or not worker.process.is_alive():
                         worker.process.join()
+                        assert worker.task is not None  # a busy worker's
                         on_result(lost_row(worker.task, _death(worker.process.exitcode)))
                         worker.task = None
                         workers.remove(worker)
@@ -276,7 +278,7 @@ class RayEngine:
         if not ray.is_initialized():
             # "local": a Ray instance of this machine, started here and stopped at the end.
             address = None if self.address == "local" else self.address
-            ray.init(address=address, logging_level="ERROR", log_to_driver=False)
+            ray.init(address=address, logging_level=logging.ERROR, log_to_driver=False)
             started_here = True
         try:
             self._run(ray, tasks, on_result)

@@ -131,7 +131,7 @@ def _log_scale(values: list[float]) -> bool:
 
 def _lines(axis, rows, x: str, metric: str, groups: list[str]) -> str:
     series: dict[tuple, dict[float, list[Any]]] = defaultdict(lambda: defaultdict(list))
-    failed: dict[tuple, list[tuple[float, Any]]] = defaultdict(list)
+    failed: dict[tuple, list[float]] = defaultdict(list)
     for row in rows:
         key = tuple(row[g] for g in groups)
         series[key][float(row[x])].append(row.get(metric))
