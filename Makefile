@@ -1,4 +1,4 @@
-# The two commands of the README's quickstart: `make run` and `make test`.
+# The two commands of the README's quickstart: `make run` and `make test` (what CI runs).
 # Both create the virtual environment in .venv/ when it is missing.
 PYTHON ?= python3
 VENV := .venv
@@ -9,7 +9,7 @@ PIP := $(BIN)/python -m pip --quiet --disable-pip-version-check
 # standing/multitask.yaml -> docs/figures/standing_multitask.{json,png}.
 FIGURES := paper/elbow_oscillation paper/conflicting_posture paper/multitask standing/multitask
 
-.PHONY: run test test-external lint bench figures clean
+.PHONY: run test test-fast test-external lint bench figures clean
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info < (3, 11))' 2>/dev/null || \
@@ -26,7 +26,13 @@ run: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/ruff check .
+	$(BIN)/pyright --pythonpath $(BIN)/python
 	$(BIN)/python -m pytest
+
+# The tests without the closed-loop simulations and the slowest others (`@pytest.mark.slow`).
+test-fast: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/python -m pytest -m "not slow"
 
 # The public models that `make test` skips (the `external` extra, about 500 MB): dm_control's
 # CMU humanoid and example-robot-data's URDFs, run in tests/test_external_models.py and checked
@@ -38,6 +44,7 @@ test-external: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
+	$(BIN)/pyright --pythonpath $(BIN)/python
 
 # Reruns the experiments under all four controllers, then rewrites the README's table from the
 # JSON files (tests/test_paper_table.py fails when the README and the JSON disagree). A run that

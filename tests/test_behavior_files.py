@@ -32,16 +32,19 @@ def elbow() -> dict[str, dict[str, dict]]:
     }
 
 
+@pytest.mark.slow
 def test_elbow_is_tracked_by_the_dynamically_consistent_controller_only(elbow):
     consistent = elbow["dynamically_consistent"]["left_elbow"]["rms_error"]
     eq28 = elbow["non_dynamically_consistent"]["left_elbow"]["rms_error"]
     assert consistent <= 0.25 * eq28, (consistent, eq28)
 
 
+@pytest.mark.slow
 def test_held_hand_stays_within_2_mm_under_the_dynamically_consistent_controller(elbow):
     assert elbow["dynamically_consistent"]["left_hand"]["max_error"] < 2e-3
 
 
+@pytest.mark.slow
 def test_conflicting_posture_is_lowered_only_by_the_dynamically_consistent_controller():
     consistent = behavior_metrics("paper/conflicting_posture.yaml", "dynamically_consistent")
     eq28 = behavior_metrics("paper/conflicting_posture.yaml", "non_dynamically_consistent")
@@ -52,6 +55,7 @@ def test_conflicting_posture_is_lowered_only_by_the_dynamically_consistent_contr
     assert posture_eq28["final_error"] > posture_eq28["initial_error"]
 
 
+@pytest.mark.slow
 def test_multitask_holds_both_hands_and_the_obstacle_distance():
     metrics = behavior_metrics("paper/multitask.yaml", "dynamically_consistent")
     assert metrics["left_hand"]["max_error"] < 5e-3
@@ -60,6 +64,7 @@ def test_multitask_holds_both_hands_and_the_obstacle_distance():
     assert metrics["keep_away"]["max_error"] < 5e-3
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("joints", [["left_elbow"], "all"])
 def test_joint_limit_row_enters_without_a_torque_step(tmp_path, joints):
     """The elbow is pulled past the edge of its barrier's margin: the barrier row enters the

@@ -134,6 +134,7 @@ def lockstep(compiled, ticks):
 SHIPPED = sorted(str(path.relative_to(ROOT)) for path in (ROOT / "behaviors").glob("*/*.yaml"))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", SHIPPED)
 def test_where_no_bound_acts_the_torque_is_the_papers(name):
     """On the shipped files, every tick with no bound active gives the paper's torque."""
@@ -170,6 +171,7 @@ def scenario_metrics(name):
     return result.metrics, errors, figures
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "name",
     [

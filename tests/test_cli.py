@@ -115,6 +115,7 @@ def check_metrics(metrics: dict, behavior_file: Path, controller: str, duration:
 # --- run -----------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_run_writes_the_recording_and_every_metric(in_tmp_dir: Path) -> None:
     result = wbc("run", ELBOW, "--duration", SHORT, "--metrics", "out/metrics.json")
     assert result.exit_code == 0, result.output
@@ -198,6 +199,7 @@ def test_run_under_the_other_controller(in_tmp_dir: Path) -> None:
 # --- compare controllers -------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_compare_writes_json_plot_and_one_recording(in_tmp_dir: Path) -> None:
     result = wbc(
         "compare", "controllers", ELBOW, "--duration", SHORT, "--json", "c.json", "--plot", "c.png"
@@ -396,6 +398,7 @@ def test_check_lists_the_supports_of_a_standing_file() -> None:
     ]
 
 
+@pytest.mark.slow
 def test_check_passes_on_every_shipped_behavior() -> None:
     files = sorted((ROOT / "behaviors").glob("**/*.yaml"))
     assert len(files) >= 3
@@ -476,6 +479,7 @@ def test_view_of_a_missing_file(no_viewer_spawned: list) -> None:
     assert no_viewer_spawned == []
 
 
+@pytest.mark.slow
 def test_bench_json() -> None:
     result = wbc("bench", "--json", "--ticks", "2000")
     assert result.exit_code == 0, result.output
@@ -701,6 +705,7 @@ def test_a_name_taken_during_the_run_is_not_replaced(
     assert (in_tmp_dir / "m.json").read_text() == "the other run's"
 
 
+@pytest.mark.slow
 def test_two_runs_at_once_write_two_valid_recordings(in_tmp_dir: Path) -> None:
     import os
     import subprocess

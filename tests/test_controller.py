@@ -46,6 +46,9 @@ ARM_JOINTS = [
 PAPER = ControllerSettings(bounds=BoundSettings(enforce=False))
 seeds = st.integers(min_value=0, max_value=2**32 - 1)
 property_settings = settings(derandomize=True, database=None, max_examples=25, deadline=None)
+# The random states of the properties that draw nothing else: a fixed list, as many as the
+# examples of the hypothesis properties above.
+SEEDS = range(25)
 
 
 # --- the four-level stack ------------------------------------------------------------------
@@ -119,8 +122,7 @@ def assert_no_acceleration_of_higher_levels(output, state, controller):
 
 @pytest.mark.parametrize("bounds", [False, True], ids=["paper", "bounded"])
 @pytest.mark.parametrize("controller_name", [DC, EQ28])
-@property_settings
-@given(seed=seeds)
+@pytest.mark.parametrize("seed", SEEDS)
 def test_lower_levels_do_not_accelerate_higher_levels(helpers, controller_name, bounds, seed):
     """Both controllers project the lower levels alike (eq. 28 differs in the inertia only),
     with or without the torque and joint bounds (several of these states break a torque
@@ -147,8 +149,7 @@ def task_acceleration(output, state, name):
     return acceleration, scale
 
 
-@property_settings
-@given(seed=seeds)
+@pytest.mark.parametrize("seed", SEEDS)
 def test_full_rank_levels_get_their_commanded_acceleration(helpers, seed):
     output, state, _ = bound_and_evaluated(humanoid(helpers), helpers, seed, DC)
     for name, level in zip(["left_hand", "right_hand", "com"], output.levels, strict=False):
@@ -160,8 +161,7 @@ def test_full_rank_levels_get_their_commanded_acceleration(helpers, seed):
         assert miss <= 1e-8 * scale, f"{name}: ‖J v̇ + J̇ v − F*‖ = {miss:.3e}, scale {scale:.3e}"
 
 
-@property_settings
-@given(seed=seeds)
+@pytest.mark.parametrize("seed", SEEDS)
 def test_conflicting_posture_level(helpers, seed):
     """The posture over all 29 joints keeps the 20 directions the hands and CoM leave free.
 
@@ -198,8 +198,7 @@ def test_conflicting_posture_level(helpers, seed):
     assert np.linalg.norm(after) < np.linalg.norm(before)
 
 
-@property_settings
-@given(seed=seeds)
+@pytest.mark.parametrize("seed", SEEDS)
 def test_zero_weight_equals_absence(helpers, seed):
     without, _, _ = bound_and_evaluated(humanoid(helpers), helpers, seed, DC)
     with_extra, _, _ = bound_and_evaluated(humanoid(helpers), helpers, seed, DC, True)
@@ -385,6 +384,7 @@ def random_stack(robot, helpers, rng):
     return PrioritizedController(robot, levels, controller=controller)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", range(RANDOM_STACKS + 1))
 def test_random_stacks_stay_finite_and_slow(humanoid_fixed, helpers, seed):
     robot = humanoid_fixed
@@ -451,6 +451,7 @@ def run_elbow_oscillation(robot, helpers, controller, seconds=4.0):
     return rms, hand_motion, saturated
 
 
+@pytest.mark.slow
 def test_paper_elbow_oscillation_with_the_hand_fixed(humanoid_fixed, helpers):
     consistent = run_elbow_oscillation(humanoid_fixed, helpers, DC)
     eq28 = run_elbow_oscillation(humanoid_fixed, helpers, EQ28)
@@ -502,6 +503,7 @@ def run_conflicting_posture(robot, helpers, controller, seconds=3.0):
     return errors[0], errors[-1], hand_motion
 
 
+@pytest.mark.slow
 def test_paper_conflicting_posture_below_the_hand(humanoid_fixed, helpers):
     start, consistent_end, consistent_hand = run_conflicting_posture(humanoid_fixed, helpers, DC)
     _, eq28_end, eq28_hand = run_conflicting_posture(humanoid_fixed, helpers, EQ28)
@@ -616,8 +618,7 @@ def test_higher_levels_are_unaffected_by_a_blending_level(helpers, seed, progres
     assert induced <= bound, f"the levels below accelerate the left hand: {induced:.3e}"
 
 
-@property_settings
-@given(seed=seeds)
+@pytest.mark.parametrize("seed", SEEDS)
 def test_blend_ends_are_absence_and_the_unscheduled_stack(helpers, seed):
     """a = 0 is the stack without the behavior, a = 1 the unscheduled one, and Γ(a) tends to
     both as a approaches its ends."""
@@ -673,8 +674,7 @@ def softly_removed_stack(robot, helpers):
     return PrioritizedController(robot, levels, settings=PAPER)
 
 
-@property_settings
-@given(seed=seeds)
+@pytest.mark.parametrize("seed", SEEDS)
 def test_levels_below_a_softly_removed_behavior_keep_the_hierarchy(helpers, seed):
     """Four behaviors entering at once: the fourth is beyond `MAX_BLENDS` and enters by soft
     removal, controlled only in part, so the free space below it is no longer an orthogonal

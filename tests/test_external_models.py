@@ -231,6 +231,7 @@ def test_inspect_lists_the_model(model_name: str, base: str) -> None:
         assert joint in result.stdout
 
 
+@pytest.mark.slow
 def test_reach_holds_the_hand_on_a_fixed_base(model_name: str, tmp_path: Path) -> None:
     model = MODELS[model_name]
     path = reach_file(tmp_path, model, model_name)

@@ -269,6 +269,7 @@ def test_a_centre_of_mass_sent_down_faster_than_gravity_pulls_on_the_floor(
     assert np.isnan(supports.friction_ratio).all()
 
 
+@pytest.mark.slow
 def test_a_run_that_asks_the_feet_to_pull_counts_its_ticks_or_gives_way(tmp_path):
     """A CoM sent down at 3 g: with the contact bounds off the run counts the ticks on which the
     expected wrenches pull on the floor; with them on (the default) no wrench pulls, and the CoM
@@ -334,6 +335,7 @@ def assert_stood(metrics: dict) -> None:
     assert metrics["saturated_ticks"] == 0
 
 
+@pytest.mark.slow
 def test_balance_stands_ten_seconds_with_feet_still():
     compiled = compile_behavior(STANDING / "balance.yaml")
     metrics = run_behavior(compiled).metrics
@@ -343,6 +345,7 @@ def test_balance_stands_ten_seconds_with_feet_still():
     assert behavior_metrics(metrics)["balance"]["max_error"] < 1e-3
 
 
+@pytest.mark.slow
 def test_reach_tracks_both_hands_within_a_centimetre():
     compiled = compile_behavior(STANDING / "reach.yaml")
     metrics = run_behavior(compiled).metrics
@@ -353,6 +356,7 @@ def test_reach_tracks_both_hands_within_a_centimetre():
     assert max(metrics["supports"]["max_displacement_m"].values()) < 2e-3
 
 
+@pytest.mark.slow
 def test_standing_multitask_keeps_hands_within_a_centimetre():
     compiled = compile_behavior(STANDING / "multitask.yaml")
     assert compiled.robot.floating
@@ -363,6 +367,7 @@ def test_standing_multitask_keeps_hands_within_a_centimetre():
         assert behaviors[hand]["max_error"] < 0.01, behaviors[hand]
 
 
+@pytest.mark.slow
 def test_push_is_applied_recorded_and_survived(tmp_path):
     """100 N sideways at the pelvis for 0.2 s: the pelvis gains about F t / m in y, the run
     records the push arrows and the support polygon, and the robot stays up."""
@@ -481,6 +486,7 @@ def test_a_force_off_the_centre_of_mass_comes_with_its_moment(humanoid_floating)
     assert not data.xfrc_applied.any()
 
 
+@pytest.mark.slow
 def test_the_same_push_tips_over_the_narrow_stance_without_contact_bounds(tmp_path):
     """From the `stand` keyframe's 18 cm stance the push of push.yaml (20 N s, two thirds of the
     capture-point bound sideways) tips the robot over with the least-norm split, after the push

@@ -542,6 +542,7 @@ def wbc(*args: str):
     return CliRunner().invoke(app, [str(arg) for arg in args])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "behavior_file", BEHAVIOR_FILES, ids=lambda path: f"{path.parent.name}/{path.stem}"
 )
@@ -568,6 +569,7 @@ def test_wbc_plot_of_each_shipped_file(behavior_file: Path, tmp_path: Path) -> N
     assert [title.split()[1] for title in titles] == behaviors
 
 
+@pytest.mark.slow
 def test_wbc_plot_of_a_comparison_and_its_inactive_intervals(tmp_path: Path) -> None:
     """Both controllers on every axis, in their colours; a barrier outside its zone is shaded."""
     from wbcspec.plot import plot_recording
@@ -636,6 +638,7 @@ def test_run_plot_without_a_recording(tmp_path: Path) -> None:
     assert json.loads(metrics.read_text())["joint_limits_reached"] == []
 
 
+@pytest.mark.slow
 def test_a_floating_run_shows_its_supports_and_the_push_outside_the_body(tmp_path: Path) -> None:
     """push.yaml just past the push's start: the soles' paths are nested, not escaped; the
     expected contact forces carry the weight; the push arrow ends on the pelvis's surface."""

@@ -390,6 +390,7 @@ def test_wbc_check_prints_each_phase_with_its_stack(monkeypatch, tmp_path) -> No
     assert sum("│ 0        │ hand      │ 3   │ 3    │ no       │" in line for line in lines) == 3
 
 
+@pytest.mark.slow
 def test_readme_gives_the_reach_then_retreat_phases_as_run() -> None:
     result = run_behavior(compile_behavior(EXAMPLES / "reach_then_retreat.yaml"))
     assert result.metrics["sequence"]["outcome"] == "completed"
@@ -457,6 +458,7 @@ def test_torque_is_continuous_when_a_behavior_enters_and_leaves(tmp_path) -> Non
     assert np.max(blended) <= 15.0 / 8.0 * 0.001 / 0.2 * step + 2.0 * steady + 1e-9
 
 
+@pytest.mark.slow
 def test_a_push_absorbed_ends_the_wait(tmp_path) -> None:
     compiled = compile_behavior(EXAMPLES / "push_recovery.yaml")
     result = run_behavior(compiled)

@@ -197,6 +197,7 @@ def test_levels_that_do_not_give_way_keep_their_accelerations(humanoid_floating,
     assert checked >= 3, checked
 
 
+@pytest.mark.slow
 def test_a_pushed_run_keeps_every_bound_at_every_tick():
     """A pelvis push of half the capture-point bound in a random direction: at every tick the
     planned wrenches are admissible, and the robot stands with its feet in place."""
@@ -270,6 +271,7 @@ def test_sphere_feet_are_refused_as_flat_supports(tmp_path):
         assert line.startswith(f"{tmp_path / 'point_feet.yaml'}:"), line
 
 
+@pytest.mark.slow
 def test_a_point_feet_robot_stands_ten_seconds_on_point_contacts(tmp_path):
     compiled = compile_behavior(point_feet_file(tmp_path, "point"))
     controller = compiled.build_controller()

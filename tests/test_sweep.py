@@ -238,6 +238,7 @@ BAD_FILES = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", sorted(BAD_FILES))
 def test_a_bad_sweep_file_is_refused_with_its_line_and_column_before_any_run(tmp_path, case):
     parameters, (line, column), message = BAD_FILES[case]
@@ -287,6 +288,7 @@ def test_the_shipped_sweep_files_check():
 # --- running ----------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_a_sweep_gives_one_row_per_point_with_the_runs_metrics(tmp_path):
     sweep = load_sweep(write(tmp_path, SMALL))
     outcome = run_sweep(sweep, tmp_path / "out", LocalEngine(2))
@@ -306,6 +308,7 @@ def test_a_sweep_gives_one_row_per_point_with_the_runs_metrics(tmp_path):
     assert len(csv_lines) == 5
 
 
+@pytest.mark.slow
 def test_a_failing_point_is_a_row_with_its_reason(tmp_path):
     text = SMALL.replace("values: [2.0, 4.0]", "values: [2.0, 500.0]")
     # Unchecked, the bad value reaches a worker: the point fails there, the others run.
@@ -332,6 +335,7 @@ def test_run_point_reports_an_exception_of_the_run_as_its_reason(monkeypatch):
     assert (row["status"], row["reason"]) == ("failed", "FloatingPointError: singular mass matrix")
 
 
+@pytest.mark.slow
 def test_ctrl_c_keeps_the_finished_points_and_resume_runs_the_rest(tmp_path):
     sweep = load_sweep(write(tmp_path, SMALL))
     folder = tmp_path / "out"
@@ -352,6 +356,7 @@ def test_ctrl_c_keeps_the_finished_points_and_resume_runs_the_rest(tmp_path):
     assert without_timing(resumed.rows) == without_timing(whole.rows)
 
 
+@pytest.mark.slow
 def test_a_killed_worker_loses_only_its_point_which_resume_reruns(tmp_path):
     sweep = load_sweep(write(tmp_path, SMALL))
     folder = tmp_path / "out"
@@ -371,6 +376,7 @@ def test_a_killed_worker_loses_only_its_point_which_resume_reruns(tmp_path):
     assert {row["status"] for row in resumed.rows} == {"ok"}
 
 
+@pytest.mark.slow
 def test_a_folder_holding_a_sweep_is_not_overwritten(tmp_path):
     sweep = load_sweep(write(tmp_path, SMALL))
     folder = tmp_path / "out"
@@ -384,6 +390,7 @@ def test_a_folder_holding_a_sweep_is_not_overwritten(tmp_path):
     assert (folder / "points.jsonl").read_text() == before
 
 
+@pytest.mark.slow
 def test_record_records_only_the_selected_points(tmp_path):
     sweep = load_sweep(write(tmp_path, SMALL))
     assert parse_selection("controller=non_dynamically_consistent", sweep) == {2, 3}
@@ -398,6 +405,7 @@ def test_record_records_only_the_selected_points(tmp_path):
     assert (tmp_path / "out" / "recordings" / "point-2.rrd").stat().st_size > 1000
 
 
+@pytest.mark.slow
 def test_wbc_sweep_end_to_end_with_the_plot(tmp_path):
     path = write(tmp_path, SMALL)
     result = wbc("sweep", str(path), "-o", "out", "--workers", "2", "--plot", cwd=tmp_path)

@@ -16,6 +16,9 @@ from wbcspec.sweep.design import load_sweep
 from wbcspec.sweep.engines import LocalEngine, RayEngine
 from wbcspec.sweep.run import run_sweep
 
+# A Ray cluster starts for each test, and the sweeps simulate.
+pytestmark = pytest.mark.slow
+
 ROOT = Path(__file__).resolve().parent.parent
 ELBOW = ROOT / "behaviors" / "paper" / "elbow_oscillation.yaml"
 

@@ -355,6 +355,7 @@ def robots_loaded_once(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(compiler, "load_robot", cached)
 
 
+@pytest.mark.slow
 @pytest.mark.usefixtures("robots_loaded_once")
 @pytest.mark.parametrize("base", list(BASES))
 def test_every_field_with_every_kind_of_value(tmp_path: Path, base: str) -> None:
