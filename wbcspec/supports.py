@@ -48,7 +48,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, cast
 
 import daqp
 import eigenpy
@@ -473,7 +473,7 @@ class SupportSplit:
         generalized: np.ndarray,
         level_torques: np.ndarray,
         jacobians: list[np.ndarray | None],
-        given_way: np.ndarray,
+        given_way: np.ndarray | None,
     ):
         """Levels give way from the lowest up: (Γ, f, given way) of the first set of lowest
         levels whose accelerations can change so that an admissible wrench exists; None when
@@ -499,7 +499,8 @@ class SupportSplit:
         wanted = generalized[base]
         for first in range(len(levels) - 1, -1, -1):
             free = levels[first:]
-            widths = [len(directions[index]) for index in free]
+            # `levels`: the levels that have directions (and so force maps).
+            widths = [len(cast(np.ndarray, directions[index])) for index in free]
             extra = sum(widths)
             weights = np.concatenate(
                 [
@@ -513,7 +514,9 @@ class SupportSplit:
             linear = np.concatenate((np.zeros(extra), -target))
             augmented = np.zeros((len(constraints), extra + size))
             augmented[:, extra:] = constraints
-            augmented[:rows, :extra] = -np.hstack([force_maps[index][base] for index in free])
+            augmented[:rows, :extra] = -np.hstack(
+                [cast(np.ndarray, force_maps[index])[base] for index in free]
+            )
             upper = np.concatenate((wanted, limits))
             lower = np.concatenate((wanted, np.full(len(limits), -1e30)))
             solution = self._give_way_solver.solve(hessian, linear, augmented, upper, lower, sense)
@@ -527,7 +530,8 @@ class SupportSplit:
                     change = force_maps[index] @ y
                     generalized = generalized + change
                     level_torques[:, index] += change
-                    given_way[index] = True
+                    if given_way is not None:  # None only without levels, so never here
+                        given_way[index] = True
             return generalized, self.metric * solution[extra:], given_way
         return None
 

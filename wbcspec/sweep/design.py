@@ -25,7 +25,7 @@ from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from itertools import pairwise, product
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -256,11 +256,11 @@ def _set_path(data: dict[str, Any], path: YamlPath, value: Any) -> None:
             node.append(empty)
         elif isinstance(node, dict) and node.get(element) is None:
             node[element] = empty
-        node = node[element]
+        node = cast(Any, node)[element]  # a list or a mapping, as the path's element says
     if isinstance(node, list) and path[-1] == len(node):
         node.append(copy.deepcopy(value))
     else:
-        node[path[-1]] = copy.deepcopy(value)
+        cast(Any, node)[path[-1]] = copy.deepcopy(value)
 
 
 def metric_value(metrics: dict[str, Any], dotted: str) -> Any:
