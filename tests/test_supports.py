@@ -354,3 +354,22 @@ def test_runs_report_the_capture_margin_and_friction_violations():
     standing = float(np.min(offsets - normals @ state.com[:2]))
     assert metrics["supports"]["capture_margin_min"] == pytest.approx(standing, abs=1e-3)
     assert metrics["supports"]["friction_violation_ticks"] == 0
+
+
+@pytest.mark.parametrize("angle", range(0, 360, 45))
+def test_push_hold_holds_sixty_percent_of_the_bound_from_every_direction(angle):
+    """`standing/push_hold.yaml`, its push turned to each of 8 directions at 60 % of that
+    direction's capture-point bound: the robot stands, its feet move less than 1 cm, and no
+    planned wrench pulls on the floor or leaves the friction cone."""
+    from wbcspec.push_bound import RUN_DURATION, holds
+    from wbcspec.spec.compiler import capture_bounds_at_start
+
+    compiled = compile_behavior(STANDING / "push_hold.yaml")
+    (push,) = compiled.pushes
+    bounds, _, _ = capture_bounds_at_start(compiled)
+    bound = next(bound for bound in bounds if bound.angle == angle)
+    if angle == 0:
+        # The file's own push is the forward one.
+        assert push.force[0] * push.duration == pytest.approx(0.6 * bound.impulse, rel=0.01)
+    assert RUN_DURATION >= 2.0
+    assert holds(compiled, angle, 0.6 * bound.impulse)
