@@ -39,7 +39,7 @@ def test_a_joint_running_at_its_limit_is_braked_and_a_joint_past_it_brought_back
     v[joint.v_index] = 1.0
     state.update(q, v)
     lower, upper = bounds.acceleration_bounds(state)
-    assert upper[index] < 0.0 < lower[index] + 1e4
+    assert lower[index] <= upper[index] < 0.0
     # Past the margin at rest: it must come back (a negative acceleration at most).
     q[joint.q_index] = joint.upper - 0.5 * settings.joint_margin
     v[joint.v_index] = 0.0
@@ -98,12 +98,16 @@ def test_a_bound_forced_by_a_lower_level_leaves_the_higher_level_exact(helpers):
         acceleration = hand.jacobian @ inverse @ (output.commanded - state.bias) + hand.drift
         scale = np.linalg.norm(hand.command) + np.linalg.norm(hand.drift) + 1.0
         assert np.linalg.norm(acceleration - hand.command) <= 1e-6 * scale
-        # The posture gives way: its acceleration is farther from its command than the paper's.
+        # The posture gives way: its acceleration is farther from its command than under the
+        # paper's (unclipped, over-limit) torque, which realizes as much of it as the hand allows.
         posture = output.evaluations["posture"]
-        missed = np.linalg.norm(
-            posture.jacobian @ inverse @ (output.commanded - state.bias) - posture.command
-        )
-        assert missed > 0.0
+        missed = [
+            np.linalg.norm(
+                posture.jacobian @ inverse @ (torque - state.bias) + posture.drift - posture.command
+            )
+            for torque in (output.commanded, paper.commanded)
+        ]
+        assert missed[0] > 1.01 * missed[1]
 
 
 def lockstep(compiled, ticks):

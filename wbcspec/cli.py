@@ -664,6 +664,10 @@ def _timing_line(name: str, metrics: dict) -> str:
         f"({metrics['realtime_factor']:.2f}x real time), tick median "
         f"{metrics['tick_time_us']['median']:.0f} µs, saturated ticks {metrics['saturated_ticks']}"
     )
+    bounded = metrics.get("constraint_active_fraction")
+    if bounded:
+        # The torque, joint or contact bounds shaped the torque on these ticks (wbcspec.bounds).
+        line += f", a bound active on {100.0 * bounded:.1f} % of ticks"
     supports = metrics.get("supports")
     if supports:
         # The contact wrenches the controller expects at the supports: feasible or not.

@@ -808,3 +808,25 @@ def test_an_unknown_contact_lists_sites_apart_from_bodies(tmp_path) -> None:
     sites, bodies = error.split("(sites: ")[1].split("; bodies: ")
     assert "left_foot" in sites and "left_foot_link" not in sites
     assert "left_foot_link" in bodies
+
+
+@pytest.mark.parametrize(("target", "warned"), [("[-3, 0, 1.5]", True), ("[3, 0, 1.5]", False)])
+def test_a_look_at_target_behind_the_axis_warns(tmp_path, target, warned) -> None:
+    """Beyond 90° off the axis a look_at's error is least facing away: wbc check says so."""
+    behaviors = f"  - {{name: look, type: look_at, frame: head, at: {target}, priority: 0}}\n"
+    path, lines = write(tmp_path, behaviors)
+    warnings = warnings_of(compile_behavior(path))
+    if not warned:
+        assert warnings == []
+        return
+    (warning,) = warnings
+    assert warning.startswith(at(path, lines, lines.index(behaviors.rstrip()) + 1, "[-3"))
+    assert "behaviors.0.at: warning: the target is 178° off the axis at the start" in warning
+
+
+def test_a_look_at_of_a_frame_at_itself_is_refused(tmp_path) -> None:
+    behaviors = "  - {name: look, type: look_at, frame: head, at: head, priority: 0}\n"
+    path, lines, errors = refused(tmp_path, behaviors)
+    (error,) = errors
+    assert error.startswith(at(path, lines, len(lines), "head, priority"))
+    assert "behaviors.0.at: 'head' cannot look at a point fixed on itself" in error

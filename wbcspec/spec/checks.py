@@ -8,6 +8,7 @@ pose targets beyond the reach of the kinematic chain that moves them.
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass
 
 import mujoco
@@ -74,6 +75,7 @@ def start_problems(compiled, document: YamlDocument, supports: list[str]) -> lis
     _overlapping_bodies(robot, data, problems)
     _inside_static(robot, data, compiled.spec, problems)
     _targets_out_of_reach(robot, data, compiled.spec, supports, problems)
+    _looks_away(robot, data, compiled.spec, problems)
     return problems.found
 
 
@@ -183,6 +185,35 @@ def _inside_static(robot: Robot, data, spec, problems: _Problems) -> None:
 
 
 # --- reach -----------------------------------------------------------------------------------
+
+
+def _looks_away(robot: Robot, data, spec, problems: _Problems) -> None:
+    """A look_at whose target lies more than 90° off its axis at the start: its potential,
+    ½ K_p sin²θ, is least facing away too, so the axis would turn its back to the target."""
+    names = robot.frame_names
+    for index, behavior in enumerate(spec.behaviors):
+        if behavior.type != "look_at" or behavior.frame not in names:
+            continue
+        if isinstance(behavior.at, str):
+            if behavior.at not in names:
+                continue
+            target = _frame_body_and_point(robot, data, behavior.at, behavior.at_point)[1]
+        else:
+            target = np.asarray(behavior.at, dtype=float)
+        origin = _frame_body_and_point(robot, data, behavior.frame, (0.0, 0.0, 0.0))[1]
+        ahead = _frame_body_and_point(robot, data, behavior.frame, behavior.axis)[1] - origin
+        offset = target - origin
+        distance = float(np.linalg.norm(offset))
+        if distance == 0.0:
+            continue
+        angle = math.degrees(math.acos(float(np.clip(ahead @ offset / distance, -1.0, 1.0))))
+        if angle > 90.0:
+            problems.add(
+                ("behaviors", index, "at"),
+                f"the target is {angle:.0f}° off the axis at the start: beyond 90° the behavior "
+                "turns the axis' back to it (its error is least facing away too); start closer "
+                "or turn the frame first",
+            )
 
 
 def _frame_body_and_point(robot: Robot, data, frame: str, point) -> tuple[int, np.ndarray]:

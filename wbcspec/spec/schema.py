@@ -1077,6 +1077,14 @@ class LookAtBehavior(BehaviorBase):
             problems.append(
                 (("at_point",), "applies when 'at' names a frame, not when it is a point")
             )
+        if isinstance(self.at, str) and self.at == self.frame:
+            problems.append(
+                (
+                    ("at",),
+                    f"'{self.frame}' cannot look at a point fixed on itself: the direction to "
+                    "it never changes",
+                )
+            )
         return problems
 
 
