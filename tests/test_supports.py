@@ -373,3 +373,23 @@ def test_push_hold_holds_sixty_percent_of_the_bound_from_every_direction(angle):
         assert push.force[0] * push.duration == pytest.approx(0.6 * bound.impulse, rel=0.01)
     assert RUN_DURATION >= 2.0
     assert holds(compiled, angle, 0.6 * bound.impulse)
+
+
+@pytest.mark.parametrize("name", sorted(path.name for path in STANDING.glob("*.yaml")))
+def test_every_shipped_standing_file_keeps_its_wrenches_admissible(name):
+    """At every tick of each shipped standing file (its first 2 s, pushes included): every
+    support's planned wrench is inside its friction, unilateral, centre-of-pressure and yaw
+    bounds."""
+    compiled = compile_behavior(STANDING / name)
+    controller = compiled.build_controller()
+    own_state = RobotState(compiled.robot)
+    ticks = []
+
+    def check(time, simulator, output):
+        own_state.update(*simulator.state(), time)
+        assert_admissible(output, own_state, controller)
+        ticks.append(time)
+
+    metrics = run_behavior(compiled, controller, duration=2.0, observer=check).metrics
+    assert len(ticks) == metrics["ticks"] == 2000
+    assert metrics["supports"]["friction_violation_ticks"] == 0
