@@ -170,17 +170,18 @@ def _bounds_cost(robot, levels, supports, state, q, v, ticks: int) -> dict:
     bounded = PrioritizedController(
         robot, [*levels[:-1], Level(levels[-1].priority, [stiff])], supports=supports
     )
-    active = [0]
+    active = [0, 0]
 
-    def tick(controller) -> None:
+    def tick(controller, index: int) -> None:
         state.update(q, v, 0.01)
-        active[0] += controller.compute(state).bounds_active
+        active[index] += controller.compute(state).bounds_active
 
-    samples = _time_in_turn((lambda: tick(paper), lambda: tick(bounded)), ticks)
+    samples = _time_in_turn((lambda: tick(paper, 0), lambda: tick(bounded, 1)), ticks)
     return {
         "unchecked_us": _percentiles(samples[0]),
         "active_us": _percentiles(samples[1]),
-        "active_fraction": active[0] / (2 * (200 + ticks)),
+        # Ticks (warm-up included) on which the stiff stack's torque or joint bounds acted.
+        "active_fraction": active[1] / (200 + ticks),
     }
 
 
