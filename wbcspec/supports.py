@@ -367,10 +367,12 @@ class SupportSplit:
                     directions.append(None)
                 continue
             rows = jacobian @ whitening
+            # The rows' size before projection sets the rank tolerance (the Frobenius norm: a
+            # second SVD for the spectral norm would double the cost for a tolerance).
+            scale = max(float(np.linalg.norm(rows)), 1e-300)
             if taken is not None:
                 rows = rows - (rows @ taken.T) @ taken
             _, singular, vectors = np.linalg.svd(rows, full_matrices=False)
-            scale = max(float(np.linalg.norm(jacobian @ whitening, 2)), 1e-300)
             own = vectors[singular > 1e-6 * scale]
             if index:
                 directions.append(own if len(own) else None)
