@@ -40,7 +40,7 @@ def holds(compiled, angle: float, impulse: float) -> bool:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     parser.add_argument("file")
     parser.add_argument("--steps", type=int, default=6, help="bisection steps per direction")
     arguments = parser.parse_args()
