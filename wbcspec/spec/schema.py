@@ -406,7 +406,9 @@ class Contact(_Model):
     )
     friction: Positive | None = Field(
         default=None,
-        description="Coulomb friction coefficient against the floor; none: the model's.",
+        le=10.0,
+        description="Coulomb friction coefficient against the floor (rubber on concrete is about "
+        "1); none: the model's.",
     )
 
 
