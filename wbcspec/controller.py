@@ -103,13 +103,12 @@ if TYPE_CHECKING:
 from wbcspec.supports import (
     MIN_NORMAL_FORCE,
     Sole,
-    SoleError,
     SupportForces,
     SupportSplit,
-    find_sole,
     support_frame_id,
+    support_soles,
 )
-from wbcspec.tasks import PoseTask, Task, TaskEvaluation
+from wbcspec.tasks import Task, TaskEvaluation
 
 # Rows and behaviors interpolated at one tick at the most (the tick then costs up to 2^3 stacks
 # from the first of them down); more partial activations at once enter by soft removal.
@@ -336,7 +335,13 @@ class PrioritizedController:
         self._exact_identity = self._exact_eigenvalue * self._identity
         self._unit_minus_exact_identity = self._identity - self._exact_identity
         self._support_split = SupportSplit(
-            self._soles(robot),
+            support_soles(
+                robot,
+                self.supports,
+                self.settings.soles,
+                self.settings.friction,
+                self.settings.support_moment_arm,
+            ),
             [support_frame_id(task) for task in self.supports],
             self._support_names,
             self._base,
@@ -366,30 +371,6 @@ class PrioritizedController:
             ]
             jacobians.append(np.vstack(rows) if rows else None)
         return jacobians
-
-    def _soles(self, robot: Robot) -> list[Sole]:
-        """The supports' contacts: the settings', or each found from the model's geometry."""
-        settings = self.settings
-        if settings.soles:
-            if len(settings.soles) != len(self.supports):
-                raise ValueError(
-                    f"{len(settings.soles)} soles for {len(self.supports)} supports in the settings"
-                )
-            return list(settings.soles)
-        soles = []
-        for task in self.supports:
-            # A compiled file's support carries the contact it was validated as.
-            if (sole := getattr(task, "sole", None)) is not None:
-                soles.append(sole)
-                continue
-            kind = "flat" if isinstance(task, PoseTask) else "point"
-            name = robot.model.frames[support_frame_id(task)].name
-            try:
-                soles.append(find_sole(robot.mj_model, name, kind))
-            except SoleError:
-                arm = settings.support_moment_arm
-                soles.append(Sole(kind, settings.friction, (arm, arm)))
-        return soles
 
     @property
     def rank_midpoint(self) -> float:

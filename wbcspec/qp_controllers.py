@@ -94,13 +94,11 @@ from wbcspec.controller_names import ControllerName
 from wbcspec.robot import Robot
 from wbcspec.state import RobotState
 from wbcspec.supports import (
-    Sole,
-    SoleError,
     SupportSplit,
-    find_sole,
     support_frame_id,
+    support_soles,
 )
-from wbcspec.tasks import PoseTask, Task, TaskEvaluation
+from wbcspec.tasks import Task, TaskEvaluation
 
 # daqp's constraint types (its `sense` argument).
 _INEQUALITY = 0
@@ -142,25 +140,6 @@ class AccelerationBounds(Protocol):
     def acceleration_bounds(self, state: RobotState) -> tuple[np.ndarray, np.ndarray]:
         """(lower, upper) on v̇ at ``v_indices`` [rad/s² or m/s²]."""
         ...
-
-
-def find_soles(robot: Robot, supports: list[Task], settings: ControllerSettings) -> list[Sole]:
-    """The supports' contacts: the settings', or each found from the model's geometry (as the
-    paper's controller finds them)."""
-    if settings.soles:
-        if len(settings.soles) != len(supports):
-            raise ValueError(f"{len(settings.soles)} soles for {len(supports)} supports")
-        return list(settings.soles)
-    soles = []
-    for task in supports:
-        kind = "flat" if isinstance(task, PoseTask) else "point"
-        name = robot.model.frames[support_frame_id(task)].name
-        try:
-            soles.append(find_sole(robot.mj_model, name, kind))
-        except SoleError:
-            arm = settings.support_moment_arm
-            soles.append(Sole(kind, settings.friction, (arm, arm)))
-    return soles
 
 
 @dataclass
@@ -245,7 +224,13 @@ class _QPController:
         # The contact-wrench bounds and their report are the paper controller's
         # (`wbcspec.supports`): G f ≤ g per support in its sole's axes.
         self._support_split = SupportSplit(
-            find_soles(robot, self.supports, self.settings),
+            support_soles(
+                robot,
+                self.supports,
+                self.settings.soles,
+                self.settings.friction,
+                self.settings.support_moment_arm,
+            ),
             [support_frame_id(task) for task in self.supports],
             self._support_names,
             self._base,

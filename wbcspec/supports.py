@@ -55,6 +55,8 @@ import eigenpy
 import mujoco
 import numpy as np
 
+from wbcspec.tasks import PoseTask
+
 SupportKind = Literal["flat", "point"]
 
 # Margin κ on the friction pyramid and the sole's footprint: the planned wrench stays this far
@@ -162,6 +164,34 @@ def support_frame_id(task) -> int:
     """The Pinocchio frame of a support task (a pose task for a sole, a point task for a point)."""
     translation = getattr(task, "translation", None)
     return translation.frame_id if translation is not None else task.frame_id
+
+
+def support_soles(
+    robot, supports: list, given: tuple = (), friction: float = 1.0, moment_arm: float = 0.05
+) -> list[Sole]:
+    """The supports' contacts: those `given` (one per support), else each support's own (a
+    compiled file's support carries the contact it was validated as), else found from the
+    model's geometry, else a square sole of half size `moment_arm` with `friction`.
+
+    A support is flat when its task is a `PoseTask` (position and orientation), a point
+    otherwise.
+    """
+    if given:
+        if len(given) != len(supports):
+            raise ValueError(f"{len(given)} soles for {len(supports)} supports in the settings")
+        return list(given)
+    soles = []
+    for task in supports:
+        if (sole := getattr(task, "sole", None)) is not None:
+            soles.append(sole)
+            continue
+        kind = "flat" if isinstance(task, PoseTask) else "point"
+        name = robot.model.frames[support_frame_id(task)].name
+        try:
+            soles.append(find_sole(robot.mj_model, name, kind))
+        except SoleError:
+            soles.append(Sole(kind, friction, (moment_arm, moment_arm)))
+    return soles
 
 
 class _Solver:
