@@ -14,6 +14,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import warnings
 from pathlib import Path
 from typing import Annotated, overload
@@ -432,17 +433,21 @@ def _check_outputs(outputs: dict[str, Path | None], overwrite: bool, source: Pat
         if path.exists() and not overwrite:
             raise _fail(f"error: {path} exists; choose another {option} or pass --overwrite", 2)
     for option, path in given:
-        existed = path.exists()
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
-            # Opening for append is the one test that holds everywhere (a read-only mount, /proc,
-            # a permission the process lacks) and leaves an existing file as it was.
-            with path.open("ab"):
-                pass
+            if path.exists():
+                # Opening for append is the one test that holds everywhere (a read-only mount,
+                # /proc, a permission the process lacks) and leaves an existing file as it was.
+                with path.open("ab"):
+                    pass
+            else:
+                # A free name is not touched (another run may be taking it at this moment): a
+                # file of our own beside it shows that the folder takes new files.
+                handle, probe = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+                os.close(handle)
+                os.unlink(probe)
         except OSError as error:
             raise _fail(f"error: cannot write {option} {path}: {error.strerror}") from None
-        if not existed:
-            path.unlink()
 
 
 def _identity(path: Path) -> tuple:
