@@ -105,8 +105,6 @@ from wbcspec.supports import (
     Sole,
     SupportForces,
     SupportSplit,
-    support_frame_id,
-    support_soles,
 )
 from wbcspec.tasks import Task, TaskEvaluation
 
@@ -334,19 +332,12 @@ class PrioritizedController:
         self._no_freedom.setflags(write=False)
         self._exact_identity = self._exact_eigenvalue * self._identity
         self._unit_minus_exact_identity = self._identity - self._exact_identity
-        self._support_split = SupportSplit(
-            support_soles(
-                robot,
-                self.supports,
-                self.settings.soles,
-                self.settings.friction,
-                self.settings.support_moment_arm,
-            ),
-            [support_frame_id(task) for task in self.supports],
-            self._support_names,
+        self._support_split = SupportSplit.for_supports(
+            robot,
+            self.supports,
+            self.settings,
             self._base,
-            self.settings.support_moment_arm,
-            self.settings.min_normal_force,
+            self._support_names,
             self.settings.contact_bounds,
         )
         self._joint_bounds = JointBounds(robot, self.settings.control_period, self.settings.bounds)

@@ -95,8 +95,6 @@ from wbcspec.robot import Robot
 from wbcspec.state import RobotState
 from wbcspec.supports import (
     SupportSplit,
-    support_frame_id,
-    support_soles,
 )
 from wbcspec.tasks import Task, TaskEvaluation
 
@@ -223,19 +221,8 @@ class _QPController:
         self._support_names = tuple(task.name for task in self.supports)
         # The contact-wrench bounds and their report are the paper controller's
         # (`wbcspec.supports`): G f ≤ g per support in its sole's axes.
-        self._support_split = SupportSplit(
-            support_soles(
-                robot,
-                self.supports,
-                self.settings.soles,
-                self.settings.friction,
-                self.settings.support_moment_arm,
-            ),
-            [support_frame_id(task) for task in self.supports],
-            self._support_names,
-            self._base,
-            self.settings.support_moment_arm,
-            self.settings.min_normal_force,
+        self._support_split = SupportSplit.for_supports(
+            robot, self.supports, self.settings, self._base, self._support_names
         )
         self._support_metric = self._support_split.metric
         # Per solve (a level of the hierarchy, or the one weighted QP): the last multipliers.

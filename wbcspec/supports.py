@@ -272,6 +272,28 @@ class SupportSplit:
         self._give_way_solver = _Solver()
         self._least_squares_solver = _Solver()
 
+    @classmethod
+    def for_supports(
+        cls, robot, supports: list, settings, base, names: tuple[str, ...], bounded: bool = True
+    ) -> SupportSplit:
+        """The split of a controller's supports, from its `ControllerSettings` (their soles,
+        friction, moment arm and minimum normal force)."""
+        return cls(
+            support_soles(
+                robot,
+                supports,
+                settings.soles,
+                settings.friction,
+                settings.support_moment_arm,
+            ),
+            [support_frame_id(task) for task in supports],
+            names,
+            base,
+            settings.support_moment_arm,
+            settings.min_normal_force,
+            bounded,
+        )
+
     def footprint(self, state) -> np.ndarray:
         """World corners of every support's footprint at the state (`sole_corners`) [m]."""
         corners = []
@@ -433,15 +455,20 @@ class SupportSplit:
         sense = np.zeros(len(constraints), dtype=np.int32)
         sense[:rows] = 5
         free_below = np.full(len(limits), -1e30)
+
+        def nearest_admissible(wanted: np.ndarray):
+            """The admissible wrench nearest the least-norm one that realizes base rows `wanted`."""
+            return self._wrench_solver.solve(
+                self._cost,
+                -target,
+                constraints,
+                np.concatenate((wanted, limits)),
+                np.concatenate((wanted, free_below)),
+                sense,
+            )
+
         wanted = generalized[base]
-        solution = self._wrench_solver.solve(
-            self._cost,
-            -target,
-            constraints,
-            np.concatenate((wanted, limits)),
-            np.concatenate((wanted, free_below)),
-            sense,
-        )
+        solution = nearest_admissible(wanted)
         count = 0 if level_torques is None else level_torques.shape[1]
         given_way = np.zeros(count, dtype=bool) if count else None
         if solution is not None:
@@ -453,14 +480,7 @@ class SupportSplit:
             if float(np.linalg.norm(free[base])) > 1e-9 * max(1.0, float(np.abs(wanted).max())):
                 generalized = generalized - free
                 wanted = generalized[base]
-                solution = self._wrench_solver.solve(
-                    self._cost,
-                    -target,
-                    constraints,
-                    np.concatenate((wanted, limits)),
-                    np.concatenate((wanted, free_below)),
-                    sense,
-                )
+                solution = nearest_admissible(wanted)
                 if solution is not None:
                     return generalized, metric * solution, given_way
             realized = self._give_way(
