@@ -145,7 +145,7 @@ class Helpers:
     def behaviors_and_forms(paths) -> list[tuple]:
         """Every behavior of the behavior files (as the schema validates them), with its
         target's form ("hold", "value", "sine", ...; None for a behavior without a target)."""
-        from wbcspec.spec.schema import load_behavior_spec
+        from wbcspec.behavior_file.schema import load_behavior_spec
 
         pairs = []
         for path in paths:

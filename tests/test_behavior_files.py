@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from wbcspec.behavior_file.compiler import compile_behavior
 from wbcspec.runner import run_behavior
-from wbcspec.spec.compiler import compile_behavior
 
 BEHAVIORS = Path(__file__).resolve().parent.parent / "behaviors"
 

@@ -12,11 +12,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from wbcspec.behavior_file.compiler import compile_behavior
 from wbcspec.bounds import BoundSettings, JointBounds
 from wbcspec.controller import ControllerSettings, Level, PrioritizedController
 from wbcspec.runner import run_behavior
 from wbcspec.simulator import Simulator
-from wbcspec.spec.compiler import compile_behavior
 from wbcspec.state import RobotState
 from wbcspec.tasks import PointTask, PostureTask
 from wbcspec.trajectories import Constant, Hold

@@ -17,12 +17,12 @@ import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
+from wbcspec.behavior_file.compiler import compile_behavior
 from wbcspec.bounds import BoundSettings
 from wbcspec.controller import ControllerSettings, Level, PrioritizedController
 from wbcspec.errors import SpecError
 from wbcspec.recording import Recording, controller_metadata, convex_hull_2d
 from wbcspec.runner import run_behavior
-from wbcspec.spec.compiler import compile_behavior
 from wbcspec.state import RobotState
 from wbcspec.tasks import ComTask, PoseTask
 from wbcspec.trajectories import Hold

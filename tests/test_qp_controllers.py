@@ -15,6 +15,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from wbcspec.behavior_file.compiler import compile_behavior
 from wbcspec.controller import Level, PrioritizedController, Stack
 from wbcspec.controller_names import CONTROLLERS
 from wbcspec.qp_controllers import (
@@ -24,7 +25,6 @@ from wbcspec.qp_controllers import (
     WeightedQPController,
 )
 from wbcspec.simulator import Simulator
-from wbcspec.spec.compiler import compile_behavior
 from wbcspec.state import RobotState
 from wbcspec.supports import BOUND_MARGIN, FRICTION_MARGIN
 from wbcspec.tasks import PoseTask, PostureTask

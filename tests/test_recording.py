@@ -548,8 +548,8 @@ def wbc(*args: str):
 )
 def test_wbc_plot_of_each_shipped_file(behavior_file: Path, tmp_path: Path) -> None:
     """A short run's recording plots as a wide PNG with one axis per behavior of the file."""
+    from wbcspec.behavior_file.compiler import compile_behavior
     from wbcspec.plot import plot_recording
-    from wbcspec.spec.compiler import compile_behavior
 
     recording = tmp_path / "run.rrd"
     result = wbc("run", behavior_file, "--duration", "0.03", "-o", recording, "--quiet")

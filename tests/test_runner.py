@@ -16,10 +16,10 @@ import pytest
 from typer.testing import CliRunner
 
 from wbcspec import cli
+from wbcspec.behavior_file.compiler import compile_behavior
 from wbcspec.controller import PrioritizedController
 from wbcspec.runner import DEFAULT_JOINT_SPEED_LIMIT, run_behavior
 from wbcspec.simulator import Simulator
-from wbcspec.spec.compiler import compile_behavior
 
 ROOT = Path(__file__).resolve().parent.parent
 ELBOW = ROOT / "behaviors" / "paper" / "elbow_oscillation.yaml"

@@ -13,10 +13,10 @@ from rerun.chunk import RrdReader
 from typer.testing import CliRunner
 
 from wbcspec import cli
+from wbcspec.behavior_file.compiler import compile_behavior
 from wbcspec.errors import SpecError
 from wbcspec.runner import run_behavior
 from wbcspec.sequence import SEQUENCE_FAILED_EXIT_CODE, PhaseSchedule, capture_point_margin
-from wbcspec.spec.compiler import compile_behavior
 from wbcspec.state import RobotState
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -523,8 +523,8 @@ def test_the_plot_marks_the_phases(tmp_path) -> None:
 def test_the_json_schema_offers_the_target_forms_to_a_change() -> None:
     import jsonschema
 
-    from wbcspec.spec.schema import behavior_json_schema
-    from wbcspec.spec.yaml_source import load_yaml_source
+    from wbcspec.behavior_file.schema import behavior_json_schema
+    from wbcspec.behavior_file.yaml_source import load_yaml_source
 
     schema = behavior_json_schema()
     data = load_yaml_source(EXAMPLES / "reach_then_retreat.yaml").data

@@ -13,11 +13,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from wbcspec.behavior_file.compiler import Push, compile_behavior
 from wbcspec.bounds import BoundSettings
 from wbcspec.controller import ControllerSettings, Level, PrioritizedController, Stack
 from wbcspec.errors import SpecError
 from wbcspec.runner import run_behavior
-from wbcspec.spec.compiler import Push, compile_behavior
 from wbcspec.state import RobotState
 from wbcspec.supports import BOUND_MARGIN, FRICTION_MARGIN, capture_bounds, support_polygon
 from wbcspec.tasks import ComTask, PoseTask, PostureTask
@@ -361,8 +361,8 @@ def test_push_hold_holds_sixty_percent_of_the_bound_from_every_direction(angle):
     """`standing/push_hold.yaml`, its push turned to each of 8 directions at 60 % of that
     direction's capture-point bound: the robot stands, its feet move less than 1 cm, and no
     planned wrench pulls on the floor or leaves the friction cone."""
+    from wbcspec.behavior_file.compiler import capture_bounds_at_start
     from wbcspec.push_bound import RUN_DURATION, holds
-    from wbcspec.spec.compiler import capture_bounds_at_start
 
     compiled = compile_behavior(STANDING / "push_hold.yaml")
     (push,) = compiled.pushes

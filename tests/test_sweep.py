@@ -18,10 +18,10 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
+from wbcspec.behavior_file.compiler import compile_behavior
+from wbcspec.behavior_file.yaml_source import YamlDocument
 from wbcspec.errors import SpecError, WbcError
 from wbcspec.runner import run_behavior
-from wbcspec.spec.compiler import compile_behavior
-from wbcspec.spec.yaml_source import YamlDocument
 from wbcspec.sweep.design import (
     MAX_POINTS_WITHOUT_YES,
     _known_metrics,

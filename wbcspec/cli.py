@@ -229,7 +229,7 @@ def inspect(
 
 def _rates_line(timestep: float) -> str:
     """The simulator step and the control rates it allows (a file's `rate`)."""
-    from wbcspec.spec.compiler import allowed_rates, default_rate
+    from wbcspec.behavior_file.compiler import allowed_rates, default_rate
 
     rates = allowed_rates(timestep)
     shown = ", ".join(f"{rate:.6g}" for rate in rates[:6])
@@ -293,7 +293,7 @@ def _contact_geoms_table(loaded) -> Table:
 
 
 def _compile(path: Path):
-    from wbcspec.spec.compiler import compile_behavior
+    from wbcspec.behavior_file.compiler import compile_behavior
 
     return compile_behavior(path)
 
@@ -313,7 +313,7 @@ def _compile_or_exit(path: Path, quiet: bool):
 
 def _capture_line(compiled) -> str:
     """The capture-point bound of a standing file: the largest push impulse per direction."""
-    from wbcspec.spec.compiler import capture_bounds_at_start
+    from wbcspec.behavior_file.compiler import capture_bounds_at_start
 
     bounds, omega, height = capture_bounds_at_start(compiled)
     listed = ", ".join(f"{bound.angle:g}° {bound.impulse:.1f}" for bound in bounds)
@@ -389,7 +389,7 @@ def check(
 @app.command()
 def schema() -> None:
     """Print the JSON Schema of behavior files."""
-    from wbcspec.spec.schema import behavior_json_schema
+    from wbcspec.behavior_file.schema import behavior_json_schema
 
     sys.stdout.write(json.dumps(behavior_json_schema(), indent=2) + "\n")
 
@@ -785,7 +785,7 @@ def _say_phases(metrics: dict, label: str = "") -> None:
 
 def _check_run_options(duration: float | None, no_record: bool, output: Path | None) -> None:
     """The checks `run` and `compare controllers` share, before anything is loaded."""
-    from wbcspec.spec.schema import MAX_DURATION  # the file's own `duration` bound
+    from wbcspec.behavior_file.schema import MAX_DURATION  # the file's own `duration` bound
 
     if duration is not None and not (0 < duration <= MAX_DURATION):
         raise _fail(
@@ -1092,7 +1092,7 @@ def bench(
 
 
 def _is_sweep_file(path: Path) -> bool:
-    from wbcspec.spec.yaml_source import load_yaml_source
+    from wbcspec.behavior_file.yaml_source import load_yaml_source
     from wbcspec.sweep.schema import is_sweep_document
 
     if not path.is_file():

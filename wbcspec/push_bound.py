@@ -2,7 +2,7 @@
 
 ``python -m wbcspec.push_bound FILE [--steps N]`` replaces the file's pushes by one 0.2 s push
 at the pelvis, 0.5 s into a 3 s run, from every 45° (0° forwards, 90° to the left), and bisects
-its impulse as a fraction of the direction's bound (`wbcspec.spec.compiler.capture_bounds_at_start`)
+its impulse as a fraction of the direction's bound (`wbcspec.behavior_file.compiler.capture_bounds_at_start`)
 over [0, 1.2]. A push is held when the robot neither falls nor diverges, no support moves 1 cm
 or more, and no tick plans a wrench that pulls on the floor or leaves the friction cone.
 """
@@ -14,8 +14,8 @@ import math
 
 import numpy as np
 
+from wbcspec.behavior_file.compiler import Push, capture_bounds_at_start, compile_behavior
 from wbcspec.runner import run_behavior
-from wbcspec.spec.compiler import Push, capture_bounds_at_start, compile_behavior
 
 PUSH_DURATION = 0.2  # [s]
 PUSH_START = 0.5  # [s]

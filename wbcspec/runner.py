@@ -10,12 +10,12 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from wbcspec.behavior_file.compiler import CompiledBehavior, Push, support_bodies
 from wbcspec.controller import ControllerName, ControlOutput, PrioritizedController, Stack
 from wbcspec.joint_limits import LimitWatch
 from wbcspec.qp_controllers import QPController
 from wbcspec.sequence import SequenceRun
 from wbcspec.simulator import Simulator
-from wbcspec.spec.compiler import CompiledBehavior, Push, support_bodies
 
 # A joint turning faster than this is taken as divergence when the model gives it no velocity
 # limit [rad/s; m/s for a slide joint]. Electric humanoids' fastest joints reach about 20-30 rad/s

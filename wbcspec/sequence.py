@@ -2,7 +2,7 @@
 conditions that end a phase, and the checks of a sequence against its robot.
 
 A run's controller holds every version of every behavior of the sequence (see
-`wbcspec.spec.phases`); a `PhaseSchedule` on each task says how much of it acts. At the tick
+`wbcspec.behavior_file.phases`); a `PhaseSchedule` on each task says how much of it acts. At the tick
 whose state first satisfies an exit (after the controller has computed that tick's torque), the
 phase ends: the tasks the next phase does not have start fading out and those it adds start
 fading in, each from the activation it has, with the C² smoothstep of the controller's schedule
@@ -39,9 +39,9 @@ from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
+from wbcspec.behavior_file.phases import END, resolve, transitions
 from wbcspec.controller import MAX_BLENDS, ControlOutput, Level, PrioritizedController
 from wbcspec.errors import Diagnostic, SpecError, in_file_order, unknown_name_message
-from wbcspec.spec.phases import END, resolve, transitions
 from wbcspec.state import RobotState
 from wbcspec.tasks import Task, TaskEvaluation
 
@@ -491,7 +491,7 @@ def check_sequence(compiled, controller: PrioritizedController) -> None:
             base, no push scheduled), a tolerance on a behavior its phase's stack fully
             shadows at the initial state.
     """
-    from wbcspec.spec.compiler import _error, _summarize
+    from wbcspec.behavior_file.compiler import _error, _summarize
 
     spec, document, robot = compiled.spec, compiled.document, compiled.robot
     resolved = resolve(spec)
@@ -568,7 +568,7 @@ def _unreachable_part(compiled, controller, names, slot_name, exit_, phase, p, k
     the end of its target: the last waypoint, or the set-point) outside that range is
     ‖(I − U Uᵀ) e‖, U the left singular vectors of B with σ above `REACH_RANK_FRACTION` σ_max.
     """
-    from wbcspec.spec.compiler import _error
+    from wbcspec.behavior_file.compiler import _error
     from wbcspec.units import display_scale, display_unit
 
     robot = compiled.robot
@@ -629,7 +629,7 @@ def _blend_warnings(spec, resolved, slots: dict[str, str], document) -> list[Dia
     """A warning for each transition that adds and removes more behaviors at once than the
     controller interpolates (`MAX_BLENDS`): the others enter or leave by soft removal, whose
     torque can step at the blend's end (cross-fades of a changed behavior do not count)."""
-    from wbcspec.spec.compiler import _error
+    from wbcspec.behavior_file.compiler import _error
 
     members = [{slots[v.task_name] for v in stack.values()} for stack in resolved.stacks]
     warnings = []

@@ -24,7 +24,7 @@ __all__ = ["stance_capture_bounds"]
 
 def stance_capture_bounds(path: Path | str, step_deg: float = 22.5) -> list[CaptureBound]:
     """The capture-point bound at a floating-base file's initial state, every `step_deg`."""
-    from wbcspec.spec.compiler import compile_behavior
+    from wbcspec.behavior_file.compiler import compile_behavior
     from wbcspec.state import RobotState
     from wbcspec.supports import support_frame_id
 

@@ -29,6 +29,7 @@ from typing import Any, cast
 
 import numpy as np
 
+from wbcspec.behavior_file.yaml_source import YamlDocument, YamlPath
 from wbcspec.errors import (
     Diagnostic,
     SourceLocation,
@@ -37,7 +38,6 @@ from wbcspec.errors import (
     quoted,
     unknown_name_message,
 )
-from wbcspec.spec.yaml_source import YamlDocument, YamlPath
 from wbcspec.sweep.schema import Parameter, SweepFile, load_sweep_file
 
 __all__ = [
@@ -446,7 +446,7 @@ def load_sweep(path: Path | str, allow_large: bool = False, check_values: bool =
     Raises:
         SpecError: every problem found, each with its FILE:LINE:COL.
     """
-    from wbcspec.spec.compiler import compile_behavior
+    from wbcspec.behavior_file.compiler import compile_behavior
 
     path = Path(path)
     spec, document = load_sweep_file(path)
@@ -679,7 +679,7 @@ def _check_values(
     compiling every combination (each of these is a point of a grid). A zip design's rows are
     tried as they are: its values are meant together.
     """
-    from wbcspec.spec.compiler import compile_behavior
+    from wbcspec.behavior_file.compiler import compile_behavior
 
     spec = sweep.spec
     if not sweep.points:

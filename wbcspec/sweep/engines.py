@@ -79,10 +79,10 @@ def run_point(task: PointTask) -> Row:
         The row: the point's values, ``status`` (``ok`` or ``failed``), ``reason`` (empty when
         ok), the kept metrics (None where the run did not get that far) and ``wall_time_s``.
     """
+    from wbcspec.behavior_file.compiler import compile_behavior
+    from wbcspec.behavior_file.yaml_source import YamlDocument
     from wbcspec.errors import SpecError, WbcError
     from wbcspec.runner import run_behavior
-    from wbcspec.spec.compiler import compile_behavior
-    from wbcspec.spec.yaml_source import YamlDocument
 
     started = time.perf_counter()
     try:

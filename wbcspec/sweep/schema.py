@@ -21,8 +21,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, FiniteFloat, StrictInt
 
-from wbcspec.spec.schema import validate_document
-from wbcspec.spec.yaml_source import YamlDocument, load_yaml_source
+from wbcspec.behavior_file.schema import validate_document
+from wbcspec.behavior_file.yaml_source import YamlDocument, load_yaml_source
 
 __all__ = [
     "Derived",

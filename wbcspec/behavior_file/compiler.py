@@ -1,6 +1,6 @@
 """Compile a behavior file against its robot into the controller core's task stack.
 
-Structure is checked by the pydantic schema (`wbcspec.spec.schema`); this module checks what needs
+Structure is checked by the pydantic schema (`wbcspec.behavior_file.schema`); this module checks what needs
 the robot: names of frames, joints, bodies, keyframes and obstacles, joint-limit violations of
 targets, gains too stiff for the control rate, and levels shadowed by higher ones at the initial
 state. Each behavior type is built by one function registered in `TASK_BUILDERS`.
@@ -20,6 +20,15 @@ import numpy as np
 import pinocchio as pin
 import yaml
 
+from wbcspec.behavior_file.checks import INSIDE_STATIC, start_problems
+from wbcspec.behavior_file.phases import resolve as resolve_phases
+from wbcspec.behavior_file.schema import (
+    BehaviorFile,
+    load_behavior_spec,
+    posture_value_problems,
+    validate_behavior_document,
+)
+from wbcspec.behavior_file.yaml_source import YamlDocument
 from wbcspec.bounds import BoundSettings
 from wbcspec.controller import (
     ControllerName,
@@ -40,15 +49,6 @@ from wbcspec.errors import (
 )
 from wbcspec.qp_controllers import QP_CONTROLLERS, QPController
 from wbcspec.robot import ObstacleGeometry, Robot, RobotError, load_robot
-from wbcspec.spec.checks import INSIDE_STATIC, start_problems
-from wbcspec.spec.phases import resolve as resolve_phases
-from wbcspec.spec.schema import (
-    BehaviorFile,
-    load_behavior_spec,
-    posture_value_problems,
-    validate_behavior_document,
-)
-from wbcspec.spec.yaml_source import YamlDocument
 from wbcspec.state import RobotState
 from wbcspec.supports import (
     GRAVITY,

@@ -8,7 +8,7 @@ problem.
 
 Regenerate the JSON Schema after changing the models with::
 
-    python -m wbcspec.spec.schema > schema/behavior.schema.json
+    python -m wbcspec.behavior_file.schema > schema/behavior.schema.json
 """
 
 from __future__ import annotations
@@ -49,6 +49,7 @@ from pydantic import (
 from pydantic.fields import FieldInfo
 from pydantic_core import ErrorDetails, InitErrorDetails, PydanticCustomError
 
+from wbcspec.behavior_file.yaml_source import YamlDocument, YamlPath, load_yaml_source
 from wbcspec.controller_names import ControllerName
 from wbcspec.errors import (
     Diagnostic,
@@ -59,7 +60,6 @@ from wbcspec.errors import (
     quoted,
     unknown_name_message,
 )
-from wbcspec.spec.yaml_source import YamlDocument, YamlPath, load_yaml_source
 
 __all__ = [
     "AXES_CHOICES",
@@ -1183,8 +1183,8 @@ class Limits(_Model):
     )
 
 
-# Phases are built of the behavior models above; `wbcspec.spec.phases` holds them and their checks.
-from wbcspec.spec.phases import Phase, complete_json_schema, sequence_problems  # noqa: E402
+# Phases are built of the behavior models above; `wbcspec.behavior_file.phases` holds them and their checks.
+from wbcspec.behavior_file.phases import Phase, complete_json_schema, sequence_problems  # noqa: E402
 
 
 class BehaviorFile(_Model):
@@ -1629,5 +1629,5 @@ def _form_message(value: Any, hint: _FormHint) -> tuple[YamlPath, str, bool]:
 
 
 if __name__ == "__main__":
-    # `python -m wbcspec.spec.schema > schema/behavior.schema.json` regenerates the schema file.
+    # `python -m wbcspec.behavior_file.schema > schema/behavior.schema.json` regenerates the schema file.
     print(json.dumps(behavior_json_schema(), indent=2))

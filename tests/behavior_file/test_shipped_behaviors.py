@@ -11,15 +11,15 @@ import jsonschema
 import pytest
 from typer.testing import CliRunner
 
-from wbcspec.cli import app
-from wbcspec.runner import run_behavior
-from wbcspec.spec.compiler import compile_behavior
-from wbcspec.spec.schema import (
+from wbcspec.behavior_file.compiler import compile_behavior
+from wbcspec.behavior_file.schema import (
     BEHAVIOR_TYPES,
     FrequencyGains,
     StiffnessDampingGains,
 )
-from wbcspec.spec.yaml_source import load_yaml_source
+from wbcspec.behavior_file.yaml_source import load_yaml_source
+from wbcspec.cli import app
+from wbcspec.runner import run_behavior
 
 REPOSITORY = Path(__file__).resolve().parent.parent.parent
 BEHAVIORS = REPOSITORY / "behaviors"

@@ -25,12 +25,11 @@ from typing import Any, Literal
 
 from pydantic import Field, ValidationError
 
-from wbcspec.errors import quoted, unknown_name_message
-from wbcspec.spec import schema
+from wbcspec.behavior_file import schema
 
 # `AnyGains` is one of the schema's tagged unions, built at run time (see `_tagged_union`).
 # pyright: reportInvalidTypeForm=false
-from wbcspec.spec.schema import (
+from wbcspec.behavior_file.schema import (
     AnyGains,
     Behavior,
     BehaviorBase,
@@ -42,7 +41,8 @@ from wbcspec.spec.schema import (
     Problem,
     _Model,
 )
-from wbcspec.spec.yaml_source import YamlPath
+from wbcspec.behavior_file.yaml_source import YamlPath
+from wbcspec.errors import quoted, unknown_name_message
 
 END = "end"
 """The `then` of an exit that ends the sequence (no phase may take this name)."""

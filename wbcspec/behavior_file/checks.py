@@ -14,9 +14,9 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from wbcspec.behavior_file.yaml_source import YamlDocument
 from wbcspec.errors import Diagnostic, Severity
 from wbcspec.robot import Robot
-from wbcspec.spec.yaml_source import YamlDocument
 
 # A joint within this of a limit at the start is at it [rad or m].
 AT_LIMIT = 1e-3

@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from wbcspec.behavior_file.compiler import CompiledBehavior, LevelSummary, compile_behavior
 from wbcspec.errors import SpecError
-from wbcspec.spec.compiler import CompiledBehavior, LevelSummary, compile_behavior
 
 HEADER = "name: case\nduration: 1\n"
 BALL = "obstacles:\n  - {name: ball, shape: sphere, position: [1.0, 0.0, 1.0], size: [0.1]}\n"
@@ -360,8 +360,8 @@ def test_initial_joint_outside_its_limits_is_refused(tmp_path) -> None:
 
 
 def test_every_behavior_type_has_a_builder() -> None:
-    from wbcspec.spec.compiler import TASK_BUILDERS
-    from wbcspec.spec.schema import BEHAVIOR_TYPES
+    from wbcspec.behavior_file.compiler import TASK_BUILDERS
+    from wbcspec.behavior_file.schema import BEHAVIOR_TYPES
 
     assert tuple(TASK_BUILDERS) == BEHAVIOR_TYPES
 
@@ -624,7 +624,7 @@ def test_a_target_out_of_the_arms_reach_warns_at_the_target(tmp_path) -> None:
 
 def test_reach_bounds_every_pose_the_chain_takes() -> None:
     """The reach is an upper bound: random joint angles never carry the hand beyond it."""
-    from wbcspec.spec.checks import _reaches, _start_data
+    from wbcspec.behavior_file.checks import _reaches, _start_data
 
     compiled = compile_behavior(
         Path(__file__).resolve().parents[2] / "behaviors/paper/multitask.yaml"
@@ -698,7 +698,7 @@ def test_a_robot_started_under_the_floor_is_refused_at_its_position(tmp_path) ->
 
 
 def test_gains_that_make_the_sampled_loop_diverge_are_refused(tmp_path) -> None:
-    from wbcspec.spec.compiler import sampled_loop_unstable
+    from wbcspec.behavior_file.compiler import sampled_loop_unstable
 
     # Critically damped, the held command diverges from ω T = 1; undamped, it grows slowly at
     # any rate, by more than 1 % a period from ω T = 0.2.

@@ -15,8 +15,7 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from wbcspec.errors import SpecError, nearest_names, unknown_name_message
-from wbcspec.spec.schema import (
+from wbcspec.behavior_file.schema import (
     BEHAVIOR_TYPES,
     BehaviorFile,
     FrequencyGains,
@@ -30,7 +29,8 @@ from wbcspec.spec.schema import (
     behavior_json_schema,
     load_behavior_spec,
 )
-from wbcspec.spec.yaml_source import load_yaml_source
+from wbcspec.behavior_file.yaml_source import load_yaml_source
+from wbcspec.errors import SpecError, nearest_names, unknown_name_message
 
 HERE = Path(__file__).parent
 GOOD = HERE / "good"
@@ -432,7 +432,7 @@ def test_schema_has_dialect_and_title() -> None:
 
 
 def test_committed_schema_is_up_to_date() -> None:
-    # Fails when the models change without `python -m wbcspec.spec.schema > schema/...`.
+    # Fails when the models change without `python -m wbcspec.behavior_file.schema > schema/...`.
     committed = SCHEMA_FILE.read_text(encoding="utf-8")
     assert json.loads(committed) == behavior_json_schema()
     assert committed == json.dumps(behavior_json_schema(), indent=2) + "\n"
@@ -440,7 +440,7 @@ def test_committed_schema_is_up_to_date() -> None:
 
 def test_schema_module_prints_the_schema() -> None:
     result = subprocess.run(
-        [sys.executable, "-m", "wbcspec.spec.schema"],
+        [sys.executable, "-m", "wbcspec.behavior_file.schema"],
         cwd=REPOSITORY,
         capture_output=True,
         text=True,

@@ -16,9 +16,9 @@ from pathlib import Path
 
 import pytest
 
+from wbcspec.behavior_file.compiler import compile_behavior
+from wbcspec.behavior_file.schema import behavior_json_schema
 from wbcspec.errors import SpecError
-from wbcspec.spec.compiler import compile_behavior
-from wbcspec.spec.schema import behavior_json_schema
 
 HAND_VALUE = {"value": [0.3, 0.3, 1.0]}
 OBSTACLES = [
@@ -338,7 +338,7 @@ def test_the_bases_compile(tmp_path: Path, base: str) -> None:
 def robots_loaded_once(monkeypatch: pytest.MonkeyPatch) -> None:
     """The compiler's robot loading, cached: thousands of mutants name the same few robots.
     A cached model gets its own step back (a file's `timestep` replaces it)."""
-    from wbcspec.spec import compiler
+    from wbcspec.behavior_file import compiler
 
     load = compiler.load_robot
     cache: dict = {}

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
+from wbcspec.behavior_file.yaml_source import MAX_FILE_SIZE, MAX_NESTING_DEPTH, load_yaml_source
 from wbcspec.errors import Diagnostic, SourceLocation, SpecError
-from wbcspec.spec.yaml_source import MAX_FILE_SIZE, MAX_NESTING_DEPTH, load_yaml_source
 
 BAD = Path(__file__).parent / "bad"
 ROOT = Path(__file__).resolve().parent.parent.parent
@@ -63,7 +63,7 @@ def test_a_named_pipe_is_read_once(tmp_path: Path) -> None:
     import os
     import threading
 
-    from wbcspec.spec.compiler import compile_behavior
+    from wbcspec.behavior_file.compiler import compile_behavior
 
     fifo = tmp_path / "behavior.yaml"
     os.mkfifo(fifo)
