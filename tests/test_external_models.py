@@ -62,7 +62,7 @@ class ExternalModel:
     joints: dict[str, float] = field(default_factory=dict)
     data_package: bool = False
     extra: str = "external"
-    # What `wbc check` says of the feet as flat supports: none of these models has a sole.
+    # What `wbc check` says of the feet as flat supports; "" when it accepts them.
     feet_refused: str = ""
 
     def path(self) -> Path:
@@ -124,7 +124,6 @@ MODELS = {
             )
         },
         data_package=True,
-        feet_refused="mm above its sole",
     ),
 }
 
@@ -245,13 +244,15 @@ def test_reach_holds_the_hand_on_a_fixed_base(model_name: str, tmp_path: Path) -
     assert metrics["ticks"] == round(1.5 * model.rate)
 
 
-def test_floating_base_refuses_feet_that_are_no_flat_sole(model_name: str, tmp_path: Path):
-    """None of these models' feet is a flat sole with its frame on it: `wbc check` refuses each
-    foot as a support, saying what it found (a sphere, capsules off the frame's plane, a frame
-    above its sole)."""
+def test_floating_base_takes_or_refuses_the_feet_as_soles(model_name: str, tmp_path: Path):
+    """A foot that is no flat sole is refused, saying what it found (a sphere, capsules off the
+    frame's plane); the G1's four sphere soles 35 mm below its ankle frames are taken as one."""
     model = MODELS[model_name]
     path = balance_file(tmp_path, model, model_name, duration=0.2)
     result = wbc("check", path)
+    if not model.feet_refused:
+        assert result.exit_code == 0, result.output
+        return
     assert result.exit_code == 1, result.output
     lines = result.output.strip().splitlines()
     assert len(lines) == len(model.contacts), lines

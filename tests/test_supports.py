@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -19,7 +20,15 @@ from wbcspec.controller import ControllerSettings, Level, PrioritizedController,
 from wbcspec.errors import SpecError
 from wbcspec.runner import run_behavior
 from wbcspec.state import RobotState
-from wbcspec.supports import BOUND_MARGIN, FRICTION_MARGIN, capture_bounds, support_polygon
+from wbcspec.supports import (
+    BOUND_MARGIN,
+    FRICTION_MARGIN,
+    Sole,
+    SoleError,
+    capture_bounds,
+    find_sole,
+    support_polygon,
+)
 from wbcspec.tasks import ComTask, PoseTask, PostureTask
 from wbcspec.trajectories import Hold
 
@@ -295,12 +304,87 @@ def humanoid_file(tmp_path, contacts: str = "", initial: str = "") -> Path:
     return path
 
 
-def test_a_support_frame_above_its_sole_is_refused(tmp_path):
-    """The feet's bodies have their frames at the ankles, 8 cm above the soles."""
-    lines = check_errors(humanoid_file(tmp_path, "contacts: [left_foot_link, right_foot]\n"))
-    assert len(lines) == 1, lines
-    assert ":7:12: contacts.0: support frame 'left_foot_link' is 80.0 mm above its sole" in lines[0]
-    assert "'left_foot_geom'" in lines[0]
+def test_the_sole_bounds_at_a_depth_are_those_of_the_moment_about_the_sole():
+    """A sole d below its frame: the centre-of-pressure rows of `Sole.local_bounds` hold exactly
+    when p = (−m_s,y / f_z, m_s,x / f_z), with m_s = m + d e_z × f the moment about the sole's
+    point under the frame, lies in the shrunk rectangle (random wrenches at the frame)."""
+    rng = np.random.default_rng(3)
+    sole = Sole("flat", 1.0, (0.1, 0.05), (0.02, -0.01), depth=0.035)
+    matrix, limits = sole.local_bounds(0.0)
+    x, y = (BOUND_MARGIN * size for size in sole.half_size)
+    (cx, cy), d = sole.centre, sole.depth
+    inside_seen = outside_seen = 0
+    for _ in range(2000):
+        force = np.array([*rng.uniform(-5.0, 5.0, 2), rng.uniform(10.0, 100.0)])
+        moment = np.array([*rng.uniform(-15.0, 15.0, 2), 0.0])
+        sole_moment = moment + d * np.cross([0.0, 0.0, 1.0], force)
+        pressure = np.array([-sole_moment[1], sole_moment[0]]) / force[2]
+        inside = abs(pressure[0] - cx) <= x and abs(pressure[1] - cy) <= y
+        rows = matrix[5:9] @ np.concatenate([force, moment]) <= limits[5:9]
+        assert bool(np.all(rows)) == inside, (force, moment)
+        inside_seen += inside
+        outside_seen += not inside
+    assert inside_seen > 100 and outside_seen > 100
+
+
+def test_an_ankle_frame_stands_on_the_sole_below_it(tmp_path):
+    """The feet's bodies have their frames at the ankles, 80 mm above the soles: the soles are
+    found below them and the supports' bounds and footprint are taken there."""
+    compiled = compile_behavior(
+        humanoid_file(tmp_path, "contacts: [left_foot_link, right_foot_link]\n")
+    )
+    controller = compiled.build_controller()
+    soles = controller._support_split.soles
+    assert [sole.depth for sole in soles] == pytest.approx([0.08, 0.08])
+    state = RobotState(compiled.robot)
+    state.update(compiled.initial_q, compiled.initial_v)
+    footprint = controller._support_split.footprint(state)
+    assert footprint[:, 2] == pytest.approx(0.0, abs=2e-3)  # on the floor, not at the ankles
+
+
+@pytest.mark.slow
+def test_the_humanoid_stands_on_its_ankle_frames(tmp_path):
+    metrics = run_behavior(
+        compile_behavior(humanoid_file(tmp_path, "contacts: [left_foot_link, right_foot_link]\n"))
+    ).metrics
+    assert not metrics["fell"] and not metrics["diverged"], metrics
+    assert metrics["supports"]["unilateral_violation_ticks"] == 0
+    assert max(metrics["supports"]["max_displacement_m"].values()) < 0.002
+    assert metrics["behaviors"][0]["max_error"] < 0.002
+
+
+FOOT_XML = """
+<mujoco>
+  <worldbody>
+    <geom name="floor" type="plane" size="2 2 0.1"/>
+    <body name="foot" pos="0 0 0.3">
+      <freejoint/>
+      <geom name="sole" type="box" pos="0.03 0 {offset}" size="0.1 0.05 0.01" mass="1"/>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
+@pytest.mark.parametrize(
+    ("offset", "message"),
+    [
+        (-0.21, "support frame 'foot' is 220.0 mm above its sole"),
+        (0.03, "support frame 'foot' is 20.0 mm below its sole"),
+    ],
+)
+def test_a_support_frame_far_above_or_below_its_sole_is_refused(offset, message):
+    model = mujoco.MjModel.from_xml_string(FOOT_XML.format(offset=offset))
+    with pytest.raises(SoleError) as raised:
+        find_sole(model, "foot")
+    assert message in str(raised.value) and "'sole'" in str(raised.value)
+
+
+def test_a_support_frame_on_its_sole_has_no_depth():
+    model = mujoco.MjModel.from_xml_string(FOOT_XML.format(offset=0.0105))
+    sole = find_sole(model, "foot")
+    assert sole.depth == 0.0
+    assert sole.half_size == pytest.approx((0.1, 0.05)) and sole.centre == pytest.approx((0.03, 0))
 
 
 def test_supports_off_the_floor_are_refused_with_the_gap(tmp_path, humanoid_floating):

@@ -259,7 +259,10 @@ def _feet_table(loaded) -> Table:
         except SoleError:
             continue
         x, y = sole.half_size
-        table.add_row(name, "flat", f"{200 * x:.1f} x {200 * y:.1f}", f"{sole.friction:g}")
+        size = f"{200 * x:.1f} x {200 * y:.1f}"
+        if sole.depth:
+            size += f", {100 * sole.depth:.1f} below"
+        table.add_row(name, "flat", size, f"{sole.friction:g}")
     for body, body_name in enumerate(loaded.body_names, start=1):
         for geom in colliding_geoms(m, body):
             if m.geom_type[geom] == mujoco.mjtGeom.mjGEOM_SPHERE:

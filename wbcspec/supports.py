@@ -5,12 +5,15 @@ The stack's generalized force Γ is realized by actuator torques and support wre
 flat feet 12 wrench components meet 6 equations, so 6 internal wrenches are free to choose.
 
 **Admissible wrench.** Per support, in its sole's axes (R the support frame's rotation,
-f_l = Rᵀ f, m_l = Rᵀ m about the frame's origin, which lies on the sole plane):
+f_l = Rᵀ f, m_l = Rᵀ m about the frame's origin; the sole's plane lies a depth d below the frame
+along its z axis, d = 0 for a frame on its sole and the ankle's height for a URDF's ankle frame,
+so the moment about the point of the sole under the frame is m_s = m_l + d e_z × f_l =
+(m_x − d f_y, m_y + d f_x, m_z)):
 
 * unilateral: f_z ≥ f_min (a small minimum normal force, so a foot never unloads to nothing);
 * friction, a pyramid inside the cone: |f_x|, |f_y| ≤ μ' f_z with μ' = κ_f μ / √2 (κ_f =
   `FRICTION_MARGIN`: a lightly loaded sole creeps on MuJoCo's soft contacts well inside the cone);
-* centre of pressure p = (−m_y / f_z, m_x / f_z) inside the sole's rectangle shrunk by κ
+* centre of pressure p = (−m_s,y / f_z, m_s,x / f_z) inside the sole's rectangle shrunk by κ
   (`BOUND_MARGIN`):
   c_x − κ X ≤ p_x ≤ c_x + κ X and the same in y (X, Y its half sizes, c its centre);
 * yaw moment: |m_z| ≤ μ' κ min(X, Y) f_z, a conservative bound on what friction allows.
@@ -90,12 +93,15 @@ class Sole:
         friction: Coulomb friction coefficient μ between the sole and the floor.
         half_size: (X, Y) half sizes of the sole's rectangle [m] (flat only).
         centre: (c_x, c_y) of the rectangle in the frame's x-y plane [m] (flat only).
+        depth: d, how far the sole's plane lies below the frame along the frame's z axis [m]
+            (flat only; 0 for a frame on its sole).
     """
 
     kind: SupportKind = "flat"
     friction: float = 1.0
     half_size: tuple[float, float] = (0.05, 0.05)
     centre: tuple[float, float] = (0.0, 0.0)
+    depth: float = 0.0
 
     @property
     def dim(self) -> int:
@@ -119,11 +125,13 @@ class Sole:
             yaw = mu * min(x, y)
             matrix = np.zeros((11, 6))
             matrix[:5, :3] = rows
-            # p_x = −m_y / f_z ≤ c_x + X  ⇔  −m_y − (c_x + X) f_z ≤ 0, and so on.
-            matrix[5, [4, 2]] = [-1.0, -(cx + x)]
-            matrix[6, [4, 2]] = [1.0, cx - x]
-            matrix[7, [3, 2]] = [1.0, -(cy + y)]
-            matrix[8, [3, 2]] = [-1.0, cy - y]
+            # p_x = −m_s,y / f_z ≤ c_x + X  ⇔  −m_y − d f_x − (c_x + X) f_z ≤ 0, and so on,
+            # with the sole's moment m_s = (m_x − d f_y, m_y + d f_x, m_z) (the module's notes).
+            d = self.depth
+            matrix[5, [4, 0, 2]] = [-1.0, -d, -(cx + x)]
+            matrix[6, [4, 0, 2]] = [1.0, d, cx - x]
+            matrix[7, [3, 1, 2]] = [1.0, -d, -(cy + y)]
+            matrix[8, [3, 1, 2]] = [-1.0, d, cy - y]
             matrix[9, [5, 2]] = [1.0, -yaw]
             matrix[10, [5, 2]] = [-1.0, -yaw]
         limits = np.zeros(len(matrix))
@@ -616,7 +624,10 @@ class SupportSplit:
                     pressure[index] = origin
                 else:
                     moment = rotation.T @ wrenches[index, 3:]
-                    local = np.array([-moment[1] / normal, moment[0] / normal, 0.0])
+                    # The moment about the sole's point under the frame (the module's notes).
+                    sole_x = moment[0] - sole.depth * force[1]
+                    sole_y = moment[1] + sole.depth * force[0]
+                    local = np.array([-sole_y / normal, sole_x / normal, -sole.depth])
                     pressure[index] = origin + rotation @ local
             if slack is not None:
                 rows = slice(self._bound_rows[index], self._bound_rows[index + 1])
@@ -633,8 +644,11 @@ class SupportSplit:
 
 # --- soles from the model's geometry --------------------------------------------------------
 
-# A support frame farther than this from its sole's plane is refused [m].
+# A support frame within this of its sole's plane is on it (depth 0) [m].
 SOLE_PLANE_TOLERANCE = 0.002
+# A support frame farther than this from its sole's plane is refused: no foot's frame sits that
+# far from its sole, a frame that does is not a foot's (a knee's, a shin's) [m].
+MAX_SOLE_DEPTH = 0.15
 # Geom vertices within this of the lowest one belong to the sole [m].
 _SOLE_THICKNESS = 0.001
 _ROUND = {
@@ -743,12 +757,13 @@ def find_sole(
     vertices of its box, mesh or plane geoms and the lowest points of its spheres and of its
     capsules lying flat, within 1 mm of the lowest; their bounding rectangle in the frame's x-y
     plane is the footprint, which must have an area (one sphere or one capsule has none). The
-    frame must lie on that face's plane (within `SOLE_PLANE_TOLERANCE`). A point support takes
+    frame may lie above that face's plane (a URDF's ankle frame): the sole's depth below it is
+    recorded, 0 within `SOLE_PLANE_TOLERANCE`, and at most `MAX_SOLE_DEPTH`. A point support takes
     friction from its body's geoms only.
 
     Raises:
         SoleError: no colliding geom; a round foot with no flat footprint for a flat support;
-            a tilted face; a frame above or below its sole.
+            a tilted face; a frame below its sole or more than `MAX_SOLE_DEPTH` above it.
     """
     position, rotation, body = support_site_and_body(mj_model, name)
     geoms = colliding_geoms(mj_model, body) if body >= 0 else []
@@ -802,12 +817,14 @@ def find_sole(
             "edge or a corner, not a face parallel to the frame's x-y plane (tilt the frame or "
             "the geom, or declare a point contact with type: point)"
         )
-    if abs(lowest) > SOLE_PLANE_TOLERANCE:
+    if lowest > SOLE_PLANE_TOLERANCE or -lowest > MAX_SOLE_DEPTH:
         where = "above" if lowest < 0.0 else "below"
         raise SoleError(
             f"support frame '{name}' is {abs(lowest) * 1e3:.1f} mm {where} its sole (the lowest "
-            f"points of geom {described}); put the frame on the sole"
+            f"points of geom {described}; a foot's frame is on its sole or at most "
+            f"{MAX_SOLE_DEPTH * 1e3:.0f} mm above it); put the frame on the sole"
         )
+    depth = 0.0 if abs(lowest) <= SOLE_PLANE_TOLERANCE else -lowest
     if mu is None:
         mu = min(geom_friction(mj_model, geom) for geom, _ in sole_geoms)
     return Sole(
@@ -815,6 +832,7 @@ def find_sole(
         mu,
         (float(extent[0] / 2), float(extent[1] / 2)),
         (float((low[0] + high[0]) / 2), float((low[1] + high[1]) / 2)),
+        float(depth),
     )
 
 
@@ -829,7 +847,7 @@ def sole_corners(sole: Sole, rotation: np.ndarray, origin: np.ndarray) -> np.nda
         return origin[None, :].copy()
     (x, y), (cx, cy) = sole.half_size, sole.centre
     local = np.array(
-        [[cx + sx * x, cy + sy * y, 0.0] for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
+        [[cx + sx * x, cy + sy * y, -sole.depth] for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
     )
     return origin + local @ rotation.T
 
