@@ -1,0 +1,126 @@
+"""`look_at`: a frame's axis pointed at a world point or at a point on another frame."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from wbcspec.state import RobotState
+from wbcspec.tasks.base import FramePoint, Task, cross, skew, tangent_basis
+
+
+def _perpendicular_basis(axis: np.ndarray) -> np.ndarray:
+    """Two orthonormal columns spanning the plane perpendicular to the unit ``axis`` (3 x 2)."""
+    return tangent_basis(axis).T
+
+
+class LookAtTask(Task):
+    """A frame's axis pointed at a world point or at a point on another frame: 2 coordinates.
+
+    Notation (world axes unless said): R the frame's rotation, ω its angular velocity, a the
+    pointing axis and B = [b₁ b₂] two unit axes perpendicular to it (both in the frame's
+    coordinates), o the frame's origin, p the target point, d = p − o, r = ‖d‖ [m],
+    u = d / r the direction to the target and P = I − u uᵀ.
+
+    The coordinates are the target's direction seen from the frame, off the pointing axis:
+    ``x = Bᵀ Rᵀ u`` (the sines of the two angles between a and u, about [rad] when small), and
+    the error is e = −x: the potential U = ½ K_p ‖x‖² = ½ K_p sin²θ is least with the axis on
+    the target (θ the angle between them; a start more than 90° away turns the axis' back to it).
+
+    * u̇ = P ḋ / r with ḋ = ṗ − ȯ; d/dt (Rᵀ u) = Rᵀ z with z = u̇ − ω × u, so
+      ``J = Bᵀ Rᵀ (P (J_p − J_o) / r + [u]× J_ω)``.
+    * At zero joint acceleration (a_p, a_o the points' drifts, α the frame's angular drift):
+      ``J̇ v = Bᵀ Rᵀ (ż − ω × z)`` with ż = ü − α × u − ω × u̇,
+      ü = (P d̈ − (u̇ uᵀ + u u̇ᵀ) ḋ) / r − u̇ ṙ / r, d̈ = a_p − a_o and ṙ = uᵀ ḋ.
+
+    The direction is undefined with the target at the frame's origin (r = 0).
+
+    Args:
+        frame_id: the frame whose axis points.
+        axis: the pointing axis in the frame's coordinates (normalized here).
+        point: a fixed target point in world [m] (with ``target_frame`` None), or the target
+            point in ``target_frame``'s coordinates.
+        target_frame: a frame carrying the target point, or None for a fixed world point.
+    """
+
+    type_name = "look_at"
+    # Its coordinates are sines of the angles off the target, ≈ rad near it: ≈ 3 rad/s.
+    default_max_speed = 3.0
+    unit = "rad"
+
+    def __init__(
+        self,
+        name: str,
+        frame_id: int,
+        axis: np.ndarray,
+        point: np.ndarray,
+        target_frame: int | None = None,
+        **kwargs,
+    ) -> None:
+        super().__init__(name, 2, **kwargs)
+        self.origin = FramePoint(frame_id)
+        self.axis = np.asarray(axis, float) / np.linalg.norm(axis)
+        self.basis = _perpendicular_basis(self.axis)
+        self.world_point: np.ndarray | None = (
+            None if target_frame is not None else np.asarray(point, float)
+        )
+        self.goal = None if target_frame is None else FramePoint(target_frame, point)
+
+    def _goal(self, state: RobotState) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+        """Target point p [m], its Jacobian (None when fixed), its velocity [m/s]."""
+        if self.world_point is not None:
+            return self.world_point, None, np.zeros(3)
+        assert self.goal is not None, "a world point or a goal frame"
+        return self.goal.position(state), self.goal.jacobian(state), self.goal.velocity(state)
+
+    def _direction(self, state: RobotState):
+        p, goal_jacobian, goal_velocity = self._goal(state)
+        offset = p - self.origin.position(state)
+        distance = float(np.linalg.norm(offset))
+        direction = offset / distance
+        return direction, distance, goal_jacobian, goal_velocity
+
+    def _frame_axes(self, state: RobotState) -> np.ndarray:
+        """R B: the two perpendicular axes in world (3 x 2)."""
+        return state.frame_placement(self.origin.frame_id).rotation @ self.basis
+
+    def coordinates(self, state: RobotState) -> np.ndarray:
+        direction, *_ = self._direction(state)
+        return self._frame_axes(state).T @ direction
+
+    def compute_jacobian(self, state: RobotState) -> np.ndarray:
+        direction, distance, goal_jacobian, _ = self._direction(state)
+        frame_jacobian = state.frame_jacobian(self.origin.frame_id)
+        offset_jacobian = -frame_jacobian[:3]
+        if goal_jacobian is not None:
+            offset_jacobian = offset_jacobian + goal_jacobian
+        projector = np.eye(3) - np.outer(direction, direction)
+        rate = projector @ offset_jacobian / distance + skew(direction) @ frame_jacobian[3:]
+        return self._frame_axes(state).T @ rate
+
+    def compute_drift(self, state: RobotState) -> np.ndarray:
+        direction, distance, _, goal_velocity = self._direction(state)
+        frame_id = self.origin.frame_id
+        twist = state.frame_velocity(frame_id)
+        omega = twist[3:]
+        frame_drift = state.frame_drift(frame_id)
+        goal_drift = np.zeros(3) if self.goal is None else self.goal.drift(state)
+        offset_rate = goal_velocity - twist[:3]
+        offset_acceleration = goal_drift - frame_drift[:3]
+        distance_rate = float(direction @ offset_rate)
+        direction_rate = (offset_rate - direction * distance_rate) / distance
+        direction_acceleration = (
+            offset_acceleration
+            - direction * float(direction @ offset_acceleration)
+            - direction_rate * distance_rate
+            - direction * float(direction_rate @ offset_rate)
+        ) / distance - direction_rate * distance_rate / distance
+        z = direction_rate - cross(omega, direction)
+        z_rate = (
+            direction_acceleration
+            - cross(frame_drift[3:], direction)
+            - cross(omega, direction_rate)
+        )
+        return self._frame_axes(state).T @ (z_rate - cross(omega, z))
+
+    def compute_error(self, state: RobotState, reference: np.ndarray | None) -> np.ndarray:
+        return -self.coordinates(state)
