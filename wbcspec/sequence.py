@@ -43,6 +43,7 @@ from wbcspec.behavior_file.phases import END, resolve, transitions
 from wbcspec.controller import MAX_BLENDS, ControlOutput, Level, PrioritizedController
 from wbcspec.errors import Diagnostic, SpecError, in_file_order, unknown_name_message
 from wbcspec.state import RobotState
+from wbcspec.supports import polygon_margin, support_polygon
 from wbcspec.tasks import Task, TaskEvaluation
 
 if TYPE_CHECKING:
@@ -241,28 +242,6 @@ class PhaseRecord:
         }
 
 
-def _convex_hull(points: np.ndarray) -> np.ndarray:
-    """Corners of the convex hull of 2-D points, counter-clockwise (Andrew's monotone chain)."""
-    unique = sorted({(float(x), float(y)) for x, y in points})
-    if len(unique) < 3:
-        return np.array(unique)
-
-    def turn(o, a, b) -> float:
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    lower: list = []
-    upper: list = []
-    for point in unique:
-        while len(lower) >= 2 and turn(lower[-2], lower[-1], point) <= 0:
-            lower.pop()
-        lower.append(point)
-    for point in reversed(unique):
-        while len(upper) >= 2 and turn(upper[-2], upper[-1], point) <= 0:
-            upper.pop()
-        upper.append(point)
-    return np.array(lower[:-1] + upper[:-1])
-
-
 def capture_point_margin(state: RobotState, data, static_geoms: np.ndarray, gravity: float):
     """Least distance [m] of the capture point inside the support polygon (negative outside;
     −inf without ground contacts or with fewer than three corners)."""
@@ -275,19 +254,16 @@ def capture_point_margin(state: RobotState, data, static_geoms: np.ndarray, grav
     points = np.array(data.contact.pos[:count], dtype=float).reshape(count, 3)[on_ground]
     if len(points) < 3:
         return -math.inf
-    hull = _convex_hull(points[:, :2])
-    if len(hull) < 3:
+    try:
+        polygon = support_polygon(points)
+    except ValueError:  # the contacts' footprint has no area
         return -math.inf
     height = float(state.com[2] - points[:, 2].mean())
     if height <= 0.0:
         return -math.inf
     omega = math.sqrt(gravity / height)
     capture = state.com[:2] + state.com_velocity[:2] / omega
-    edges = np.roll(hull, -1, axis=0) - hull
-    # Inward normals of a counter-clockwise polygon: the edge turned left.
-    normals = np.column_stack((-edges[:, 1], edges[:, 0]))
-    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-    return float(np.min(np.sum(normals * (capture - hull), axis=1)))
+    return polygon_margin(polygon, capture)
 
 
 class SequenceRun:
