@@ -12,8 +12,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 from wbcspec.behavior_file.compiler import compile_behavior
 from wbcspec.controller import Level, PrioritizedController, Stack
@@ -31,8 +29,8 @@ from wbcspec.tasks import PoseTask, PostureTask
 from wbcspec.trajectories import Constant, Hold
 
 ROOT = Path(__file__).resolve().parent.parent
-seeds = st.integers(min_value=0, max_value=2**32 - 1)
-property_settings = settings(derandomize=True, database=None, max_examples=10, deadline=None)
+# Random states and targets: ten seeds, the same on every run.
+SEEDS = range(10)
 
 
 def humanoid(helpers):
@@ -78,8 +76,7 @@ def posture(robot, helpers, name="posture", joints=None, weight=1.0):
 # --- hierarchical_qp -----------------------------------------------------------------------
 
 
-@property_settings
-@given(seed=seeds)
+@pytest.mark.parametrize("seed", SEEDS)
 def test_hierarchical_qp_keeps_lower_levels_from_accelerating_higher_ones(helpers, seed):
     """Each level's task acceleration is the same with and without the levels below it."""
     robot = humanoid(helpers)
@@ -102,8 +99,7 @@ def test_hierarchical_qp_keeps_lower_levels_from_accelerating_higher_ones(helper
                 )
 
 
-@property_settings
-@given(seed=seeds)
+@pytest.mark.parametrize("seed", SEEDS)
 def test_hierarchical_qp_equals_the_paper_controller_on_one_full_rank_level(helpers, seed):
     """A posture over every joint: J = I, so the whitened and the Euclidean solutions are both
     v̇ = F*, and the two controllers give the same torque."""
@@ -140,8 +136,7 @@ def test_hierarchical_qp_equals_the_paper_controller_on_complementary_levels(hel
 # --- weighted_qp ---------------------------------------------------------------------------
 
 
-@property_settings
-@given(seed=seeds)
+@pytest.mark.parametrize("seed", SEEDS)
 def test_weighted_qp_with_one_behavior_is_exact_inverse_dynamics(helpers, seed):
     """A posture over every joint: Γ = A F* + h, to the regularization ε = 10⁻⁴ relative."""
     robot = humanoid(helpers)
@@ -154,8 +149,7 @@ def test_weighted_qp_with_one_behavior_is_exact_inverse_dynamics(helpers, seed):
     )
 
 
-@property_settings
-@given(seed=seeds)
+@pytest.mark.parametrize("seed", SEEDS)
 def test_weighted_qp_gives_a_lone_hand_its_commanded_acceleration(helpers, seed):
     """As the regularization vanishes (here 10⁻⁹; the default's 10⁻⁴ shifts a direction of
     singular value σ [m/rad] by 10⁻⁴ / σ² relative), J v̇ + J̇ v = F*."""
