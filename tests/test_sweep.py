@@ -22,13 +22,9 @@ from wbcspec.behavior_file.compiler import compile_behavior
 from wbcspec.behavior_file.yaml_source import YamlDocument
 from wbcspec.errors import SpecError, WbcError
 from wbcspec.runner import run_behavior
-from wbcspec.sweep.design import (
-    MAX_POINTS_WITHOUT_YES,
-    _known_metrics,
-    load_sweep,
-    metric_value,
-)
+from wbcspec.sweep.design import MAX_POINTS_WITHOUT_YES, load_sweep, metric_value
 from wbcspec.sweep.engines import LocalEngine, PointTask, run_point
+from wbcspec.sweep.fields import known_metrics
 from wbcspec.sweep.plot import plot_table
 from wbcspec.sweep.run import parse_selection, run_sweep
 
@@ -185,7 +181,7 @@ def test_every_known_metric_is_in_a_runs_metrics():
     data["pushes"][0].update(start=0.0, duration=0.01)
     compiled = compile_behavior(PUSH, YamlDocument(path=PUSH, data=data))
     metrics = run_behavior(compiled).metrics
-    missing = [name for name in _known_metrics(data) if metric_value(metrics, name) is None]
+    missing = [name for name in known_metrics(data) if metric_value(metrics, name) is None]
     # fell_at_s is null while the robot stands.
     assert missing == ["fell_at_s"]
 
