@@ -9,12 +9,12 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from wbcspec.behavior_file.compiler import DEFAULT_CONTACTS
 from wbcspec.bounds import BoundSettings
 from wbcspec.controller import ControllerSettings, Level, PrioritizedController
 from wbcspec.controller_names import ControllerName
 from wbcspec.qp_controllers import QP_CONTROLLERS
 from wbcspec.robot import BaseType, load_robot
+from wbcspec.scenario import DEFAULT_CONTACTS
 from wbcspec.state import RobotState
 from wbcspec.supports import support_frame_id
 from wbcspec.tasks import ComTask, PointTask, PoseTask, PostureTask, Task

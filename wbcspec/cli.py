@@ -574,9 +574,9 @@ class _Progress:
 
 
 def _simulate(compiled, controller: str, duration, recording, prefix: str, quiet: bool):
-    from wbcspec.runner import run_behavior
+    from wbcspec.runner import Observer, Progress, StepCallback, run_behavior
 
-    observer = None
+    observers: list[Observer] = []
     recorder = None
     # Built once: the recorder is set up for the very behaviors the run evaluates.
     built = compiled.build_controller(controller)
@@ -592,16 +592,12 @@ def _simulate(compiled, controller: str, duration, recording, prefix: str, quiet
         def log_step(now: float, simulator, output) -> None:
             recorder.log_step(now, simulator.data, output)
 
-        observer = log_step
-
+        observers.append(StepCallback(log_step))
     progress = None if quiet else _Progress(controller)
+    if progress is not None:
+        observers.append(Progress(progress))
     result = run_behavior(
-        compiled,
-        built,
-        duration,
-        observer=observer,
-        progress=progress,
-        stop=lambda: _termination.requested,
+        compiled, built, duration, stop=lambda: _termination.requested, observers=observers
     )
     if recorder is not None:
         recorder.flush()

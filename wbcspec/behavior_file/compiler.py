@@ -9,6 +9,7 @@ state. Each behavior type is built by one function registered in `TASK_BUILDERS`
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -49,6 +50,7 @@ from wbcspec.errors import (
 )
 from wbcspec.qp_controllers import QP_CONTROLLERS, QPController
 from wbcspec.robot import ObstacleGeometry, Robot, RobotError, load_robot
+from wbcspec.scenario import DEFAULT_CONTACTS, Push, Scenario, frame_body
 from wbcspec.state import RobotState
 from wbcspec.supports import (
     GRAVITY,
@@ -80,8 +82,6 @@ from wbcspec.trajectories import Constant, Hold, MinimumJerk, Schedule, Sine, Tr
 MAX_FREQUENCY_FRACTION_OF_RATE = 0.05
 SUPPORT_STIFFNESS = 100.0
 SUPPORT_DAMPING = 20.0
-PUSH_TIME_TOLERANCE = 1e-9
-"""[s]"""
 # Control rates [Hz]: never below MIN_RATE (a period over 20 ms makes a behavior's feedback a
 # coarse staircase); by default the fastest of whole simulator steps not above DEFAULT_MAX_RATE.
 MIN_RATE = 50.0
@@ -90,37 +90,6 @@ DEFAULT_MAX_RATE = 1000.0
 MAX_GROWTH_PER_PERIOD = 0.01
 # A written rate this close (relative) to a whole-step rate is that rate (333.33 Hz for 3 ms).
 RATE_TOLERANCE = 1e-4
-
-
-@dataclass(frozen=True)
-class Push:
-    """An external force on a body over a time window.
-
-    Attributes:
-        body: the pushed body.
-        force: force in world axes [N].
-        start: when it starts [s].
-        duration: how long it acts [s].
-        point: point of application in the body's frame [m].
-    """
-
-    body: str
-    force: np.ndarray
-    start: float
-    duration: float
-    point: np.ndarray
-
-    def active(self, time: float) -> bool:
-        """Whether the push acts at ``time`` [s]: start included, end excluded.
-
-        Times are compared to within a nanosecond, so that a simulated clock summing its steps
-        gives the push exactly duration / step ticks.
-        """
-        return (
-            self.start - PUSH_TIME_TOLERANCE
-            <= time
-            < self.start + self.duration - (PUSH_TIME_TOLERANCE)
-        )
 
 
 @dataclass
@@ -191,6 +160,25 @@ class CompiledBehavior:
         if not self.robot.floating:
             return 0
         return sum(3 if kind == "point" else 6 for _, kind, _ in _contact_entries(self.spec))
+
+    @property
+    def scenario(self) -> Scenario:
+        """What the run loop simulates of this file (`wbcspec.loop.simulate`), made from the
+        fields as they are now (a test or a tool may set other `pushes`)."""
+        from wbcspec.sequence import SequenceRun
+
+        return Scenario(
+            robot=self.robot,
+            initial_q=self.initial_q,
+            initial_v=self.initial_v,
+            control_dt=self.control_dt,
+            substeps=self.substeps,
+            duration=self.duration,
+            pushes=tuple(self.pushes),
+            supports=tuple(self.contacts),
+            sequence=functools.partial(SequenceRun, self) if self.spec.phases else None,
+            source=str(self.path),
+        )
 
     def build_controller(
         self, controller: ControllerName | None = None, settings: ControllerSettings | None = None
@@ -575,9 +563,6 @@ def build_distance(behavior, context: _Context) -> Task | None:
     )
 
 
-# The supports of a floating base whose file names no `contacts`.
-DEFAULT_CONTACTS = ("left_foot", "right_foot")
-
 TASK_BUILDERS: dict[str, Callable[[object, _Context], Task | None]] = {
     "position": build_position,
     "orientation": build_orientation,
@@ -842,12 +827,7 @@ def _has_ground(robot: Robot) -> bool:
 
 def support_body(robot: Robot, task: Task) -> int:
     """MuJoCo body carrying a support's frame (a site, or a body of the frame's name)."""
-    model = robot.mj_model
-    name = robot.model.frames[support_frame_id(task)].name
-    site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, name)
-    if site >= 0:
-        return int(model.site_bodyid[site])
-    return robot.mj_body_id(name)
+    return frame_body(robot, robot.model.frames[support_frame_id(task)].name)
 
 
 def support_bodies(robot: Robot, supports: list[Task]) -> list[int]:
