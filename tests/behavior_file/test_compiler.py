@@ -12,6 +12,7 @@ import pytest
 
 from wbcspec.behavior_file.compiler import CompiledBehavior, LevelSummary, compile_behavior
 from wbcspec.errors import SpecError
+from wbcspec.tasks import behavior_types
 
 HEADER = "name: case\nduration: 1\n"
 BALL = "obstacles:\n  - {name: ball, shape: sphere, position: [1.0, 0.0, 1.0], size: [0.1]}\n"
@@ -360,10 +361,16 @@ def test_initial_joint_outside_its_limits_is_refused(tmp_path) -> None:
 
 
 def test_every_behavior_type_has_a_builder() -> None:
-    from wbcspec.behavior_file.compiler import TASK_BUILDERS
+    """The schema's types are the registry's, each with its builder, spec and task."""
+    import typing
+
     from wbcspec.behavior_file.schema import BEHAVIOR_TYPES
 
-    assert tuple(TASK_BUILDERS) == BEHAVIOR_TYPES
+    assert tuple(behavior_types()) == BEHAVIOR_TYPES
+    for name, kind in behavior_types().items():
+        assert callable(kind.build), name
+        assert typing.get_args(kind.spec.model_fields["type"].annotation) == (name,)
+        assert kind.task.type_name == name
 
 
 def test_posture_of_all_joints_checks_its_values_against_the_robot(tmp_path) -> None:
@@ -471,18 +478,24 @@ def test_every_behavior_type_compiles_to_a_task_in_its_unit() -> None:
     for path in sorted(shipped.glob("*/*.yaml")):
         for level in compile_behavior(path).build_controller().levels:
             units.update({task.type_name: task.unit for task in level.tasks})
-    assert units == {
-        "position": "m",
-        "orientation": "rad",
-        "pose": "m+rad",
-        "com": "m",
-        "posture": "rad",
-        "joint_limits": "rad",
-        "obstacle": "m",
-        "effort": "N m",
-        "look_at": "rad",
-        "distance": "m",
-    }
+    # Every registered type is in some shipped file, and compiles to its task class's unit.
+    assert units == {name: kind.task.unit for name, kind in behavior_types().items()}
+    assert {name: units[name] for name in BUILT_IN_UNITS} == BUILT_IN_UNITS
+
+
+# The units of the package's own types, as the README's tables and the recordings show them.
+BUILT_IN_UNITS = {
+    "position": "m",
+    "orientation": "rad",
+    "pose": "m+rad",
+    "com": "m",
+    "posture": "rad",
+    "joint_limits": "rad",
+    "obstacle": "m",
+    "effort": "N m",
+    "look_at": "rad",
+    "distance": "m",
+}
 
 
 def test_contacts_name_the_supports_of_a_floating_base(tmp_path) -> None:

@@ -3,7 +3,7 @@
 Structure is checked by the pydantic schema (`wbcspec.behavior_file.schema`); this module checks what needs
 the robot: names of frames, joints, bodies, keyframes and obstacles, joint-limit violations of
 targets, gains too stiff for the control rate, and levels shadowed by higher ones at the initial
-state. Each behavior type is built by one function registered in `TASK_BUILDERS`.
+state. Each behavior type's builder is its module's (`wbcspec.tasks`), found in the registry.
 """
 
 from __future__ import annotations
@@ -11,14 +11,13 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import mujoco
 import numpy as np
-import pinocchio as pin
 import yaml
 
 from wbcspec.behavior_file.checks import INSIDE_STATIC, start_problems
@@ -26,7 +25,6 @@ from wbcspec.behavior_file.phases import resolve as resolve_phases
 from wbcspec.behavior_file.schema import (
     BehaviorFile,
     load_behavior_spec,
-    posture_value_problems,
     validate_behavior_document,
 )
 from wbcspec.behavior_file.yaml_source import YamlDocument
@@ -62,20 +60,9 @@ from wbcspec.supports import (
     support_frame_id,
     support_polygon,
 )
-from wbcspec.tasks import (
-    ComTask,
-    DistanceTask,
-    EffortTask,
-    JointLimitTask,
-    LookAtTask,
-    ObstacleTask,
-    OrientationTask,
-    PointTask,
-    PoseTask,
-    PostureTask,
-    Task,
-)
-from wbcspec.trajectories import Constant, Hold, MinimumJerk, Schedule, Sine, Trajectory
+from wbcspec.tasks import PointTask, PoseTask, Task, behavior_type
+from wbcspec.tasks.building import BuildContext
+from wbcspec.trajectories import Hold, Schedule
 
 # A controlled level behaves as a unit mass; its discrete-time loop stays well damped while the
 # natural frequency is a small fraction of the control rate.
@@ -225,356 +212,14 @@ def _known_name(
     return False
 
 
-# --- building tasks ------------------------------------------------------------------------
+def _reporter(document: YamlDocument, where: tuple, errors: list[Diagnostic]):
+    """A builder's `BuildContext.report`: an error at a node below the behavior written at
+    ``where`` (``behaviors.<i>``, or a phase's change or addition)."""
 
+    def report(loc: tuple, message: str) -> None:
+        errors.append(_error(document, (*where, *loc), message))
 
-@dataclass
-class _Context:
-    """One behavior being built: errors land at nodes below ``behaviors.<index>``."""
-
-    robot: Robot
-    document: YamlDocument
-    index: int
-    errors: list[Diagnostic]
-    # Where the behavior is written when not at ``behaviors.<index>`` (a phase's version).
-    prefix: tuple | None = None
-
-    @property
-    def where(self) -> tuple:
-        return self.prefix if self.prefix is not None else ("behaviors", self.index)
-
-    def error(self, loc: tuple, message: str) -> None:
-        self.errors.append(_error(self.document, (*self.where, *loc), message))
-
-    def known_name(self, loc: tuple, kind: str, name: str, choices: Sequence[str]) -> bool:
-        """`_known_name` at the node ``loc`` below the behavior."""
-        where = (*self.where, *loc)
-        return _known_name(self.errors, self.document, where, kind, name, choices)
-
-
-def _gains(behavior) -> dict[str, float]:
-    stiffness, damping = behavior.gains.stiffness_damping()
-    return {"stiffness": stiffness, "damping": damping}
-
-
-def _common(behavior) -> dict:
-    """Weight and schedule of every behavior, and its gains unless it has none (effort)."""
-    common = {
-        "weight": behavior.weight,
-        "schedule": Schedule(behavior.start, behavior.stop, behavior.blend),
-    }
-    # Tracking behaviors bound the speed their command asks for (None: the type's default).
-    if "max_speed" in type(behavior).model_fields:
-        common["max_speed"] = behavior.max_speed
-    return common if behavior.type == "effort" else {**common, **_gains(behavior)}
-
-
-def _vector_trajectory(target, dim: int) -> Trajectory:
-    """Trajectory of a vector target, whose sizes the schema has checked (a frequency or phase
-    may be one number for all components)."""
-
-    def vector(values) -> np.ndarray:
-        return np.broadcast_to(np.asarray(values, dtype=float), (dim,)).copy()
-
-    kind = _target_kind(target)
-    if kind == "value":
-        return Constant(vector(target.value))
-    if kind == "offset":
-        return Constant(vector(target.offset), relative=True)
-    if kind == "sine":
-        sine = target.sine
-        offset = np.zeros(dim) if target.offset is None else vector(target.offset)
-        return Sine(vector(sine.amplitude), vector(sine.frequency), vector(sine.phase), offset)
-    if kind == "waypoints":
-        values = [vector(point.value) for point in target.waypoints]
-        times = [point.time for point in target.waypoints]
-        return MinimumJerk(times, values, relative=target.relative)
-    return Hold()
-
-
-def _target_kind(target) -> str:
-    if target is None or isinstance(target, str):
-        return "hold"
-    return target.form
-
-
-def _frame(behavior, context: _Context) -> int | None:
-    robot = context.robot
-    if not context.known_name(("frame",), "frame", behavior.frame, robot.frame_names):
-        return None
-    return robot.frame_id(behavior.frame)
-
-
-def _rotation_target(behavior, dim: int) -> tuple[Trajectory, np.ndarray | None]:
-    """The trajectory of an orientation (dim 3) or pose (dim 6) behavior, and the absolute
-    orientation of a `value` target, whose last four numbers are a w, x, y, z quaternion (the
-    schema has checked and normalised it); a pose's position part is the trajectory's."""
-    target = behavior.target
-    if _target_kind(target) != "value":
-        return _vector_trajectory(target, dim), None
-    *position, w, x, y, z = (float(number) for number in target.value)
-    absolute = pin.Quaternion(w, x, y, z).matrix()
-    if not position:
-        return Hold(), absolute
-    return Constant(np.concatenate((position, np.zeros(3)))), absolute
-
-
-def build_position(behavior, context: _Context) -> Task | None:
-    frame_id = _frame(behavior, context)
-    if frame_id is None:
-        return None
-    return PointTask(
-        behavior.name,
-        frame_id,
-        np.asarray(behavior.point, dtype=float),
-        behavior.axes,
-        target=_vector_trajectory(behavior.target, len(behavior.axes)),
-        **_common(behavior),
-    )
-
-
-def build_orientation(behavior, context: _Context) -> Task | None:
-    frame_id = _frame(behavior, context)
-    if frame_id is None:
-        return None
-    target, absolute = _rotation_target(behavior, 3)
-    return OrientationTask(
-        behavior.name, frame_id, absolute=absolute, target=target, **_common(behavior)
-    )
-
-
-def build_pose(behavior, context: _Context) -> Task | None:
-    frame_id = _frame(behavior, context)
-    if frame_id is None:
-        return None
-    target, absolute = _rotation_target(behavior, 6)
-    return PoseTask(
-        behavior.name,
-        frame_id,
-        np.asarray(behavior.point, dtype=float),
-        absolute=absolute,
-        max_angular_speed=behavior.max_angular_speed,
-        target=target,
-        **_common(behavior),
-    )
-
-
-def build_com(behavior, context: _Context) -> Task | None:
-    target = _vector_trajectory(behavior.target, len(behavior.axes))
-    return ComTask(behavior.name, behavior.axes, target=target, **_common(behavior))
-
-
-def _joints(behavior, context: _Context) -> list | None:
-    robot = context.robot
-    if behavior.joints == "all":
-        return list(robot.joints)
-    joints = []
-    for position, name in enumerate(behavior.joints):
-        if context.known_name(("joints", position), "joint", name, robot.joint_names):
-            joints.append(robot.joint(name))
-    return joints if len(joints) == len(behavior.joints) else None
-
-
-def _joint_vector(values, joints: list, fill: float | None) -> np.ndarray:
-    """A posture vector from a list (in the joints' order) or a joint-name mapping, whose sizes
-    and names `posture_value_problems` has checked; joints a mapping leaves out get ``fill``
-    (None: NaN, held at their start value)."""
-    if not isinstance(values, dict):
-        return np.asarray(values, dtype=float)
-    names = [joint.name for joint in joints]
-    vector = np.full(len(joints), np.nan if fill is None else fill)
-    for name, value in values.items():
-        vector[names.index(name)] = value
-    return vector
-
-
-def _per_joint(values, amplitude, joints: list) -> np.ndarray:
-    """A sine's frequency or phase for every joint: one number for all, or one per amplitude
-    value, in the amplitude's order (its joint names when it is a mapping)."""
-    if not isinstance(values, list):
-        return np.full(len(joints), float(values))
-    if isinstance(amplitude, dict):
-        return _joint_vector(dict(zip(amplitude, values, strict=True)), joints, 0.0)
-    return np.asarray(values, dtype=float)
-
-
-def build_posture(behavior, context: _Context) -> Task | None:
-    joints = _joints(behavior, context)
-    if joints is None:
-        return None
-    robot = context.robot
-    target = behavior.target
-    if behavior.joints == "all":
-        # The schema checks the values of listed joints; here, all of the robot's.
-        problems = posture_value_problems(target, robot.joint_names)
-        for loc, message in problems:
-            context.error(loc, message)
-        if problems:
-            return None
-    kind = _target_kind(target)
-    trajectory: Trajectory
-    if kind == "keyframe":
-        loc = ("target", "keyframe")
-        if not context.known_name(loc, "keyframe", target.keyframe, robot.keyframe_names):
-            return None
-        q, _ = robot.keyframe(target.keyframe)
-        trajectory = Constant(q[[joint.q_index for joint in joints]])
-    elif kind == "value":
-        value = _joint_vector(target.value, joints, None)
-        trajectory = Constant(value)
-        _check_limits(value, joints, context, ("target", "value"), target.value)
-    elif kind == "offset":
-        trajectory = Constant(_joint_vector(target.offset, joints, 0.0), relative=True)
-    elif kind == "sine":
-        sine = target.sine
-        offset = (
-            np.zeros(len(joints))
-            if target.offset is None
-            else _joint_vector(target.offset, joints, 0.0)
-        )
-        trajectory = Sine(
-            _joint_vector(sine.amplitude, joints, 0.0),
-            _per_joint(sine.frequency, sine.amplitude, joints),
-            _per_joint(sine.phase, sine.amplitude, joints),
-            offset,
-        )
-    elif kind == "waypoints":
-        # Joints a mapping leaves out stay where the previous waypoint put them (NaN).
-        values = [_joint_vector(point.value, joints, None) for point in target.waypoints]
-        if not target.relative:
-            for number, (value, point) in enumerate(zip(values, target.waypoints, strict=True)):
-                loc = ("target", "waypoints", number, "value")
-                _check_limits(value, joints, context, loc, point.value)
-        trajectory = MinimumJerk(
-            [point.time for point in target.waypoints], values, target.relative
-        )
-    else:
-        trajectory = Hold()
-    return PostureTask(
-        behavior.name,
-        [joint.q_index for joint in joints],
-        [joint.v_index for joint in joints],
-        robot.nv,
-        target=trajectory,
-        **_common(behavior),
-    )
-
-
-def _check_limits(values: np.ndarray, joints: list, context: _Context, loc: tuple, written) -> None:
-    """An error, at the offending number, for every absolute posture target outside its limits.
-
-    Args:
-        values: the target, one value per joint (NaN: not given).
-        loc: location of the target's value node, below the behavior.
-        written: the value as written (a list or a name mapping), to point at the offending
-            entry.
-    """
-    for position, (value, joint) in enumerate(zip(values, joints, strict=True)):
-        if np.isnan(value) or joint.lower <= value <= joint.upper:
-            continue
-        entry = joint.name if isinstance(written, dict) else position
-        context.error(
-            (*loc, entry),
-            f"target {value:.3f} of joint '{joint.name}' is outside its limits "
-            f"[{joint.lower:.3f}, {joint.upper:.3f}]",
-        )
-
-
-def build_joint_limits(behavior, context: _Context) -> Task | None:
-    joints = _joints(behavior, context)
-    if joints is None:
-        return None
-    return JointLimitTask(
-        behavior.name,
-        [joint.q_index for joint in joints],
-        [joint.v_index for joint in joints],
-        [joint.lower for joint in joints],
-        [joint.upper for joint in joints],
-        behavior.margin,
-        context.robot.nv,
-        **_common(behavior),
-    )
-
-
-def build_obstacle(behavior, context: _Context) -> Task | None:
-    robot = context.robot
-    known = [
-        context.known_name(("bodies", position), "body", body, robot.body_names)
-        for position, body in enumerate(behavior.bodies)
-    ]
-    # Obstacle names are the file's own: the schema has checked them.
-    if not all(known):
-        return None
-    return ObstacleTask(
-        behavior.name,
-        robot,
-        list(behavior.bodies),
-        list(behavior.obstacles),
-        behavior.threshold,
-        **_common(behavior),
-    )
-
-
-def build_effort(behavior, context: _Context) -> Task | None:
-    # Effort has no feedback: gains given in the file are ignored.
-    return EffortTask(
-        behavior.name, context.robot.nv, **{**_common(behavior), "stiffness": 0.0, "damping": 0.0}
-    )
-
-
-def build_look_at(behavior, context: _Context) -> Task | None:
-    frame_id = _frame(behavior, context)
-    target_frame = None
-    if isinstance(behavior.at, str):
-        robot = context.robot
-        if not context.known_name(("at",), "frame", behavior.at, robot.frame_names):
-            return None
-        target_frame = robot.frame_id(behavior.at)
-        point = np.asarray(behavior.at_point, dtype=float)
-    else:
-        point = np.asarray(behavior.at, dtype=float)
-    if frame_id is None:
-        return None
-    return LookAtTask(
-        behavior.name,
-        frame_id,
-        np.asarray(behavior.axis, dtype=float),
-        point,
-        target_frame,
-        **_common(behavior),
-    )
-
-
-def build_distance(behavior, context: _Context) -> Task | None:
-    frame_id = _frame(behavior, context)
-    robot = context.robot
-    if not context.known_name(("to",), "frame", behavior.to, robot.frame_names) or (
-        frame_id is None
-    ):
-        return None
-    return DistanceTask(
-        behavior.name,
-        frame_id,
-        robot.frame_id(behavior.to),
-        np.asarray(behavior.point, dtype=float),
-        np.asarray(behavior.to_point, dtype=float),
-        target=_vector_trajectory(behavior.target, 1),
-        **_common(behavior),
-    )
-
-
-TASK_BUILDERS: dict[str, Callable[[object, _Context], Task | None]] = {
-    "position": build_position,
-    "orientation": build_orientation,
-    "pose": build_pose,
-    "com": build_com,
-    "posture": build_posture,
-    "joint_limits": build_joint_limits,
-    "obstacle": build_obstacle,
-    "effort": build_effort,
-    "look_at": build_look_at,
-    "distance": build_distance,
-}
+    return report
 
 
 def _build_stack(
@@ -592,12 +237,13 @@ def _build_stack(
 
         slots = slot_names(resolved)
         slot_versions: dict[str, dict[str, Task]] = {}
-    for index, version in enumerate(resolved.versions):
+    for version in resolved.versions:
         behavior = version.behavior
         if behavior.name in failed:
             continue  # a later version of a behavior already refused, with the same problem
-        context = _Context(robot, document, index, errors, version.loc)
-        task = TASK_BUILDERS[behavior.type](behavior, context)
+        task = behavior_type(behavior.type).build(
+            behavior, BuildContext(robot, _reporter(document, version.loc, errors))
+        )
         if task is None:
             failed.add(behavior.name)
             continue
@@ -942,7 +588,7 @@ def _check_gains(spec: BehaviorFile, rate: float, document: YamlDocument) -> lis
     # Critical damping at the highest frequency allowed: 2 ω_max [1/s].
     damping_limit = 2.0 * 2.0 * math.pi * limit
     for index, behavior in enumerate(spec.behaviors):
-        if behavior.type == "effort":
+        if not behavior_type(behavior.type).has_gains:
             continue
         stiffness, damping = behavior.gains.stiffness_damping()
         frequency = math.sqrt(stiffness) / (2.0 * math.pi)
@@ -1245,7 +891,6 @@ def _summarize(
 
 __all__ = [
     "DEFAULT_CONTACTS",
-    "TASK_BUILDERS",
     "CompiledBehavior",
     "LevelSummary",
     "Push",

@@ -23,26 +23,19 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Literal
 
-from pydantic import Field, ValidationError
+from pydantic import Field, FiniteFloat, ValidationError
 
-from wbcspec.behavior_file import schema
+from wbcspec.behavior_file import messages
 
-# `AnyGains` is one of the schema's tagged unions, built at run time (see `_tagged_union`).
+# `AnyGains` and `Behavior` are tagged unions, built at run time (see `_tagged_union`).
 # pyright: reportInvalidTypeForm=false
-from wbcspec.behavior_file.schema import (
-    AnyGains,
-    Behavior,
-    BehaviorBase,
-    EffortBehavior,
-    FiniteFloat,
-    Name,
-    NonNegative,
-    Positive,
-    Problem,
-    _Model,
-)
+from wbcspec.behavior_file.schema import Behavior
 from wbcspec.behavior_file.yaml_source import YamlPath
 from wbcspec.errors import quoted, unknown_name_message
+from wbcspec.tasks.fields import Name, NonNegative, Positive, Problem, _Model
+from wbcspec.tasks.registry import behavior_type
+from wbcspec.tasks.spec import BehaviorBase
+from wbcspec.tasks.targets import AnyGains
 
 END = "end"
 """The `then` of an exit that ends the sequence (no phase may take this name)."""
@@ -307,8 +300,8 @@ def _apply_change(base: BehaviorBase, change: BehaviorChange) -> tuple[Any, list
     changes = change.changes()
     if not changes:
         return None, [((), "a change needs at least one of: priority, weight, gains, target")]
-    if "gains" in changes and isinstance(base, EffortBehavior):
-        return None, [(("gains",), "effort has no gains (it has no feedback)")]
+    if "gains" in changes and not behavior_type(base.type).has_gains:
+        return None, [(("gains",), f"{base.type} has no gains (it has no feedback)")]
     if "target" in changes and "target" not in type(base).model_fields:
         return None, [(("target",), f"a {base.type} behavior has no target")]
     data = {key: getattr(base, key) for key in base.model_fields_set | {"name", "type"}}
@@ -326,11 +319,11 @@ def _change_problem(details: Any, model: type) -> Problem:
     annotation: Any = model
     path: list[str | int] = []
     for element in details["loc"]:
-        annotation, is_tag = schema._step(annotation, element)
+        annotation, is_tag = messages.step(annotation, element)
         if not is_tag:
             path.append(element)
     try:
-        extra, message, _ = schema._message(details, tuple(path), annotation)
+        extra, message, _ = messages.word_error(details, tuple(path), annotation, model)
     except Exception:
         extra, message = (), details["msg"]
     return (*path, *extra), message
@@ -445,8 +438,9 @@ def _exit_problems(
     if name not in stack:
         return [(where, unknown_name_message("behavior", name, list(stack)))]
     version = stack[name]
-    if exit_.kind == "error_below" and version.behavior.type == "effort":
-        return [(where, "effort has no error to bound (its potential is the torque itself)")]
+    kind = version.behavior.type
+    if exit_.kind == "error_below" and not behavior_type(kind).has_error:
+        return [(where, f"{kind} has no error to bound (its potential is the torque itself)")]
     return []
 
 

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import re
 
+from wbcspec.tasks.registry import barrier_types
+
 _UNSAFE = re.compile(r"[^A-Za-z0-9_.\-]")
 
 CONTROLLER_LABELS = {
@@ -35,7 +37,7 @@ COLOR_NAMES = {
     (200, 50, 170): "magenta",
 }
 
-BARRIER_TYPES = frozenset({"obstacle", "joint_limits"})
+BARRIER_TYPES = barrier_types()
 """Behavior types whose error is 0 exactly while they do not act (outside their zone)."""
 
 

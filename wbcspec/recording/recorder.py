@@ -77,6 +77,7 @@ from wbcspec.recording.scene import (
 )
 from wbcspec.robot import Robot
 from wbcspec.simulator import contact_forces
+from wbcspec.tasks import behavior_types
 from wbcspec.units import display_scale, display_unit
 
 TIMELINE = "sim_time"
@@ -95,8 +96,8 @@ PUSH_REACH = 0.5
 """A push arrow's line is searched for the robot's surface from this far outside [m]."""
 MAX_REFERENCE_COMPONENTS = 6
 """Reference components are logged for behaviors of at most this dimension (not postures)."""
-POINT_TYPES = frozenset({"position", "com", "pose"})
-"""Behavior types whose first three coordinates are a point in the world."""
+POINT_TYPES = frozenset(name for name, kind in behavior_types().items() if kind.draws_target)
+"""Behavior types whose first three coordinates are a point in the world (`draws_target`)."""
 CROSSHAIR_HALF = 0.1
 """Half length of a target's crosshair arms [m]: they stick out of the hand they mark."""
 PATH_MOVES = 1e-3

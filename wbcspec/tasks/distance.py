@@ -2,10 +2,32 @@
 
 from __future__ import annotations
 
+from typing import Any, Literal
+
 import numpy as np
+from pydantic import Field
 
 from wbcspec.state import RobotState
 from wbcspec.tasks.base import FramePoint, Task
+from wbcspec.tasks.building import BuildContext, common, find_frame
+from wbcspec.tasks.fields import (
+    BodyOffset,
+    Name,
+    Positive,
+    Problem,
+)
+from wbcspec.tasks.registry import BehaviorType, FiniteDifferenceCase, TypeDoc, register
+from wbcspec.tasks.spec import BehaviorBase, _max_speed
+from wbcspec.tasks.targets import (
+    VectorTarget,
+    VectorValueTarget,
+    VectorWaypointsTarget,
+    vector_trajectory,
+)
+
+# The spec's tagged unions are built at run time (`wbcspec.tasks.fields._tagged_union`): a
+# static checker sees values, so their use in annotations is not checked here.
+# pyright: reportInvalidTypeForm=false
 
 
 class DistanceTask(Task):
@@ -65,3 +87,98 @@ class DistanceTask(Task):
 
     def compute_error(self, state: RobotState, reference: np.ndarray) -> np.ndarray:
         return reference - self.distance(state)
+
+
+# --- the spec: what a behavior file may say --------------------------------------------------
+
+
+class DistanceBehavior(BehaviorBase):
+    """Keep the distance between points on two robot frames at a target [m]."""
+
+    type: Literal["distance"] = Field(description="Kind of behavior.")
+    max_speed: Positive | None = _max_speed("m/s", 1.0)
+    frame: Name = Field(description="Name of the first robot site or body.")
+    point: BodyOffset = Field(
+        default=[0.0, 0.0, 0.0], description="The point on the first frame, as an offset [m]."
+    )
+    to: Name = Field(description="Name of the second robot site or body.")
+    to_point: BodyOffset = Field(
+        default=[0.0, 0.0, 0.0], description="The point on the second frame, as an offset [m]."
+    )
+    target: VectorTarget = Field(
+        default="hold",
+        description="Target distance [m]: 'value' is [d]; offsets, sine amplitudes and "
+        "waypoints are one number each.",
+    )
+
+    def _target_layout(self) -> tuple[int, str, int, str]:
+        return 1, "a distance [m]", 1, "a distance [m]"
+
+    def _problems(self) -> list[Problem]:
+        problems = super()._problems()
+        if self.frame == self.to and self.point == self.to_point:
+            problems.append((("to",), "the two points are the same: their distance is always 0"))
+        values = []
+        if isinstance(self.target, VectorValueTarget):
+            values = [(("target", "value", 0), self.target.value)]
+        elif isinstance(self.target, VectorWaypointsTarget) and not self.target.relative:
+            values = [
+                (("target", "waypoints", index, "value", 0), waypoint.value)
+                for index, waypoint in enumerate(self.target.waypoints)
+            ]
+        problems += [
+            (loc, f"a distance must be positive (it has no direction at 0), got {value[0]:g}")
+            for loc, value in values
+            if len(value) == 1 and value[0] <= 0.0
+        ]
+        return problems
+
+
+def build_distance(behavior: DistanceBehavior, context: BuildContext) -> Task | None:
+    frame_id = find_frame(behavior, context)
+    robot = context.robot
+    if not context.known_name(("to",), "frame", behavior.to, robot.frame_names) or (
+        frame_id is None
+    ):
+        return None
+    return DistanceTask(
+        behavior.name,
+        frame_id,
+        robot.frame_id(behavior.to),
+        np.asarray(behavior.point, dtype=float),
+        np.asarray(behavior.to_point, dtype=float),
+        target=vector_trajectory(behavior.target, 1),
+        **common(behavior),
+    )
+
+
+_GAINS: dict[str, Any] = {"stiffness": 100.0, "damping": 20.0}  # of the finite-difference cases
+
+register(
+    BehaviorType(
+        name="distance",
+        spec=DistanceBehavior,
+        task=DistanceTask,
+        build=build_distance,
+        finite_difference_case=FiniteDifferenceCase(
+            {
+                "distance": lambda robot: DistanceTask(
+                    "distance", robot.frame_id("left_hand"), robot.frame_id("right_hand"), **_GAINS
+                ),
+                "distance_offset": lambda robot: DistanceTask(
+                    "distance_offset",
+                    robot.frame_id("left_forearm_link"),
+                    robot.frame_id("right_hand"),
+                    np.array([0.02, 0.04, -0.1]),
+                    np.array([0.0, 0.05, 0.0]),
+                    **_GAINS,
+                ),
+            }
+        ),
+        doc=TypeDoc(
+            coordinates="distance between a point on `frame` and one on `to` [m], 1 coordinate",
+            potential="½ K_p (d_ref − d)²",
+            target="hold, value, offset, sine, waypoints (1-vectors)",
+        ),
+    )
+)

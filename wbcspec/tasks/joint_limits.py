@@ -2,13 +2,33 @@
 
 from __future__ import annotations
 
+from typing import Annotated, Any, Literal
+
 import numpy as np
 from numpy.typing import ArrayLike
+from pydantic import Field, FiniteFloat
 
+from wbcspec.robot import Robot
 from wbcspec.state import RobotState
 from wbcspec.tasks.base import ACTIVATION_ZONE, Indices, Task
+from wbcspec.tasks.building import BuildContext, common, find_joints
+from wbcspec.tasks.fields import (
+    JointSelection,
+    Problem,
+    _duplicates,
+)
 from wbcspec.tasks.posture import PostureTask
+from wbcspec.tasks.registry import BehaviorType, FiniteDifferenceCase, TypeDoc, register
+from wbcspec.tasks.spec import BehaviorBase
+from wbcspec.tasks.targets import (
+    _BARRIER_GAINS,
+    AnyGains,
+)
 from wbcspec.trajectories import smoothstep_array
+
+# The spec's tagged unions are built at run time (`wbcspec.tasks.fields._tagged_union`): a
+# static checker sees values, so their use in annotations is not checked here.
+# pyright: reportInvalidTypeForm=false
 
 
 class JointLimitTask(Task):
@@ -68,3 +88,85 @@ class JointLimitTask(Task):
         return smoothstep_array(
             np.maximum(into_lower, into_upper) / (ACTIVATION_ZONE * self.margin)
         )
+
+
+# --- the spec: what a behavior file may say --------------------------------------------------
+
+
+class JointLimitsBehavior(BehaviorBase):
+    """Keep joints away from their limits."""
+
+    type: Literal["joint_limits"] = Field(description="Kind of behavior.")
+    joints: JointSelection = Field(
+        default="all", description="Guarded joints: 'all' or a list of MuJoCo joint names."
+    )
+    margin: Annotated[FiniteFloat, Field(gt=0, le=10)] = Field(
+        default=0.15, description="Distance from a limit at which the behavior acts [rad]."
+    )
+    gains: AnyGains = Field(
+        default=_BARRIER_GAINS,
+        description="Barrier gains: {stiffness, damping} or {frequency, damping_ratio} "
+        "(default 10 Hz, critically damped).",
+    )
+
+    def _problems(self) -> list[Problem]:
+        problems = super()._problems()
+        if self.joints != "all":
+            problems += _duplicates(self.joints, ("joints",), "joint")
+        return problems
+
+
+def build_joint_limits(behavior: JointLimitsBehavior, context: BuildContext) -> Task | None:
+    joints = find_joints(behavior, context)
+    if joints is None:
+        return None
+    return JointLimitTask(
+        behavior.name,
+        [joint.q_index for joint in joints],
+        [joint.v_index for joint in joints],
+        [joint.lower for joint in joints],
+        [joint.upper for joint in joints],
+        behavior.margin,
+        context.robot.nv,
+        **common(behavior),
+    )
+
+
+_GAINS: dict[str, Any] = {"stiffness": 100.0, "damping": 20.0}  # of the finite-difference cases
+
+
+def _finite_difference_task(robot: Robot) -> JointLimitTask:
+    """Three joints, with a margin just under half the narrowest range: most random states put
+    a joint inside one of its two zones, none inside both."""
+    joints = [robot.joint(name) for name in ("left_elbow", "right_knee", "waist_yaw")]
+    lower = np.array([joint.lower for joint in joints])
+    upper = np.array([joint.upper for joint in joints])
+    return JointLimitTask(
+        "limits",
+        [joint.q_index for joint in joints],
+        [joint.v_index for joint in joints],
+        lower,
+        upper,
+        0.45 * float(np.min(upper - lower)),
+        robot.nv,
+        **_GAINS,
+    )
+
+
+register(
+    BehaviorType(
+        name="joint_limits",
+        spec=JointLimitsBehavior,
+        task=JointLimitTask,
+        build=build_joint_limits,
+        finite_difference_case=FiniteDifferenceCase(
+            {"limits": _finite_difference_task}, checks=("error_jacobian",)
+        ),
+        doc=TypeDoc(
+            coordinates="joints within `margin` of a limit [rad]",
+            potential="½ K_p Σ (margin − d)², only inside the margin",
+            target="—",
+        ),
+        is_barrier=True,
+    )
+)

@@ -2,10 +2,29 @@
 
 from __future__ import annotations
 
+from typing import Any, Literal
+
 import numpy as np
+from pydantic import Field
 
 from wbcspec.state import RobotState
 from wbcspec.tasks.base import FramePoint, Task, cross, skew, tangent_basis
+from wbcspec.tasks.building import BuildContext, common, find_frame
+from wbcspec.tasks.fields import (
+    BodyOffset,
+    Name,
+    Positive,
+    Problem,
+    Vec3,
+    _normalised,
+    _tagged_union,
+)
+from wbcspec.tasks.registry import BehaviorType, FiniteDifferenceCase, TypeDoc, register
+from wbcspec.tasks.spec import BehaviorBase, _max_speed
+
+# The spec's tagged unions are built at run time (`wbcspec.tasks.fields._tagged_union`): a
+# static checker sees values, so their use in annotations is not checked here.
+# pyright: reportInvalidTypeForm=false
 
 
 def _perpendicular_basis(axis: np.ndarray) -> np.ndarray:
@@ -124,3 +143,120 @@ class LookAtTask(Task):
 
     def compute_error(self, state: RobotState, reference: np.ndarray | None) -> np.ndarray:
         return -self.coordinates(state)
+
+
+# --- the spec: what a behavior file may say --------------------------------------------------
+
+
+def _look_at_form(value: Any) -> str | None:
+    if isinstance(value, list):
+        return "point"
+    return "frame" if isinstance(value, str) else None
+
+
+LookAtGoal = _tagged_union(
+    {"point": Vec3, "frame": Name},
+    _look_at_form,
+    expected="a point [x, y, z] in world [m] or the name of a robot site or body",
+)
+
+
+class LookAtBehavior(BehaviorBase):
+    """Point an axis of a robot frame at a world point or at a point on another frame."""
+
+    type: Literal["look_at"] = Field(description="Kind of behavior.")
+    max_speed: Positive | None = _max_speed("1/s, about rad/s", 3.0)
+    frame: Name = Field(description="Name of the robot site or body whose axis points.")
+    axis: Vec3 = Field(
+        default=[1.0, 0.0, 0.0],
+        description="The pointing axis in the frame's coordinates (normalised on load).",
+    )
+    at: LookAtGoal = Field(
+        description="What to point at: a point [x, y, z] in world [m], or the name of a robot "
+        "site or body (its origin, or 'at_point' on it)."
+    )
+    at_point: BodyOffset = Field(
+        default=[0.0, 0.0, 0.0],
+        description="With 'at' a frame: the point looked at, as an offset in that frame [m].",
+    )
+
+    def _problems(self) -> list[Problem]:
+        problems = super()._problems()
+        normalised = _normalised(self.axis)
+        if normalised is None:
+            problems.append((("axis",), "the axis must not be zero"))
+        else:
+            self.axis = normalised
+        if isinstance(self.at, list) and "at_point" in self.model_fields_set:
+            problems.append(
+                (("at_point",), "applies when 'at' names a frame, not when it is a point")
+            )
+        if isinstance(self.at, str) and self.at == self.frame:
+            problems.append(
+                (
+                    ("at",),
+                    f"'{self.frame}' cannot look at a point fixed on itself: the direction to "
+                    "it never changes",
+                )
+            )
+        return problems
+
+
+def build_look_at(behavior: LookAtBehavior, context: BuildContext) -> Task | None:
+    frame_id = find_frame(behavior, context)
+    target_frame = None
+    if isinstance(behavior.at, str):
+        robot = context.robot
+        if not context.known_name(("at",), "frame", behavior.at, robot.frame_names):
+            return None
+        target_frame = robot.frame_id(behavior.at)
+        point = np.asarray(behavior.at_point, dtype=float)
+    else:
+        point = np.asarray(behavior.at, dtype=float)
+    if frame_id is None:
+        return None
+    return LookAtTask(
+        behavior.name,
+        frame_id,
+        np.asarray(behavior.axis, dtype=float),
+        point,
+        target_frame,
+        **common(behavior),
+    )
+
+
+_GAINS: dict[str, Any] = {"stiffness": 100.0, "damping": 20.0}  # of the finite-difference cases
+
+register(
+    BehaviorType(
+        name="look_at",
+        spec=LookAtBehavior,
+        task=LookAtTask,
+        build=build_look_at,
+        finite_difference_case=FiniteDifferenceCase(
+            {
+                # A point in front of the head, at about a metre: never at the head's origin.
+                "look_at_point": lambda robot: LookAtTask(
+                    "look_at_point",
+                    robot.frame_id("head"),
+                    np.array([1.0, 0.2, 0.0]),
+                    np.array([3.0, 0.5, 1.8]),
+                    **_GAINS,
+                ),
+                "look_at_frame": lambda robot: LookAtTask(
+                    "look_at_frame",
+                    robot.frame_id("head"),
+                    np.array([0.0, 0.0, 1.0]),
+                    np.array([0.02, 0.0, -0.05]),
+                    target_frame=robot.frame_id("right_hand"),
+                    **_GAINS,
+                ),
+            }
+        ),
+        doc=TypeDoc(
+            coordinates="a frame's `axis` pointed at a world point or another frame (`at`): the target's direction seen from the frame, off the axis, 2 coordinates [sin of the angles, ≈ rad]",
+            potential="½ K_p sin²θ, θ the angle off the target",
+            target="— (the point or frame of `at`)",
+        ),
+    )
+)

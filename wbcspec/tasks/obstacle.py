@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from typing import Annotated, Any, Literal
+
 import mujoco
 import numpy as np
 import pinocchio as pin
+from pydantic import Field, FiniteFloat
 
-from wbcspec.robot import Robot
+from wbcspec.robot import ObstacleGeometry, Robot
 from wbcspec.state import RobotState
 from wbcspec.tasks.base import (
     ACTIVATION_ZONE,
@@ -16,8 +19,24 @@ from wbcspec.tasks.base import (
     point_jacobian,
     tangent_basis,
 )
+from wbcspec.tasks.building import BuildContext, common
+from wbcspec.tasks.fields import (
+    Name,
+    Problem,
+    _duplicates,
+)
+from wbcspec.tasks.registry import BehaviorType, FiniteDifferenceCase, TypeDoc, register
+from wbcspec.tasks.spec import BehaviorBase
 from wbcspec.tasks.surface import curvature_acceleration, surface_patch
+from wbcspec.tasks.targets import (
+    _BARRIER_GAINS,
+    AnyGains,
+)
 from wbcspec.trajectories import smoothstep_array
+
+# The spec's tagged unions are built at run time (`wbcspec.tasks.fields._tagged_union`): a
+# static checker sees values, so their use in annotations is not checked here.
+# pyright: reportInvalidTypeForm=false
 
 
 class ObstacleTask(Task):
@@ -215,3 +234,82 @@ class ObstacleTask(Task):
         zone = ACTIVATION_ZONE * self.threshold
         depth = (self.threshold + zone - self._distances) / zone
         return smoothstep_array(depth)
+
+
+# --- the spec: what a behavior file may say --------------------------------------------------
+
+
+class ObstacleBehavior(BehaviorBase):
+    """Keep robot bodies away from obstacles."""
+
+    type: Literal["obstacle"] = Field(description="Kind of behavior.")
+    bodies: list[Name] = Field(min_length=1, description="Names of the robot bodies to keep away.")
+    obstacles: list[Name] = Field(
+        min_length=1, description="Names of obstacles defined under 'obstacles'."
+    )
+    threshold: Annotated[FiniteFloat, Field(gt=0, le=10)] = Field(
+        description="Distance below which the behavior acts [m]."
+    )
+    gains: AnyGains = Field(
+        default=_BARRIER_GAINS,
+        description="Barrier gains: {stiffness, damping} or {frequency, damping_ratio} "
+        "(default 10 Hz, critically damped).",
+    )
+
+    def _problems(self) -> list[Problem]:
+        return (
+            super()._problems()
+            + _duplicates(self.bodies, ("bodies",), "body")
+            + _duplicates(self.obstacles, ("obstacles",), "obstacle")
+        )
+
+
+def build_obstacle(behavior: ObstacleBehavior, context: BuildContext) -> Task | None:
+    robot = context.robot
+    known = [
+        context.known_name(("bodies", position), "body", body, robot.body_names)
+        for position, body in enumerate(behavior.bodies)
+    ]
+    # Obstacle names are the file's own: the schema has checked them.
+    if not all(known):
+        return None
+    return ObstacleTask(
+        behavior.name,
+        robot,
+        list(behavior.bodies),
+        list(behavior.obstacles),
+        behavior.threshold,
+        **common(behavior),
+    )
+
+
+_GAINS: dict[str, Any] = {"stiffness": 100.0, "damping": 20.0}  # of the finite-difference cases
+
+# A sphere 5 cm beside the left hand's box at the humanoid's `stand` keyframe (the placements of
+# every feature pair are checked in tests/test_tasks.py).
+_SPHERE = ObstacleGeometry("fd_sphere", "sphere", (0.074, 0.359, 0.79), (0.05,))
+
+register(
+    BehaviorType(
+        name="obstacle",
+        spec=ObstacleBehavior,
+        task=ObstacleTask,
+        build=build_obstacle,
+        finite_difference_case=FiniteDifferenceCase(
+            {
+                "obstacle": lambda robot: ObstacleTask(
+                    "obstacle", robot, ["left_hand_link"], ["fd_sphere"], 0.1, **_GAINS
+                )
+            },
+            obstacles=(_SPHERE,),
+            near_keyframe=True,
+            tolerance=100.0,
+        ),
+        doc=TypeDoc(
+            coordinates="distance of robot bodies to obstacles [m]",
+            potential="½ K_p (threshold − d)², only inside the threshold",
+            target="—",
+        ),
+        is_barrier=True,
+    )
+)

@@ -3,14 +3,31 @@
 from __future__ import annotations
 
 import math
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 import pinocchio as pin
+from pydantic import Field
 
 from wbcspec.state import RobotState
 from wbcspec.tasks.base import Task
-from wbcspec.tasks.orientation import OrientationTask
+from wbcspec.tasks.building import BuildContext, common, find_frame
+from wbcspec.tasks.fields import (
+    BodyOffset,
+    Name,
+    Positive,
+)
+from wbcspec.tasks.orientation import OrientationTask, rotation_target
 from wbcspec.tasks.position import PointTask
+from wbcspec.tasks.registry import BehaviorType, FiniteDifferenceCase, TypeDoc, register
+from wbcspec.tasks.spec import BehaviorBase, _max_speed
+from wbcspec.tasks.targets import (
+    VectorTarget,
+)
+
+# The spec's tagged unions are built at run time (`wbcspec.tasks.fields._tagged_union`): a
+# static checker sees values, so their use in annotations is not checked here.
+# pyright: reportInvalidTypeForm=false
 
 
 class PoseTask(Task):
@@ -87,3 +104,78 @@ class PoseTask(Task):
                 self.rotation.compute_error(state, reference[3:]),
             )
         )
+
+
+# --- the spec: what a behavior file may say --------------------------------------------------
+
+
+class PoseBehavior(BehaviorBase):
+    """Move a point of a robot frame to a target position and orientation in world."""
+
+    type: Literal["pose"] = Field(description="Kind of behavior.")
+    max_speed: Positive | None = _max_speed("m/s", 1.0, "the position")
+    max_angular_speed: Positive | None = Field(
+        default=None,
+        le=1e3,
+        description="Largest rotation speed the behavior's command asks for [rad/s] (default 3.0).",
+    )
+    frame: Name = Field(description="Name of a robot site or body.")
+    point: BodyOffset = Field(
+        default=[0.0, 0.0, 0.0], description="The controlled point, as an offset in the frame [m]."
+    )
+    target: VectorTarget = Field(
+        default="hold",
+        description="Target pose: 'value' is [x, y, z, w, qx, qy, qz]; offsets, sine amplitudes "
+        "and waypoints are 6-vectors: position [m] then rotation vector [rad].",
+    )
+
+    QUATERNION_AT: ClassVar[int | None] = 3
+
+    def _target_layout(self) -> tuple[int, str, int, str]:
+        return 7, "[x, y, z, w, qx, qy, qz]", 6, "position then rotation vector"
+
+
+def build_pose(behavior: PoseBehavior, context: BuildContext) -> Task | None:
+    frame = find_frame(behavior, context)
+    if frame is None:
+        return None
+    target, absolute = rotation_target(behavior, 6)
+    return PoseTask(
+        behavior.name,
+        frame,
+        np.asarray(behavior.point, dtype=float),
+        absolute=absolute,
+        max_angular_speed=behavior.max_angular_speed,
+        target=target,
+        **common(behavior),
+    )
+
+
+_GAINS: dict[str, Any] = {"stiffness": 100.0, "damping": 20.0}  # of the finite-difference cases
+
+register(
+    BehaviorType(
+        name="pose",
+        spec=PoseBehavior,
+        task=PoseTask,
+        build=build_pose,
+        # Its Jacobian is checked against position and rotation differences (tests/test_tasks.py).
+        finite_difference_case=FiniteDifferenceCase(
+            {
+                "pose": lambda robot: PoseTask(
+                    "pose",
+                    robot.frame_id("right_hand"),
+                    point=np.array([0.0, 0.05, -0.02]),
+                    **_GAINS,
+                )
+            },
+            checks=("drift",),
+        ),
+        doc=TypeDoc(
+            coordinates="position and orientation [m, rad]",
+            potential="sum of the two",
+            target="as above, 6-vectors",
+        ),
+        draws_target=True,
+    )
+)
