@@ -15,8 +15,9 @@ import pytest
 from wbcspec.behavior_file.compiler import compile_behavior
 from wbcspec.bounds import BoundSettings, JointBounds
 from wbcspec.controller import ControllerSettings, Level, PrioritizedController
+from wbcspec.loop import Hooks, Run, Tick, simulate
 from wbcspec.runner import run_behavior
-from wbcspec.simulator import Simulator
+from wbcspec.scenario import Scenario
 from wbcspec.state import RobotState
 from wbcspec.tasks import PointTask, PostureTask
 from wbcspec.trajectories import Constant, Hold
@@ -120,18 +121,19 @@ def lockstep(compiled, ticks):
     paper = compiled.build_controller(
         settings=dataclasses.replace(bounded.settings, bounds=BoundSettings(enforce=False))
     )
-    simulator = Simulator(robot, substeps=compiled.substeps)
-    simulator.reset(compiled.initial_q, compiled.initial_v)
-    states = [RobotState(robot), RobotState(robot)]
+    paper_state = RobotState(robot)
     rows = []
-    for _ in range(ticks):
-        q, v = simulator.state()
-        for state in states:
-            state.update(q, v, simulator.time)
-        with_bounds = bounded.compute(states[0])
-        without = paper.compute(states[1])
-        rows.append((with_bounds.bounds_active, with_bounds.torque, without.torque))
-        simulator.step(with_bounds.torque)
+
+    def ticked(run: Run, tick: Tick) -> None:
+        paper_state.update(tick.q, tick.v, tick.time)
+        without = paper.compute(paper_state)
+        rows.append((tick.output.bounds_active, tick.output.torque, without.torque))
+
+    # No sequence steps the phases: the paper's controller beside the loop's has no driver, both
+    # hold their behaviors' first versions.
+    scenario = dataclasses.replace(compiled.scenario, sequence=None)
+    run = simulate(scenario.with_duration(ticks * compiled.control_dt), bounded, [Hooks(ticked)])
+    assert run.done == ticks, run.health.diverged_reason
     return rows
 
 
@@ -218,17 +220,16 @@ def test_random_stacks_where_no_bound_acts_give_the_papers_torque(humanoid_fixed
     paper = PrioritizedController(
         robot, bounded.levels, controller=bounded.controller, settings=PAPER
     )
-    simulator = Simulator(robot)
-    simulator.reset(*helpers.near_keyframe(robot, rng, spread=0.05, speed=0.2))
-    state = RobotState(robot)
-    compared = 0
-    for _ in range(300):
-        state.update(*simulator.state(), simulator.time)
-        output = bounded.compute(state)
-        if not output.bounds_active:
-            reference = paper.compute(state).torque
+    compared = [0]
+
+    def ticked(run: Run, tick: Tick) -> None:
+        if not tick.output.bounds_active:
+            reference = paper.compute(run.stack.state).torque
             scale = np.abs(reference).max() + 1.0
-            assert np.abs(output.torque - reference).max() <= 1e-9 * scale
-            compared += 1
-        simulator.step(output.torque)
-    assert compared > 0
+            assert np.abs(tick.output.torque - reference).max() <= 1e-9 * scale
+            compared[0] += 1
+
+    q, v = helpers.near_keyframe(robot, rng, spread=0.05, speed=0.2)
+    timestep = robot.mj_model.opt.timestep
+    simulate(Scenario(robot, q, v, timestep, 1, 300 * timestep), bounded, [Hooks(ticked)])
+    assert compared[0] > 0

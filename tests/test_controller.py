@@ -18,7 +18,8 @@ from hypothesis import strategies as st
 
 from wbcspec.bounds import BoundSettings
 from wbcspec.controller import ControllerSettings, Level, PrioritizedController
-from wbcspec.simulator import Simulator
+from wbcspec.loop import Hooks, Run, Tick, simulate
+from wbcspec.scenario import Scenario
 from wbcspec.state import RobotState
 from wbcspec.tasks import (
     ComTask,
@@ -390,21 +391,22 @@ def test_random_stacks_stay_finite_and_slow(humanoid_fixed, helpers, seed):
     robot = humanoid_fixed
     rng = np.random.default_rng(1000 + seed)
     controller = random_stack(robot, helpers, rng)
-    simulator = Simulator(robot)
     q, v = helpers.near_keyframe(robot, rng, spread=0.05, speed=0.2)
-    simulator.reset(q, v)
-    state = RobotState(robot)
-    fastest = 0.0
-    for _ in range(int(RANDOM_STACK_SECONDS / simulator.timestep)):
-        q, v = simulator.state()
-        state.update(q, v, simulator.time)
-        output = controller.compute(state)
-        assert np.all(np.isfinite(output.commanded)), f"NaN torque at t={simulator.time:.3f}"
-        simulator.step(output.torque)
-        fastest = max(fastest, float(np.abs(simulator.data.qvel).max()))
-        assert np.all(np.isfinite(simulator.data.qpos)), f"NaN state at t={simulator.time:.3f}"
-    assert fastest < 50.0, f"joint speed reached {fastest:.1f} rad/s"
-    warnings = [int(simulator.data.warning[i].number) for i in range(len(simulator.data.warning))]
+    scenario = Scenario(robot, q, v, robot.mj_model.opt.timestep, 1, RANDOM_STACK_SECONDS)
+    fastest = [0.0]
+
+    def stepped(run: Run) -> None:
+        data = run.simulator.data
+        fastest[0] = max(fastest[0], float(np.abs(data.qvel).max()))
+        assert np.all(np.isfinite(data.qpos)), f"NaN state at t={data.time:.3f}"
+
+    run = simulate(scenario, controller, [Hooks(step=stepped)])
+    # The loop stops at a torque or a state that is not finite, or a joint past its speed bound.
+    assert run.health.diverged_reason is None, run.health.diverged_reason
+    assert run.done == scenario.ticks
+    assert fastest[0] < 50.0, f"joint speed reached {fastest[0]:.1f} rad/s"
+    data = run.simulator.data
+    warnings = [int(data.warning[i].number) for i in range(len(data.warning))]
     assert not any(warnings), f"MuJoCo warnings {warnings}"
 
 
@@ -432,23 +434,22 @@ def run_elbow_oscillation(robot, helpers, controller, seconds=4.0):
         controller=controller,
         settings=PAPER,
     )
-    simulator = Simulator(robot)
-    simulator.reset_keyframe("stand")
-    state = RobotState(robot)
-    errors, hand_motion, saturated = [], 0.0, 0
-    hand_start = None
-    for _ in range(int(seconds / simulator.timestep)):
-        q, v = simulator.state()
-        state.update(q, v, simulator.time)
-        output = stack.compute(state)
-        errors.append(float(output.evaluations["elbow"].error[0]))
-        position = hand.position(state).copy()
-        hand_start = position if hand_start is None else hand_start
-        hand_motion = max(hand_motion, float(np.linalg.norm(position - hand_start)))
-        saturated += bool(output.saturated.any())
-        simulator.step(output.torque)
+    errors, hand_positions, saturated = [], [], [0]
+
+    def ticked(run: Run, tick: Tick) -> None:
+        errors.append(float(tick.output.evaluations["elbow"].error[0]))
+        hand_positions.append(hand.position(run.stack.state).copy())
+        saturated[0] += bool(tick.output.saturated.any())
+
+    run = simulate(Scenario.at_keyframe(robot, "stand", seconds), stack, [Hooks(tick=ticked)])
+    assert run.health.diverged_reason is None, run.health.diverged_reason
     rms = float(np.sqrt(np.mean(np.square(errors))))
-    return rms, hand_motion, saturated
+    return rms, largest_motion(hand_positions), saturated[0]
+
+
+def largest_motion(positions: list[np.ndarray]) -> float:
+    """Largest distance of a point from where it was at the first tick [m]."""
+    return float(np.linalg.norm(np.array(positions) - positions[0], axis=1).max())
 
 
 @pytest.mark.slow
@@ -487,20 +488,15 @@ def run_conflicting_posture(robot, helpers, controller, seconds=3.0):
     stack = PrioritizedController(
         robot, [Level(0, [hand]), Level(1, [posture])], controller=controller, settings=PAPER
     )
-    simulator = Simulator(robot)
-    simulator.reset_keyframe("stand")
-    state = RobotState(robot)
-    errors, hand_motion, hand_start = [], 0.0, None
-    for _ in range(int(seconds / simulator.timestep)):
-        q, v = simulator.state()
-        state.update(q, v, simulator.time)
-        output = stack.compute(state)
-        errors.append(float(np.linalg.norm(output.evaluations["posture"].error)))
-        position = hand.position(state).copy()
-        hand_start = position if hand_start is None else hand_start
-        hand_motion = max(hand_motion, float(np.linalg.norm(position - hand_start)))
-        simulator.step(output.torque)
-    return errors[0], errors[-1], hand_motion
+    errors, hand_positions = [], []
+
+    def ticked(run: Run, tick: Tick) -> None:
+        errors.append(float(np.linalg.norm(tick.output.evaluations["posture"].error)))
+        hand_positions.append(hand.position(run.stack.state).copy())
+
+    run = simulate(Scenario.at_keyframe(robot, "stand", seconds), stack, [Hooks(tick=ticked)])
+    assert run.health.diverged_reason is None, run.health.diverged_reason
+    return errors[0], errors[-1], largest_motion(hand_positions)
 
 
 @pytest.mark.slow
@@ -753,18 +749,14 @@ def run_entering_hand(robot, helpers, seconds=1.5):
         "posture", q_indices, v_indices, robot.nv, stiffness=100.0, damping=20.0, target=Hold()
     )
     stack = PrioritizedController(robot, [Level(0, [hand]), Level(1, [posture])], settings=PAPER)
-    simulator = Simulator(robot)
-    simulator.reset_keyframe("stand")
-    state = RobotState(robot)
     times, torques, positions = [], [], []
-    for _ in range(round(seconds / simulator.timestep)):
-        q, v = simulator.state()
-        state.update(q, v, simulator.time)
-        output = stack.compute(state)
-        times.append(simulator.time)
-        torques.append(output.torque.copy())
-        positions.append(hand.translation.position(state).copy())
-        simulator.step(output.torque)
+
+    def ticked(run: Run, tick: Tick) -> None:
+        times.append(tick.time)
+        torques.append(tick.output.torque.copy())
+        positions.append(hand.translation.position(run.stack.state).copy())
+
+    simulate(Scenario.at_keyframe(robot, "stand", seconds), stack, [Hooks(tick=ticked)])
     times, positions = np.array(times), np.array(positions)
     start = positions[np.searchsorted(times, 0.2 - 1e-9)]
     return times, np.array(torques), positions - start

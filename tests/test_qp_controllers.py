@@ -14,15 +14,16 @@ import numpy as np
 import pytest
 
 from wbcspec.behavior_file.compiler import compile_behavior
-from wbcspec.controller import Level, PrioritizedController, Stack
+from wbcspec.controller import Level, PrioritizedController
 from wbcspec.controller_names import CONTROLLERS
+from wbcspec.loop import Hooks, Run, simulate
 from wbcspec.qp_controllers import (
     QP_CONTROLLERS,
     HierarchicalQPController,
     QPSettings,
     WeightedQPController,
 )
-from wbcspec.simulator import Simulator
+from wbcspec.scenario import Scenario
 from wbcspec.state import RobotState
 from wbcspec.supports import BOUND_MARGIN, FRICTION_MARGIN
 from wbcspec.tasks import PoseTask, PostureTask
@@ -333,18 +334,17 @@ def test_every_controller_keeps_a_joint_off_its_limit(helpers, name):
     pushing.target = Constant([elbow.upper + 0.5], relative=False)
     pushing.stiffness, pushing.damping = 400.0, 0.0
     controller = build(name, robot, [Level(0, [pushing])])
-    simulator = Simulator(robot)
     q, v = robot.keyframe("stand")
     q[elbow.q_index] = elbow.upper - 0.1
     v[elbow.v_index] = 3.0
-    simulator.reset(q, v)
-    stack = Stack(robot, controller)
-    highest = -np.inf
-    for _ in range(300):
-        q, v = simulator.state()
-        output = stack.tick(q, v, simulator.time)
-        simulator.step(output.torque)
-        highest = max(highest, float(simulator.state()[0][elbow.q_index]))
+    timestep = robot.mj_model.opt.timestep
+    seen = [-np.inf]
+
+    def stepped(run: Run) -> None:
+        seen[0] = max(seen[0], float(run.simulator.state()[0][elbow.q_index]))
+
+    simulate(Scenario(robot, q, v, timestep, 1, 300 * timestep), controller, [Hooks(step=stepped)])
+    highest = seen[0]
     assert highest <= elbow.upper, f"{name}: the elbow reached {highest:.4f} > {elbow.upper:.4f}"
 
 

@@ -16,6 +16,8 @@ import rerun as rr
 from rerun.chunk import RrdReader
 
 from wbcspec.controller import Level, PrioritizedController, Stack
+from wbcspec.loop import Hooks, Run, Tick
+from wbcspec.loop import simulate as simulate_scenario
 from wbcspec.qp_controllers import QP_CONTROLLERS
 from wbcspec.recording import (
     CONTROLLER_COLORS,
@@ -27,6 +29,7 @@ from wbcspec.recording import (
     controller_metadata,
 )
 from wbcspec.robot import Robot, load_robot
+from wbcspec.scenario import Scenario
 from wbcspec.simulator import Simulator
 from wbcspec.tasks import PointTask, PostureTask
 from wbcspec.trajectories import Hold, Schedule
@@ -81,19 +84,20 @@ def simulate(
     Returns:
         The simulator, the cost of each log_step [s] and the first level's rank at each step.
     """
-    stack = Stack(robot, controller)
-    simulator = Simulator(robot)
-    simulator.reset(*robot.neutral())
     costs, ranks = [], []
-    for _ in range(steps):
-        q, v = simulator.state()
-        output = stack.tick(q, v, simulator.time)
+
+    def ticked(run: Run, tick: Tick) -> None:
         start = time.perf_counter()
-        recorder.log_step(simulator.time, simulator.data, output)
+        recorder.log_step(tick.time, run.simulator.data, tick.output)
         costs.append(time.perf_counter() - start)
-        ranks.append(output.levels[0].rank)
-        simulator.step(output.torque)
-    return simulator, costs, ranks
+        ranks.append(tick.output.levels[0].rank)
+
+    q, v = robot.neutral()
+    timestep = robot.mj_model.opt.timestep
+    run = simulate_scenario(
+        Scenario(robot, q, v, timestep, 1, steps * timestep), controller, [Hooks(ticked)]
+    )
+    return run.simulator, costs, ranks
 
 
 def rerun_command() -> list[str]:

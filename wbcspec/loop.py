@@ -113,6 +113,27 @@ class Observer:
         """After the last tick, however the run ended (``run.wall_time`` is set)."""
 
 
+class Hooks(Observer):
+    """An observer made of functions: ``tick(run, tick)`` at every tick, before the simulator
+    steps, and ``step(run)`` after every step; either may be left out."""
+
+    def __init__(
+        self,
+        tick: Callable[[Run, Tick], None] | None = None,
+        step: Callable[[Run], None] | None = None,
+    ) -> None:
+        self.tick = tick
+        self.step = step
+
+    def on_tick(self, run: Run, tick: Tick) -> None:
+        if self.tick is not None:
+            self.tick(run, tick)
+
+    def on_step(self, run: Run) -> None:
+        if self.step is not None:
+            self.step(run)
+
+
 def simulate(
     scenario: Scenario,
     controller: Controller,
