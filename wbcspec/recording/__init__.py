@@ -14,16 +14,10 @@
 import rerun as rr
 
 from wbcspec.recording.blueprint import RunLayout, behavior_title, default_blueprint
+from wbcspec.recording.buffers import CONTACT_EVERY, PUSH_FORCE_SCALE
 from wbcspec.recording.meta import TaskMeta, controller_metadata, limb_groups
 from wbcspec.recording.paths import CONTROLLER_COLORS, CONTROLLER_LABELS, part, root
-from wbcspec.recording.recorder import (
-    CONTACT_EVERY,
-    FLUSH_EVERY,
-    MARKER_EVERY,
-    PUSH_FORCE_SCALE,
-    TIMELINE,
-    RunRecorder,
-)
+from wbcspec.recording.recorder import FLUSH_EVERY, MARKER_EVERY, TIMELINE, RunRecorder
 from wbcspec.recording.scene import convex_hull_2d, scene_frame
 from wbcspec.recording.stream import DEFAULT_VIEWER_PORT, Recording, package_versions
 

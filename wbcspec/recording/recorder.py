@@ -42,18 +42,21 @@ A `RunRecorder`'s entities sit under ``/<prefix>/`` (nothing for a single run):
   `PUSH_FORCE_SCALE` [m/N], every step while one acts.
 * ``world/markers/<name>``: extra points from `RunRecorder.log_markers`.
 
-Per-step data is only copied into preallocated numpy buffers; every ``flush_every`` steps (and at
-the end) the buffers are sent with ``send_columns`` on the ``sim_time`` timeline (a duration in
-seconds). To record more per tick: a buffer in `__init__`, a copy in `log_step`, a send in
-`_send_steps` and its style in `_log_static` (and a path in the blueprint's view).
+Per-step data is only copied into the preallocated numpy buffers of a `TickBuffers`
+(`wbcspec.recording.buffers`); every ``flush_every`` steps (and at the end) the buffers are sent
+with ``send_columns`` on the ``sim_time`` timeline (a duration in seconds). To record more per
+tick: a buffer and its copy in `TickBuffers`, a send in `_send_steps` and its style in
+`_log_static` (and a path in the blueprint's view).
+
+(About 680 lines, kept in one class: each entity's style, logged once in `_log_static`, and its
+columns, sent in `_send_steps`, are the two halves of one entity list, side by side so that a
+recorded quantity is added in one place; the buffers and the scene geometry are elsewhere.)
 """
 
 from __future__ import annotations
 
 import itertools
-import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
@@ -62,21 +65,21 @@ import rerun as rr
 from wbcspec.controller import ControlOutput
 from wbcspec.joint_limits import limit_side
 from wbcspec.recording.blueprint import RunLayout
+from wbcspec.recording.buffers import (
+    CONTACT_FORCE_SCALE,
+    SUPPORT_QUANTITIES,
+    TaskSlot,
+    TickBuffers,
+)
 from wbcspec.recording.meta import TaskMeta, limb_groups
 from wbcspec.recording.paths import part, root
 from wbcspec.recording.scene import (
     VIEW_ASPECT,
     body_names,
-    convex_hull_2d,
-    geom_color,
-    geom_name,
-    geom_shape,
+    log_scene,
     scene_frame,
-    xyzw,
-    zone_shape,
 )
 from wbcspec.robot import Robot
-from wbcspec.simulator import contact_forces
 from wbcspec.tasks import behavior_types
 from wbcspec.units import display_scale, display_unit
 
@@ -87,13 +90,6 @@ fewer, longer columns keep the recorder's share of a tick small."""
 LIVE_FLUSH_EVERY = 250
 """Ticks buffered between two sends to a live viewer, which shows them as they come."""
 MARKER_EVERY = 20
-CONTACT_EVERY = 10
-CONTACT_FORCE_SCALE = 1e-3
-"""Arrow length per newton of contact force [m/N]."""
-PUSH_FORCE_SCALE = 2e-3
-"""Arrow length per newton of push [m/N]."""
-PUSH_REACH = 0.5
-"""A push arrow's line is searched for the robot's surface from this far outside [m]."""
 MAX_REFERENCE_COMPONENTS = 6
 """Reference components are logged for behaviors of at most this dimension (not postures)."""
 POINT_TYPES = frozenset(name for name, kind in behavior_types().items() if kind.draws_target)
@@ -103,19 +99,6 @@ CROSSHAIR_HALF = 0.1
 PATH_MOVES = 1e-3
 """A reference that moves more than this is drawn as a path [m]."""
 LEVEL_QUANTITIES = ("rank", "dropped", "min_singular_value", "log10_min_singular_value")
-SUPPORT_QUANTITIES = (
-    "normal_force",
-    "friction_ratio",
-    "pulling",
-    "bound_active",
-    "centre_of_pressure_x",
-    "centre_of_pressure_y",
-    "force_x",
-    "force_y",
-    "moment_x",
-    "moment_y",
-    "moment_z",
-)
 
 _TARGET_COLOR = np.array([255, 40, 40, 255], dtype=np.uint8)
 _CURRENT_COLOR = np.array([[255, 230, 40, 255]], dtype=np.uint8)
@@ -127,42 +110,7 @@ _CAPTURE_COLOR = np.array([[255, 120, 255, 255]], dtype=np.uint8)
 _PUSH_COLOR = np.array([[255, 60, 200, 255]], dtype=np.uint8)
 _WRENCH_COLOR = np.array([[60, 220, 255, 255]], dtype=np.uint8)
 _LIMIT_COLOR = [150, 150, 150, 255]
-_VISIBLE_GROUPS = np.array([1, 1, 1, 0, 0, 0], dtype=np.uint8)
 _SCALARS = rr.Scalars.descriptor_scalars()
-
-
-@dataclass
-class _Arrows:
-    """Arrows sampled at some ticks (contact forces, pushes), until they are sent as columns.
-
-    Attributes:
-        shown: the last sample had arrows, so the next must be taken too, to clear them.
-    """
-
-    times: list[float] = field(default_factory=list)
-    origins: list[np.ndarray] = field(default_factory=list)
-    vectors: list[np.ndarray] = field(default_factory=list)
-    shown: bool = False
-
-    def append(self, time: float, origins: np.ndarray, vectors: np.ndarray) -> None:
-        self.times.append(time)
-        self.origins.append(origins)
-        self.vectors.append(vectors)
-        self.shown = len(origins) > 0
-
-    def clear(self) -> None:
-        self.times, self.origins, self.vectors = [], [], []
-
-
-@dataclass
-class _TaskSlot:
-    meta: TaskMeta
-    start: int
-    stop: int
-    keep_reference: bool = True
-    has_reference: bool = False
-    reference_styled: bool = False
-    path: list[np.ndarray] = field(default_factory=list)
 
 
 class RunRecorder:
@@ -238,54 +186,28 @@ class RunRecorder:
         """(time [s], joint, "lower" or "upper", limit) each time a joint reaches a limit."""
         self._limits_first_time: float | None = None
         self._last_time: float | None = None
-        self.tasks: list[_TaskSlot] = []
+        self.tasks: list[TaskSlot] = []
         offset = 0
         for meta in evaluations_meta:
             keep = meta.dim <= MAX_REFERENCE_COMPONENTS
-            self.tasks.append(_TaskSlot(meta, offset, offset + meta.dim, keep_reference=keep))
+            self.tasks.append(TaskSlot(meta, offset, offset + meta.dim, keep_reference=keep))
             offset += meta.dim
-        self._task_rows = [
-            (slot.meta.name, slot.start, slot.stop, k, slot.keep_reference)
-            for k, slot in enumerate(self.tasks)
-        ]
         self.levels = list(levels_meta)
-        self._level_index = {priority: j for j, priority in enumerate(self.levels)}
         self._push_points = {
             robot.mj_body_id(body): np.asarray(point, dtype=float) for body, point in pushes
         }
 
-        capacity = self._capacity
-        self._count = 0
-        self._step = 0
-        self._times = np.zeros(capacity)
-        self._xpos = np.zeros((capacity, m.nbody, 3))
-        self._xquat = np.zeros((capacity, m.nbody, 4))
-        self._qpos = np.zeros((capacity, m.nq))
-        self._qvel = np.zeros((capacity, m.nv))
-        self._torque = np.zeros((capacity, robot.nv))
-        self._saturated = np.zeros((capacity, robot.nv), dtype=bool)
-        self._error = np.full((capacity, offset), np.nan)
-        self._reference = np.full((capacity, offset), np.nan)
-        self._potential = np.full((capacity, len(self.tasks)), np.nan)
-        self._level_values = np.full((capacity, len(self.levels), 3), np.nan)
-        # The controller's expected support wrenches: per support its normal force [N], friction
-        # cone ratio and whether it pulls on the floor; allocated at the first floating tick.
-        self._support_names: tuple[str, ...] = ()
-        self._support_values: np.ndarray | None = None
-        self._support_forces: np.ndarray | None = None
-        self._contacts = _Arrows()
+        self.buffers = TickBuffers(
+            robot,
+            [
+                (slot.meta.name, slot.start, slot.stop, k, slot.keep_reference)
+                for k, slot in enumerate(self.tasks)
+            ],
+            self.levels,
+            self._capacity,
+            self._push_points,
+        )
         self._markers: dict[str, tuple[list[float], list[np.ndarray]]] = {}
-        # Support polygon, CoM projection and capture point (floating base), sampled with the
-        # contacts.
-        self._floating = robot.floating
-        self._static_geoms = robot.static_geoms
-        self._support_times: list[float] = []
-        self._support_polygons: list[np.ndarray] = []
-        self._com_points: list[np.ndarray] = []
-        self._capture_points: list[np.ndarray] = []
-        self._ground_height = 0.0
-        # Pushes: sampled every step while one acts, then cleared once.
-        self._pushes = _Arrows()
         self._styled_markers: set[str] = set()
         self._finished = False
 
@@ -319,28 +241,17 @@ class RunRecorder:
         log = self.stream.log
         for path in {self.root or "/", f"{self.root}/world"}:
             log(path, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        # Bodies welded to the world never move: one static pose (independent of qpos).
-        moving = set(self._moving_bodies)
-        for body in range(1, m.nbody):
-            if body not in moving:
-                log(
-                    self._body_paths[body],
-                    rr.Transform3D(
-                        translation=data.xpos[body],
-                        quaternion=rr.Quaternion(xyzw=xyzw(data.xquat[body])),
-                    ),
-                    static=True,
-                )
-        for geom in range(m.ngeom):
-            shape = geom_shape(m, geom, self.frame, self.color)
-            if shape is None:
-                continue
-            path = f"{self._body_paths[int(m.geom_bodyid[geom])]}/{part(geom_name(m, geom))}"
-            pose = rr.Transform3D(
-                translation=m.geom_pos[geom], quaternion=rr.Quaternion(xyzw=xyzw(m.geom_quat[geom]))
-            )
-            log(path, pose, shape, static=True)
-        self._log_zones(data)
+        log_scene(
+            self.stream,
+            self.root,
+            m,
+            data,
+            self._body_paths,
+            self._moving_bodies,
+            self.frame,
+            self.color,
+            self.tasks_meta,
+        )
         # Styles, once: a name and colour per series, a colour and size per marker entity.
         root, label = self.root, self.label
         colors = None if self.color is None else [[*self.color, 255]]
@@ -415,162 +326,18 @@ class RunRecorder:
                 log(f"{base}/{quantity}", style, static=True)
         markers(f"{root}/contacts", rr.Arrows3D, _CONTACT_COLOR, 0.004)
         markers(f"{root}/pushes", rr.Arrows3D, _PUSH_COLOR, 0.012)
-        if self._floating:
+        if self.robot.floating:
             markers(f"{root}/support/polygon", rr.LineStrips3D, _SUPPORT_COLOR, 0.004)
             markers(f"{root}/support/com", rr.Points3D, _SUPPORT_COLOR, 0.02)
             markers(f"{root}/support/capture_point", rr.Points3D, _CAPTURE_COLOR, 0.02)
             markers(f"{root}/support/wrenches", rr.Arrows3D, _WRENCH_COLOR, 0.006)
 
-    def _log_zones(self, data: mujoco.MjData) -> None:
-        """Each obstacle behavior's zone around its obstacles, static, in the obstacles' pose."""
-        m = self.model
-        for slot in self.tasks:
-            meta = slot.meta
-            if meta.threshold is None or not meta.obstacle_geoms:
-                continue
-            for geom in meta.obstacle_geoms:
-                rgba = np.round(np.clip(geom_color(m, geom), 0, 1) * 255).astype(np.uint8)
-                rgba[3] = 160
-                shape = zone_shape(m, geom, meta.threshold, rgba[None])
-                if shape is None:
-                    continue
-                rotation = np.zeros(4)
-                mujoco.mju_mat2Quat(rotation, data.geom_xmat[geom])
-                self.stream.log(
-                    f"{self.root}/scene/zones/{part(meta.name)}/{part(geom_name(m, geom))}",
-                    rr.Transform3D(
-                        translation=data.geom_xpos[geom],
-                        quaternion=rr.Quaternion(xyzw=xyzw(rotation)),
-                    ),
-                    shape,
-                    static=True,
-                )
-
     # --- per step ---------------------------------------------------------------------------
 
     def log_step(self, time: float, data: mujoco.MjData, output: ControlOutput) -> None:
         """Buffer one control tick (no Rerun call, except a send every ``flush_every`` steps)."""
-        i = self._count
-        self._times[i] = time
-        self._xpos[i] = data.xpos
-        self._xquat[i] = data.xquat
-        self._qpos[i] = data.qpos
-        self._qvel[i] = data.qvel
-        self._torque[i] = output.torque
-        self._saturated[i] = output.saturated
-        evaluations = output.evaluations
-        error, reference, potential = self._error[i], self._reference[i], self._potential[i]
-        for name, start, stop, k, keep_reference in self._task_rows:
-            evaluation = evaluations.get(name)
-            if evaluation is None:
-                continue
-            error[start:stop] = evaluation.error
-            potential[k] = evaluation.potential
-            if keep_reference and evaluation.reference is not None:
-                reference[start:stop] = evaluation.reference
-        values = self._level_values[i]
-        index = self._level_index
-        for level in output.levels:
-            j = index.get(level.priority)
-            if j is not None:
-                values[j] = (level.rank, level.dropped, level.min_singular_value)
-        supports = output.supports
-        if supports is not None:
-            if self._support_values is None or self._support_forces is None:
-                self._support_names = tuple(
-                    name.removeprefix("support/") for name in supports.names
-                )
-                shape = (self._capacity, len(self._support_names), 3)
-                self._support_values = np.full(
-                    (self._capacity, len(self._support_names), len(SUPPORT_QUANTITIES)), np.nan
-                )
-                self._support_forces = np.full(shape, np.nan)
-            row = self._support_values[i]
-            row[:, 0] = supports.wrenches[:, 2]
-            row[:, 1] = supports.friction_ratio
-            row[:, 2] = supports.unilateral_violation
-            if supports.bound_active is not None:
-                row[:, 3] = supports.bound_active
-            if supports.centre_of_pressure is not None:
-                row[:, 4:6] = supports.centre_of_pressure[:, :2]
-            row[:, 6:8] = supports.wrenches[:, :2]
-            row[:, 8:11] = supports.wrenches[:, 3:6]
-            self._support_forces[i] = supports.wrenches[:, :3]
-        if self._step % CONTACT_EVERY == 0:
-            if data.ncon or self._contacts.shown:
-                self._sample_contacts(time, data)
-            if self._floating:
-                self._sample_support(time, data)
-        if self._pushes.shown or data.xfrc_applied.any():
-            self._sample_pushes(time, data)
-        self._step += 1
-        self._count = i + 1
-        if self._count >= self._capacity:
+        if self.buffers.record(time, data, output):
             self.flush()
-
-    def _sample_contacts(self, time: float, data: mujoco.MjData) -> None:
-        origins, forces = contact_forces(self.model, data)
-        self._contacts.append(time, origins, forces * CONTACT_FORCE_SCALE)
-
-    def _sample_support(self, time: float, data: mujoco.MjData) -> None:
-        """Support polygon: hull of the ground contacts; CoM and capture point on the ground."""
-        count = data.ncon
-        polygon = np.zeros((0, 3))
-        if count:
-            first = data.contact.geom1[:count]
-            second = data.contact.geom2[:count]
-            on_ground = self._static_geoms[first] != self._static_geoms[second]
-            points = np.array(data.contact.pos[:count], dtype=float).reshape(count, 3)[on_ground]
-            if len(points):
-                self._ground_height = float(points[:, 2].mean())
-                hull = convex_hull_2d(points[:, :2])
-                polygon = np.column_stack((hull, np.full(len(hull), self._ground_height)))
-                # Closed strip.
-                polygon = np.vstack((polygon, polygon[:1]))
-        com = np.array(data.subtree_com[0], dtype=float)
-        # The CoM's velocity: MuJoCo computes subtree velocities on demand only.
-        mujoco.mj_subtreeVel(self.model, data)
-        velocity = np.array(data.subtree_linvel[0], dtype=float)
-        height = com[2] - self._ground_height
-        gravity = -float(self.model.opt.gravity[2])
-        capture = com.copy()
-        if height > 0.0 and gravity > 0.0:
-            capture[:2] += velocity[:2] / math.sqrt(gravity / height)
-        com[2] = capture[2] = self._ground_height
-        self._support_times.append(time)
-        self._support_polygons.append(polygon)
-        self._com_points.append(com[None])
-        self._capture_points.append(capture[None])
-
-    def _sample_pushes(self, time: float, data: mujoco.MjData) -> None:
-        """Arrows for the external forces on bodies: along the line of action through the point
-        of application, ending where that line enters the robot (the arrow stays outside)."""
-        forces = data.xfrc_applied[:, :3]
-        pushed = np.flatnonzero(np.any(forces != 0.0, axis=1))
-        origins, vectors = [], []
-        for body in pushed.tolist():
-            force = np.array(forces[body], dtype=float)
-            vector = force * PUSH_FORCE_SCALE
-            point = self._push_points.get(body)
-            if point is not None:
-                point = data.xpos[body] + data.xmat[body].reshape(3, 3) @ point
-            else:
-                # The point of the line of action nearest the centre of mass: c + f x t / |f|^2.
-                torque = np.array(data.xfrc_applied[body, 3:], dtype=float)
-                point = data.xipos[body] + np.cross(force, torque) / float(force @ force)
-            direction = force / np.linalg.norm(force)
-            start = point - direction * (PUSH_REACH + np.linalg.norm(vector))
-            geom = np.zeros(1, dtype=np.int32)
-            # Static geoms (floor, obstacles) excluded: the first robot surface on the way in.
-            hit = mujoco.mj_ray(self.model, data, start, direction, _VISIBLE_GROUPS, 0, -1, geom)
-            reach = float(np.linalg.norm(point - start))
-            tip = start + direction * hit if 0.0 <= hit < reach else point
-            origins.append(tip - vector)
-            vectors.append(vector)
-        shape = (len(vectors), 3)
-        self._pushes.append(
-            time, np.array(origins).reshape(shape), np.array(vectors).reshape(shape)
-        )
 
     def log_markers(self, time: float, name: str, points: np.ndarray) -> None:
         """Buffer extra world points (support polygon, CoM projection, ...) at ``world/markers``."""
@@ -582,18 +349,11 @@ class RunRecorder:
 
     def flush(self) -> None:
         """Send the buffered steps as columns on the ``sim_time`` timeline."""
-        n = self._count
+        n = self.buffers.count
         if n:
             self._send_steps(n)
-            self._error[:n] = np.nan
-            self._reference[:n] = np.nan
-            self._potential[:n] = np.nan
-            self._level_values[:n] = np.nan
-            if self._support_values is not None and self._support_forces is not None:
-                self._support_values[:n] = np.nan
-                self._support_forces[:n] = np.nan
-            self._count = 0
-        for name, arrows in (("contacts", self._contacts), ("pushes", self._pushes)):
+            self.buffers.clear()
+        for name, arrows in (("contacts", self.buffers.contacts), ("pushes", self.buffers.pushes)):
             if not arrows.times:
                 continue
             origins = np.concatenate(arrows.origins)
@@ -606,7 +366,7 @@ class RunRecorder:
                 ).partition(lengths),
             )
             arrows.clear()
-        if self._support_times:
+        if self.buffers.support_times:
             self._send_support()
         for name, (times, batches) in self._markers.items():
             if not times:
@@ -656,24 +416,27 @@ class RunRecorder:
                 )
 
     def _send_support(self) -> None:
-        times = self._support_times
+        times = self.buffers.support_times
         index = [rr.TimeColumn(TIMELINE, duration=np.asarray(times))]
-        strips = [polygon for polygon in self._support_polygons if len(polygon)]
-        lengths = np.array([1 if len(polygon) else 0 for polygon in self._support_polygons])
+        strips = [polygon for polygon in self.buffers.support_polygons if len(polygon)]
+        lengths = np.array([1 if len(polygon) else 0 for polygon in self.buffers.support_polygons])
         self.stream.send_columns(
             f"{self.root}/support/polygon",
             indexes=index,
             columns=rr.LineStrips3D.columns(strips=strips).partition(lengths),
         )
         ones = np.ones(len(times), dtype=np.int64)
-        for name, points in (("com", self._com_points), ("capture_point", self._capture_points)):
+        for name, points in (
+            ("com", self.buffers.com_points),
+            ("capture_point", self.buffers.capture_points),
+        ):
             self.stream.send_columns(
                 f"{self.root}/support/{name}",
                 indexes=index,
                 columns=rr.Points3D.columns(positions=np.concatenate(points)).partition(ones),
             )
-        self._support_times, self._support_polygons = [], []
-        self._com_points, self._capture_points = [], []
+        self.buffers.support_times, self.buffers.support_polygons = [], []
+        self.buffers.com_points, self.buffers.capture_points = [], []
 
     def log_phases(self, phases: Sequence[dict]) -> None:
         """A sequence's phases as a text log at ``phases`` on the ``sim_time`` timeline: one
@@ -744,7 +507,7 @@ class RunRecorder:
     def _send_steps(self, n: int) -> None:
         send = self.stream.send_columns
         root = self.root
-        times = self._times[:n].copy()
+        times = self.buffers.times[:n].copy()
         index = [rr.TimeColumn(TIMELINE, duration=times)]
         offsets = np.arange(n + 1, dtype=np.int32)
         translation_descriptor = rr.Transform3D.descriptor_translation()
@@ -761,7 +524,7 @@ class RunRecorder:
                 columns=[rr.ComponentColumn(descriptor, batch, offsets=offsets)],
             )
 
-        xpos, xquat = self._xpos[:n], self._xquat[:n]
+        xpos, xquat = self.buffers.xpos[:n], self.buffers.xquat[:n]
         for body in self._moving_bodies:
             # Same arrays as rr.Transform3D.columns(translation=, quaternion=), 3x cheaper.
             translation = rr.components.Translation3DBatch(np.ascontiguousarray(xpos[:, body]))
@@ -775,9 +538,9 @@ class RunRecorder:
                 ],
             )
 
-        error, reference = self._error[:n], self._reference[:n]
+        error, reference = self.buffers.error[:n], self.buffers.reference[:n]
         # The buffer holds the steps that end at the current one.
-        first_step = self._step - n
+        first_step = self.buffers.step - n
         marker_rows = np.flatnonzero((first_step + np.arange(n)) % MARKER_EVERY == 0)
         for k, slot in enumerate(self.tasks):
             meta = slot.meta
@@ -785,7 +548,7 @@ class RunRecorder:
             task_error = error[:, slot.start : slot.stop]
             norm = np.sqrt((task_error * task_error).sum(axis=1))
             scalars(f"{base}/error", norm * display_scale(meta.unit))
-            scalars(f"{base}/potential", self._potential[:n, k])
+            scalars(f"{base}/potential", self.buffers.potential[:n, k])
             task_reference = reference[:, slot.start : slot.stop]
             if not slot.has_reference and slot.keep_reference:
                 slot.has_reference = bool(np.isfinite(task_reference).any())
@@ -804,7 +567,7 @@ class RunRecorder:
             if meta.type_name in POINT_TYPES and meta.dim >= 3 and len(marker_rows):
                 self._send_target(slot, times[marker_rows], task_reference, task_error, marker_rows)
 
-        qpos, qvel, torque = self._qpos[:n], self._qvel[:n], self._torque[:n]
+        qpos, qvel, torque = self.buffers.qpos[:n], self.buffers.qvel[:n], self.buffers.torque[:n]
         positions = qpos[:, self._qpos_index]
         velocities = qvel[:, self._dof_index]
         for column, joint in enumerate(self._joints):
@@ -817,9 +580,9 @@ class RunRecorder:
             self._send_limits(times[:1])
         self._last_time = float(times[-1])
         self._send_limit_events(times, positions)
-        scalars(f"{root}/saturation", self._saturated[:n].sum(axis=1).astype(float))
+        scalars(f"{root}/saturation", self.buffers.saturated[:n].sum(axis=1).astype(float))
 
-        values = self._level_values[:n]
+        values = self.buffers.level_values[:n]
         with np.errstate(divide="ignore", invalid="ignore"):
             log_sigma = np.log10(values[:, :, 2])
         for j, priority in enumerate(self.levels):
@@ -828,10 +591,10 @@ class RunRecorder:
                 scalars(f"{base}/{quantity}", values[:, j, q])
             scalars(f"{base}/log10_min_singular_value", log_sigma[:, j])
 
-        if self._support_values is not None:
+        if self.buffers.support_values is not None:
             self._send_support_wrenches(times, error, reference, marker_rows)
-            supports = self._support_values[:n]
-            for j, name in enumerate(self._support_names):
+            supports = self.buffers.support_values[:n]
+            for j, name in enumerate(self.buffers.support_names):
                 base = f"{root}/supports/{part(name)}"
                 for q, quantity in enumerate(SUPPORT_QUANTITIES):
                     scalars(f"{base}/{quantity}", supports[:, j, q])
@@ -840,12 +603,12 @@ class RunRecorder:
         """The contact forces the controller expects, as arrows at the support frames, at the
         marker rows (the frame's position is its reference minus its error)."""
         slots = {slot.meta.name.removeprefix("support/"): slot for slot in self.tasks}
-        forces = self._support_forces
+        forces = self.buffers.support_forces
         assert forces is not None, "called for a run with supports"
         origins, vectors, lengths = [], [], []
         for row in rows.tolist():
             count = 0
-            for j, name in enumerate(self._support_names):
+            for j, name in enumerate(self.buffers.support_names):
                 slot = slots.get(name)
                 force = forces[row, j]
                 if slot is None or not np.isfinite(force).all():

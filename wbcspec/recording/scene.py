@@ -11,6 +11,9 @@ import mujoco
 import numpy as np
 import rerun as rr
 
+from wbcspec.recording.meta import TaskMeta
+from wbcspec.recording.paths import part
+
 HULL_TOLERANCE = 1e-4
 """Support-polygon corners closer than this to the line of their neighbours are dropped [m]."""
 PLANE_THICKNESS = 0.002
@@ -276,3 +279,71 @@ def zone_shape(m: mujoco.MjModel, geom: int, threshold: float, color: np.ndarray
             **style,
         )
     return None
+
+
+def log_scene(
+    stream: rr.RecordingStream,
+    root: str,
+    m: mujoco.MjModel,
+    data: mujoco.MjData,
+    body_paths: list[str],
+    moving_bodies: list[int],
+    frame: SceneFrame,
+    color: tuple[int, int, int] | None,
+    tasks: Iterable[TaskMeta],
+) -> None:
+    """The run's scene, static: the pose of every body welded to the world, every visible geom
+    in its body's frame, and each obstacle behavior's zone around its obstacles.
+
+    Args:
+        stream: the recording stream.
+        root: the run's entity root.
+        m, data: the model and its data at the initial state (kinematics done).
+        body_paths: per MuJoCo body its entity path.
+        moving_bodies: the bodies that move (their poses are logged per step, not here).
+        frame: the scene's framing (the floor's size).
+        color: the run's colour in a comparison (None: MuJoCo's).
+        tasks: the recorded behaviors (an obstacle behavior's zone is drawn).
+    """
+    log = stream.log
+    # Bodies welded to the world never move: one static pose (independent of qpos).
+    moving = set(moving_bodies)
+    for body in range(1, m.nbody):
+        if body not in moving:
+            log(
+                body_paths[body],
+                rr.Transform3D(
+                    translation=data.xpos[body],
+                    quaternion=rr.Quaternion(xyzw=xyzw(data.xquat[body])),
+                ),
+                static=True,
+            )
+    for geom in range(m.ngeom):
+        shape = geom_shape(m, geom, frame, color)
+        if shape is None:
+            continue
+        path = f"{body_paths[int(m.geom_bodyid[geom])]}/{part(geom_name(m, geom))}"
+        pose = rr.Transform3D(
+            translation=m.geom_pos[geom], quaternion=rr.Quaternion(xyzw=xyzw(m.geom_quat[geom]))
+        )
+        log(path, pose, shape, static=True)
+    for meta in tasks:
+        if meta.threshold is None or not meta.obstacle_geoms:
+            continue
+        for geom in meta.obstacle_geoms:
+            rgba = np.round(np.clip(geom_color(m, geom), 0, 1) * 255).astype(np.uint8)
+            rgba[3] = 160
+            shape = zone_shape(m, geom, meta.threshold, rgba[None])
+            if shape is None:
+                continue
+            rotation = np.zeros(4)
+            mujoco.mju_mat2Quat(rotation, data.geom_xmat[geom])
+            log(
+                f"{root}/scene/zones/{part(meta.name)}/{part(geom_name(m, geom))}",
+                rr.Transform3D(
+                    translation=data.geom_xpos[geom],
+                    quaternion=rr.Quaternion(xyzw=xyzw(rotation)),
+                ),
+                shape,
+                static=True,
+            )
