@@ -23,17 +23,14 @@ from wbcspec.robot import ObstacleGeometry
 from wbcspec.state import RobotState
 from wbcspec.tasks import (
     ACTIVATION_ZONE,
-    ComTask,
-    DistanceTask,
     EffortTask,
     JointLimitTask,
-    LookAtTask,
     ObstacleTask,
     OrientationTask,
     PointTask,
-    PoseTask,
     PostureTask,
 )
+from wbcspec.tasks.registry import FINITE_DIFFERENCE_CHECKS, behavior_types
 from wbcspec.trajectories import Constant, Hold, MinimumJerk, Schedule, Sine
 
 JACOBIAN_STEP = 1e-6
@@ -109,78 +106,84 @@ def task_states(robot, helpers, seed: int, count: int = STATES_PER_TASK):
 
 
 def make_tasks(robot, helpers) -> dict:
-    """One task of each kinematic type, with the options the checks must cover."""
-    left, right = robot.frame_id("left_hand"), robot.frame_id("right_hand")
-    forearm = robot.frame_id("left_forearm_link")
-    q_indices, v_indices = helpers.joint_indices(
-        robot, ["waist_pitch", "left_elbow", "right_knee", "neck_yaw"]
-    )
-    return {
-        "point": PointTask("point", left, **GAINS),
-        "point_offset": PointTask("point_offset", right, np.array([0.03, -0.02, 0.05]), **GAINS),
-        "point_offset_xz": PointTask(
-            "point_offset_xz", forearm, np.array([0.02, 0.04, -0.1]), axes="xz", **GAINS
-        ),
-        "orientation": OrientationTask("orientation", robot.frame_id("head"), **GAINS),
-        "pose": PoseTask("pose", right, point=np.array([0.0, 0.05, -0.02]), **GAINS),
-        "com": ComTask("com", **GAINS),
-        "com_xz": ComTask("com_xz", axes="xz", **GAINS),
-        "posture": PostureTask("posture", q_indices, v_indices, robot.nv, **GAINS),
-        # A point in front of the head, at about a metre: never at the head's origin.
-        "look_at_point": LookAtTask(
-            "look_at_point", robot.frame_id("head"), [1.0, 0.2, 0.0], [3.0, 0.5, 1.8], **GAINS
-        ),
-        "look_at_frame": LookAtTask(
-            "look_at_frame",
-            robot.frame_id("head"),
-            [0.0, 0.0, 1.0],
-            np.array([0.02, 0.0, -0.05]),
-            target_frame=right,
-            **GAINS,
-        ),
-        "distance": DistanceTask("distance", left, right, **GAINS),
-        "distance_offset": DistanceTask(
-            "distance_offset", forearm, right, [0.02, 0.04, -0.1], [0.0, 0.05, 0.0], **GAINS
-        ),
-    }
+    """One task of each kinematic type, with the options the checks must cover: the
+    finite-difference variants every registered type declares (`FiniteDifferenceCase`), those
+    that need no obstacle in the scene."""
+    tasks = {}
+    for kind in behavior_types().values():
+        case = kind.finite_difference_case
+        if not case.obstacles:
+            tasks.update({name: build(robot) for name, build in case.variants.items()})
+    return tasks
+
+
+def finite_difference_params(check: str) -> list:
+    """(type, variant) of every registered type whose case lists ``check``, by variant name."""
+    return [
+        pytest.param(kind.name, variant, id=variant)
+        for kind in behavior_types().values()
+        if check in kind.finite_difference_case.checks
+        for variant in kind.finite_difference_case.variants
+    ]
+
+
+def case_task(humanoid, helpers, type_name: str, variant: str):
+    """The variant's task on the humanoid of the fixture's base, with the case's obstacles."""
+    case = behavior_types()[type_name].finite_difference_case
+    base = "floating" if humanoid.floating else "fixed"
+    robot = helpers.robot("humanoid", base, case.obstacles)
+    return robot, case, case.variants[variant](robot)
+
+
+def case_states(robot, helpers, case, seed: int):
+    """The case's states: over the whole joint ranges, or near the `stand` keyframe."""
+    if case.near_keyframe:
+        return obstacle_states(robot, helpers, seed)
+    return task_states(robot, helpers, seed)
+
+
+def pushing_rows(task, state, error: np.ndarray) -> np.ndarray | slice:
+    """Rows whose Jacobian is −∂e/∂q: all of them, or those of a barrier that pushes (a row
+    outside its threshold or margin has e = 0 whatever q)."""
+    if task.compute_row_activation(state) is None:
+        return slice(None)
+    return np.flatnonzero(error != 0.0)
 
 
 POSITION_TASKS = [
-    "point",
-    "point_offset",
-    "point_offset_xz",
-    "com",
-    "com_xz",
-    "posture",
-    "look_at_point",
-    "look_at_frame",
-    "distance",
-    "distance_offset",
+    param.values[1]
+    for param in finite_difference_params("error_jacobian")
+    if not behavior_types()[param.values[0]].finite_difference_case.obstacles
 ]
 DRIFT_TASKS = [
-    "point",
-    "point_offset",
-    "point_offset_xz",
-    "orientation",
-    "pose",
-    "com",
-    "com_xz",
-    "look_at_point",
-    "look_at_frame",
-    "distance",
-    "distance_offset",
+    param.values[1]
+    for param in finite_difference_params("drift")
+    if not behavior_types()[param.values[0]].finite_difference_case.obstacles
 ]
+
+
+def test_every_type_has_a_finite_difference_case() -> None:
+    """A registered type is checked against finite differences, by checks the suite knows."""
+    variants: list[str] = []
+    for name, kind in behavior_types().items():
+        case = kind.finite_difference_case
+        assert case.variants, f"{name}: no finite-difference variant"
+        assert case.checks, f"{name}: no finite-difference check"
+        assert set(case.checks) <= set(FINITE_DIFFERENCE_CHECKS), name
+        variants += case.variants
+    assert len(variants) == len(set(variants)), "variant names are the tests' ids"
 
 
 def fixed_reference(task, state) -> np.ndarray:
     return np.full(task.dim, 0.3)
 
 
-@pytest.mark.parametrize("kind", POSITION_TASKS)
-def test_jacobian_of_error_tasks(humanoid, helpers, kind):
-    task = make_tasks(humanoid, helpers)[kind]
-    state = RobotState(humanoid)
-    for seed, (q, v) in enumerate(task_states(humanoid, helpers, seed=10)):
+@pytest.mark.parametrize(("type_name", "kind"), finite_difference_params("error_jacobian"))
+def test_jacobian_of_error_tasks(humanoid, helpers, type_name, kind):
+    robot, case, task = case_task(humanoid, helpers, type_name, kind)
+    state = RobotState(robot)
+    checked = 0
+    for seed, (q, v) in enumerate(case_states(robot, helpers, case, seed=10)):
         state.update(q, v)
         reference = fixed_reference(task, state) + 0.01 * seed
 
@@ -188,9 +191,16 @@ def test_jacobian_of_error_tasks(humanoid, helpers, kind):
             return -task.compute_error(s, reference)
 
         expected = numeric_jacobian(state, q, v, value)
+        rows = pushing_rows(task, state, task.compute_error(state, reference))
+        checked += len(expected[rows])
         helpers.assert_relative(
-            task.compute_jacobian(state), expected, JACOBIAN_TOLERANCE, 1.0, kind
+            task.compute_jacobian(state)[rows],
+            expected[rows],
+            JACOBIAN_TOLERANCE * case.tolerance,
+            1.0,
+            kind,
         )
+    assert checked, f"{kind}: no state where the task pushes"
 
 
 @pytest.mark.parametrize("kind", ["point", "point_offset", "point_offset_xz"])
@@ -264,15 +274,37 @@ def test_orientation_error_is_the_rotation_to_the_reference(humanoid_fixed, help
     )
 
 
-@pytest.mark.parametrize("kind", DRIFT_TASKS)
-def test_drift_is_the_rate_of_task_velocity(humanoid, helpers, kind):
-    task = make_tasks(humanoid, helpers)[kind]
-    state = RobotState(humanoid)
-    for q, v in task_states(humanoid, helpers, seed=14):
+@pytest.mark.parametrize(("type_name", "kind"), finite_difference_params("drift"))
+def test_drift_is_the_rate_of_task_velocity(humanoid, helpers, type_name, kind):
+    robot, case, task = case_task(humanoid, helpers, type_name, kind)
+    state = RobotState(robot)
+    for q, v in case_states(robot, helpers, case, seed=14):
         state.update(q, v)
         drift = task.compute_drift(state)
         expected = numeric_rate(state, q, v, task_velocity(task))
-        helpers.assert_relative(drift, expected, DRIFT_TOLERANCE, 1.0, kind)
+        helpers.assert_relative(drift, expected, DRIFT_TOLERANCE * case.tolerance, 1.0, kind)
+
+
+@pytest.mark.parametrize(("type_name", "kind"), finite_difference_params("inverse_dynamics"))
+def test_jacobian_is_the_torque_rate_of_acceleration(humanoid, helpers, type_name, kind):
+    """An effort-like task: J = ∂Γ/∂v̇ of the inverse dynamics Γ(q, v, v̇) (Pinocchio's RNEA),
+    by central differences along each acceleration direction."""
+    robot, case, task = case_task(humanoid, helpers, type_name, kind)
+    state = RobotState(robot)
+    data = robot.model.createData()
+    for q, v in case_states(robot, helpers, case, seed=15):
+        state.update(q, v)
+        columns = []
+        for index in range(robot.nv):
+            step = np.zeros(robot.nv)
+            step[index] = JACOBIAN_STEP
+            plus = pin.rnea(robot.model, data, q, v, step)
+            minus = pin.rnea(robot.model, data, q, v, -step)
+            columns.append((plus - minus) / (2.0 * JACOBIAN_STEP))
+        expected = np.column_stack(columns)
+        helpers.assert_relative(
+            task.compute_jacobian(state), expected, JACOBIAN_TOLERANCE * case.tolerance, 1.0, kind
+        )
 
 
 def test_point_drift_is_the_second_derivative_of_position(humanoid, helpers):
@@ -892,3 +924,140 @@ def test_potential_decreases_along_the_error(humanoid, helpers, kind):
         assert measured == pytest.approx(expected, rel=1e-5, abs=1e-8 * task.stiffness), kind
         rates.append(abs(expected))
     assert max(rates) > 1e-3 * task.stiffness, "no state moved the potential"
+
+
+# --- a type added as one module ------------------------------------------------------------
+
+HEIGHT_TYPE = '''
+"""`height`: the height of a frame's origin above the world's origin [m], 1 coordinate."""
+
+from typing import Literal
+
+import numpy as np
+from pydantic import Field
+
+from wbcspec.tasks import Task
+from wbcspec.tasks.building import common, find_frame
+from wbcspec.tasks.fields import Name
+from wbcspec.tasks.registry import BehaviorType, FiniteDifferenceCase, TypeDoc, register
+from wbcspec.tasks.spec import BehaviorBase
+from wbcspec.tasks.targets import VectorTarget, vector_trajectory
+
+
+class HeightTask(Task):
+    type_name = "height"
+    default_max_speed = 1.0
+
+    def __init__(self, name, frame_id, **kwargs):
+        super().__init__(name, 1, **kwargs)
+        self.frame_id = frame_id
+
+    def start_value(self, state):
+        return state.frame_placement(self.frame_id).translation[2:3].copy()
+
+    def compute_jacobian(self, state):
+        return state.frame_jacobian(self.frame_id)[2:3]
+
+    def compute_drift(self, state):
+        return state.frame_drift(self.frame_id)[2:3]
+
+    def compute_error(self, state, reference):
+        return reference - state.frame_placement(self.frame_id).translation[2:3]
+
+
+class HeightBehavior(BehaviorBase):
+    """Keep a frame's origin at a height [m]."""
+
+    type: Literal["height"] = Field(description="Kind of behavior.")
+    frame: Name = Field(description="Name of a robot site or body.")
+    target: VectorTarget = Field(default="hold", description="Target height [m].")
+
+    def _target_layout(self):
+        return 1, "a height [m]", 1, "a height [m]"
+
+
+def build_height(behavior, context):
+    frame = find_frame(behavior, context)
+    if frame is None:
+        return None
+    return HeightTask(
+        behavior.name,
+        frame,
+        target=vector_trajectory(behavior.target, 1),
+        **common(behavior),
+    )
+
+
+register(
+    BehaviorType(
+        name="height",
+        spec=HeightBehavior,
+        task=HeightTask,
+        build=build_height,
+        finite_difference_case=FiniteDifferenceCase(
+            {
+                "height": lambda robot: HeightTask(
+                    "height", robot.frame_id("left_hand"), stiffness=100.0, damping=20.0
+                )
+            }
+        ),
+        doc=TypeDoc("height of a frame [m]", "½ K_p (z_ref − z)²", "as `distance`"),
+    )
+)
+'''
+
+HEIGHT_FILE = """\
+name: lift
+duration: 0.01
+behaviors:
+  - name: lift
+    type: height
+    frame: left_hand
+    priority: 0
+    target: {sine: {amplitude: [0.02], frequency: 1.0}}
+  - {name: posture, type: posture, priority: 1}
+"""
+
+
+def test_a_type_added_as_one_module(tmp_path, monkeypatch, humanoid_fixed, helpers):
+    """A module outside the package that registers a type (spec, task, builder) is seen by
+    the schema, the compiler and the finite-difference checks; removing it restores them."""
+    import importlib
+    import sys
+
+    from wbcspec.behavior_file.compiler import compile_behavior
+    from wbcspec.behavior_file.schema import behavior_json_schema
+    from wbcspec.controller import Stack
+    from wbcspec.errors import SpecError
+    from wbcspec.simulator import Simulator
+    from wbcspec.tasks import type_names, unregister
+
+    (tmp_path / "height_type.py").write_text(HEIGHT_TYPE, encoding="utf-8")
+    (tmp_path / "lift.yaml").write_text(HEIGHT_FILE, encoding="utf-8")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    before, schema_before = type_names(), behavior_json_schema()
+    try:
+        importlib.import_module("height_type")
+        assert type_names() == (*before, "height")
+        assert "HeightBehavior" in behavior_json_schema()["$defs"]
+        compiled = compile_behavior(tmp_path / "lift.yaml")
+        assert [level.behaviors for level in compiled.summary] == [["lift"], ["posture"]]
+        stack = Stack(compiled.robot, compiled.build_controller())
+        simulator = Simulator(compiled.robot)
+        simulator.reset(compiled.initial_q, compiled.initial_v)
+        for _ in range(10):
+            output = stack.tick(*simulator.state(), simulator.time)
+            simulator.step(output.torque)
+        assert np.all(np.isfinite(output.torque)) and np.any(output.torque)
+        assert output.evaluations["lift"].reference.shape == (1,)
+        test_jacobian_of_error_tasks(humanoid_fixed, helpers, "height", "height")
+        test_drift_is_the_rate_of_task_velocity(humanoid_fixed, helpers, "height", "height")
+        assert "height" in [param.values[0] for param in finite_difference_params("drift")]
+    finally:
+        unregister("height")
+        sys.modules.pop("height_type", None)
+    assert type_names() == before
+    assert behavior_json_schema() == schema_before
+    (tmp_path / "lift.yaml").write_text(HEIGHT_FILE, encoding="utf-8")
+    with pytest.raises(SpecError, match="unknown behavior type 'height'"):
+        compile_behavior(tmp_path / "lift.yaml")

@@ -208,8 +208,7 @@ BAD_CASES: dict[str, list[str]] = {
     ],
     "unknown_type.yaml": [
         "5:11: behaviors.0.type: unknown behavior type 'postion' (did you mean 'position'? "
-        "valid: position, orientation, pose, com, posture, joint_limits, obstacle, effort, "
-        "look_at, distance)",
+        f"valid: {', '.join(BEHAVIOR_TYPES)})",
     ],
     "wrong_type.yaml": [
         "2:11: duration: expected a number, got the string 'two seconds'",
@@ -295,8 +294,8 @@ def test_every_bad_file_is_refused_with_located_lines(path: Path) -> None:
     [
         (
             "behaviors:\n  - {name: a, priority: 0}\n",
-            "2:5: behaviors.0.type: required field is missing (one of: position, orientation, "
-            "pose, com, posture, joint_limits, obstacle, effort, look_at, distance)",
+            "2:5: behaviors.0.type: required field is missing (one of: "
+            f"{', '.join(BEHAVIOR_TYPES)})",
         ),
         (
             "behaviors:\n  - [not, a, mapping]\n",

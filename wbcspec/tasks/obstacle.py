@@ -303,7 +303,7 @@ register(
             },
             obstacles=(_SPHERE,),
             near_keyframe=True,
-            tolerance=100.0,
+            tolerance=10.0,
         ),
         doc=TypeDoc(
             coordinates="distance of robot bodies to obstacles [m]",

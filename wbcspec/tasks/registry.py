@@ -31,7 +31,7 @@ FINITE_DIFFERENCE_CHECKS = ("error_jacobian", "drift", "inverse_dynamics")
 """What `tests/test_tasks.py` checks against finite differences:
 
 * ``error_jacobian``: J = ∂x/∂q along every velocity direction, x read as −e at a fixed
-  reference (rows whose barrier is outside its zone left out);
+  reference (the rows of a barrier that does not push, e = 0, left out);
 * ``drift``: J̇ v = d/dt (J v) along q(t) = q ⊕ v t;
 * ``inverse_dynamics``: J = ∂Γ/∂v̇ of the joint torque Γ(q, v, v̇) (an effort-like task).
 """
@@ -174,3 +174,15 @@ def draws_target(type_name: str) -> bool:
 def barrier_types() -> frozenset[str]:
     """The names of the barrier types."""
     return frozenset(name for name, kind in _TYPES.items() if kind.is_barrier)
+
+
+TYPE_TABLE_HEADER = (
+    "| type | coordinates x | potential U | target |",
+    "|---|---|---|---|",
+)
+
+
+def type_table() -> str:
+    """The README's table of behavior types, one row per registered type (`TypeDoc`)."""
+    rows = [kind.doc.row(name) for name, kind in _TYPES.items()]
+    return "\n".join((*TYPE_TABLE_HEADER, *rows))
