@@ -18,6 +18,7 @@ from typer.testing import CliRunner
 
 from wbcspec import __version__, cli
 from wbcspec import recording as recording_module
+from wbcspec.cli import viewing
 from wbcspec.controller_names import CONTROLLERS
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -439,14 +440,14 @@ def recording_file(in_tmp_dir: Path) -> Path:
 def no_viewer_spawned(monkeypatch: pytest.MonkeyPatch) -> list:
     """Replaces the viewer process: the calls it would have made are collected."""
     calls: list = []
-    monkeypatch.setattr(cli.subprocess, "call", lambda command: calls.append(command) or 0)
+    monkeypatch.setattr(viewing.subprocess, "call", lambda command: calls.append(command) or 0)
     return calls
 
 
 def test_view_without_a_display_says_what_to_run(
     recording_file: Path, monkeypatch: pytest.MonkeyPatch, no_viewer_spawned: list
 ) -> None:
-    monkeypatch.setattr(cli.sys, "platform", "linux")
+    monkeypatch.setattr(viewing.sys, "platform", "linux")
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     line = single_line(wbc("view", recording_file))
@@ -457,7 +458,7 @@ def test_view_without_a_display_says_what_to_run(
 def test_view_without_the_viewer_says_what_to_install(
     recording_file: Path, monkeypatch: pytest.MonkeyPatch, no_viewer_spawned: list
 ) -> None:
-    monkeypatch.setattr(cli, "_viewer", lambda: None)
+    monkeypatch.setattr(viewing, "_viewer", lambda: None)
     line = single_line(wbc("view", recording_file))
     assert "pip install rerun-sdk" in line
     assert no_viewer_spawned == []
@@ -466,9 +467,9 @@ def test_view_without_the_viewer_says_what_to_install(
 def test_view_opens_the_viewer_on_the_file(
     recording_file: Path, monkeypatch: pytest.MonkeyPatch, no_viewer_spawned: list
 ) -> None:
-    monkeypatch.setattr(cli.sys, "platform", "linux")
+    monkeypatch.setattr(viewing.sys, "platform", "linux")
     monkeypatch.setenv("DISPLAY", ":0")
-    monkeypatch.setattr(cli, "_viewer", lambda: "/opt/rerun")
+    monkeypatch.setattr(viewing, "_viewer", lambda: "/opt/rerun")
     result = wbc("view", recording_file)
     assert result.exit_code == 0, result.output
     assert no_viewer_spawned == [["/opt/rerun", str(recording_file)]]

@@ -131,5 +131,5 @@ def test_a_behavior_that_starts_late_is_scored_only_while_active() -> None:
     assert lift["rms_error"] == pytest.approx(math.sqrt(np.mean(np.square(active))))
     balance = next(entry for entry in result.metrics["behaviors"] if entry["name"] == "balance")
     assert balance["active_s"] == pytest.approx(1.5)
-    table = cli._summary_table({"dynamically_consistent": result})
+    table = cli.runs._summary_table({"dynamically_consistent": result})
     assert table.caption == "scored only while active, of 1.50 s: lift 0.50 s"
