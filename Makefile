@@ -9,9 +9,12 @@ PIP := $(BIN)/python -m pip --quiet --disable-pip-version-check
 # standing/multitask.yaml -> docs/figures/standing_multitask.{json,png}.
 FIGURES := paper/elbow_oscillation paper/conflicting_posture paper/multitask standing/multitask
 
-.PHONY: run test test-fast test-external lint bench figures clean
+.PHONY: run test test-fast test-external lint bench figures core clean
 
-$(STAMP): pyproject.toml
+# The compiled core's sources: editing them reinstalls, which rebuilds wbcspec/_core.
+CORE_SOURCES := CMakeLists.txt tools/build_backend.py $(wildcard src/core/*.cpp src/core/*.hpp)
+
+$(STAMP): pyproject.toml $(CORE_SOURCES)
 	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info < (3, 11))' 2>/dev/null || \
 	  { echo "wbcspec needs Python 3.11 or newer: make PYTHON=python3.11 ..."; exit 1; }
 	@test -x $(BIN)/python || { echo "creating $(VENV)/"; $(PYTHON) -m venv $(VENV); }
@@ -60,9 +63,17 @@ figures: $(STAMP)
 	done
 	$(BIN)/python -m wbcspec.paper_table docs/figures --readme README.md
 
+# The compiled core built in place (wbcspec/_core) without reinstalling, for a checkout run with
+# another environment's Python: `make core PYTHON_BIN=/path/to/venv/bin/python` (it needs the
+# build requirements of pyproject.toml in that environment).
+PYTHON_BIN ?= $(BIN)/python
+core:
+	cmake -S . -B build/inplace -G Ninja -DPython_EXECUTABLE=$(PYTHON_BIN) > /dev/null
+	cmake --build build/inplace
+
 bench: $(STAMP)
 	$(BIN)/wbc bench
 	$(BIN)/wbc bench --base floating
 
 clean:
-	rm -rf $(VENV) runs .pytest_cache .ruff_cache
+	rm -rf $(VENV) runs build .pytest_cache .ruff_cache wbcspec/_core.*.so

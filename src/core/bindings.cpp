@@ -1,0 +1,47 @@
+// Python bindings of the numeric core (wbcspec._core); the numpy twins are in wbcspec/core.py.
+#include <nanobind/eigen/dense.h>
+#include <nanobind/nanobind.h>
+#include <nanobind/stl/tuple.h>
+#include <nanobind/stl/vector.h>
+
+#include "kernels.hpp"
+
+namespace nb = nanobind;
+using namespace nb::literals;
+
+NB_MODULE(_core, module) {
+  module.doc() = "The controller's numeric core in Eigen; wbcspec.core has the numpy reference.";
+
+  nb::class_<wbcspec::Band>(module, "Band")
+      .def(nb::init<double, double, double, double, double>(), "low"_a, "high"_a, "midpoint"_a,
+           "floor"_a, "exact"_a)
+      .def_ro("low", &wbcspec::Band::low)
+      .def_ro("high", &wbcspec::Band::high)
+      .def_ro("midpoint", &wbcspec::Band::midpoint)
+      .def_ro("floor", &wbcspec::Band::floor)
+      .def_ro("exact", &wbcspec::Band::exact);
+
+  module.def("whiten", &wbcspec::whiten, "mass_matrix"_a);
+  module.def("exact_leading_levels", &wbcspec::exact_leading_levels, "jacobian"_a, "whitening"_a,
+             "bias_whitened"_a, "command"_a, "drift"_a, "segment_bounds"_a, "segment_factors"_a,
+             "level_bounds"_a, "exact_eigenvalue"_a);
+  module.def(
+      "descend_level",
+      [](const wbcspec::MatrixRef& jacobian, const wbcspec::MatrixRef& whitening,
+         const wbcspec::VectorRef& command, const wbcspec::VectorRef& drift,
+         const wbcspec::VectorRef& activation, const std::vector<int>& segment_bounds,
+         const std::vector<double>& segment_factors, const wbcspec::VectorRef& whitened_force,
+         const wbcspec::VectorRef& bias_whitened, const wbcspec::MatrixRef& free, int free_rank,
+         bool compensated, const wbcspec::Band& band) {
+        wbcspec::LevelStep step = wbcspec::descend_level(
+            jacobian, whitening, command, drift, activation, segment_bounds, segment_factors,
+            whitened_force, bias_whitened, free, free_rank, compensated, band);
+        return nb::make_tuple(step.kind, std::move(step.force), std::move(step.free),
+                              step.free_rank, step.rank, step.dropped, step.smallest);
+      },
+      "jacobian"_a, "whitening"_a, "command"_a, "drift"_a, "activation"_a, "segment_bounds"_a,
+      "segment_factors"_a, "whitened_force"_a, "bias_whitened"_a, "free"_a, "free_rank"_a,
+      "compensated"_a, "band"_a);
+  module.def("least_norm_wrench", &wbcspec::least_norm_wrench, "base_columns"_a, "metric"_a,
+             "base_force"_a);
+}

@@ -1,0 +1,258 @@
+#include "kernels.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace wbcspec {
+
+namespace {
+
+using Solver = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>;
+
+// C² smoothstep in log₁₀ σ over one decade below √high: 1 at λ ≥ high, 0 at λ ≤ high / 100.
+double rank_blend(double eigenvalue, double high) {
+  double u = 1.0 + 0.5 * std::log10(std::max(eigenvalue, 1e-300) / high);
+  u = std::clamp(u, 0.0, 1.0);
+  return u * u * u * (10.0 - 15.0 * u + 6.0 * u * u);
+}
+
+// A level's kept directions (eigenvalues above the band's low end) and how much of each to invert.
+struct Kept {
+  bool any = false;
+  bool fully = true;      // every kept direction fully controlled (no fraction below one)
+  Vector eigenvalues;     // kept λ, ascending
+  Eigen::MatrixXd vectors;
+  Vector controlled;      // per kept direction c (only when not fully)
+  Vector inverse;         // c / max(λ, floor²)
+};
+
+Kept kept_directions(const Vector& eigenvalues, const Eigen::MatrixXd& eigenvectors,
+                     const VectorRef& activation, const Band& band) {
+  Kept kept;
+  const Eigen::Index count = eigenvalues.size();
+  Eigen::Index first = 0;
+  if (!(eigenvalues[0] > band.low)) {
+    // Ascending: the dropped directions (λ ≤ low) come first.
+    while (first < count && eigenvalues[first] <= band.low) ++first;
+  }
+  if (first == count) return kept;
+  kept.any = true;
+  const Eigen::Index size = count - first;
+  kept.eigenvalues = eigenvalues.tail(size);
+  kept.vectors = eigenvectors.rightCols(size);
+  const bool full_rank = kept.eigenvalues[0] >= band.high;
+  if (activation.size() == 0) {
+    if (!full_rank) {
+      kept.fully = false;
+      kept.controlled = kept.eigenvalues.unaryExpr([&](double l) { return rank_blend(l, band.high); });
+    }
+  } else {
+    kept.fully = false;
+    kept.controlled = kept.vectors.cwiseAbs2().transpose() * activation;
+    if (!full_rank) {
+      for (Eigen::Index i = 0; i < size; ++i)
+        kept.controlled[i] *= rank_blend(kept.eigenvalues[i], band.high);
+    }
+  }
+  if (kept.fully && kept.eigenvalues[0] >= band.floor) {
+    kept.inverse = kept.eigenvalues.cwiseInverse();
+  } else {
+    kept.inverse = kept.eigenvalues.cwiseMax(band.floor).cwiseInverse();
+    if (!kept.fully) kept.inverse = kept.inverse.cwiseProduct(kept.controlled);
+  }
+  return kept;
+}
+
+// Eq. (28)'s force: the level's own (unprojected) inertia, no compensation of the levels above.
+Vector eq28_force(const Matrix& scaled, const Matrix& projected, const Matrix& whitened,
+                  const Vector& scale, const VectorRef& command, const VectorRef& drift,
+                  const VectorRef& activation, const VectorRef& bias_whitened, const Band& band) {
+  const Eigen::MatrixXd gram = scaled * scaled.transpose();
+  Solver solver(gram);
+  const Kept kept = kept_directions(solver.eigenvalues(), solver.eigenvectors(), activation, band);
+  if (!kept.any) return Vector::Zero(projected.cols());
+  const Vector own = scale.cwiseProduct(command + whitened * bias_whitened - drift);
+  const Vector along = kept.inverse.cwiseProduct(kept.vectors.transpose() * own);
+  return projected.transpose() * (kept.vectors * along);
+}
+
+}  // namespace
+
+std::tuple<bool, Matrix, Matrix> whiten(const MatrixRef& mass_matrix) {
+  const Eigen::Index n = mass_matrix.rows();
+  Eigen::LLT<Eigen::MatrixXd> factor(mass_matrix);
+  if (factor.info() != Eigen::Success) return {false, Matrix(), Matrix()};
+  Matrix lower = factor.matrixL();
+  // W = L⁻ᵀ = U⁻¹ with U = Lᵀ: one triangular solve against the identity.
+  Matrix whitening = Matrix::Identity(n, n);
+  factor.matrixU().solveInPlace(whitening);
+  return {true, std::move(whitening), std::move(lower)};
+}
+
+Vector row_scale(const Matrix& whitened, const std::vector<int>& bounds,
+                 const std::vector<double>& factors) {
+  Vector scale = Vector::Zero(whitened.rows());
+  for (std::size_t s = 0; s + 1 < bounds.size(); ++s) {
+    const int start = bounds[s], rows = bounds[s + 1] - bounds[s];
+    const double mean = whitened.middleRows(start, rows).squaredNorm() / rows;
+    if (factors[s] > 0.0 && mean > 1e-24)
+      scale.segment(start, rows).setConstant(factors[s] / std::sqrt(mean));
+  }
+  return scale;
+}
+
+std::tuple<int, Matrix, Matrix, Vector> exact_leading_levels(
+    const MatrixRef& jacobian, const MatrixRef& whitening, const VectorRef& bias_whitened,
+    const VectorRef& command, const VectorRef& drift, const std::vector<int>& segment_bounds,
+    const std::vector<double>& segment_factors, const std::vector<int>& level_bounds,
+    double exact_eigenvalue) {
+  const Eigen::Index n = whitening.rows();
+  const auto nothing = [&] { return std::tuple<int, Matrix, Matrix, Vector>{0, Matrix(), Matrix(), Vector()}; };
+  const Matrix whitened = jacobian * whitening;
+  const Vector scale = row_scale(whitened, segment_bounds, segment_factors);
+  const Matrix normalized = scale.asDiagonal() * whitened;
+  const Eigen::MatrixXd gram = normalized * normalized.transpose();
+  int levels = static_cast<int>(level_bounds.size()) - 1;
+  Eigen::LLT<Eigen::MatrixXd> factor(gram);
+  // A singular level fails the whole factorization; the levels above it may still be exact.
+  while (factor.info() != Eigen::Success && levels > 1) {
+    --levels;
+    const int rows = level_bounds[levels];
+    factor.compute(gram.topLeftCorner(rows, rows));
+  }
+  if (factor.info() != Eigen::Success) return nothing();
+  const Eigen::MatrixXd lower = factor.matrixL();
+  Vector smallest(levels);
+  int done = 0;
+  for (; done < levels; ++done) {
+    const int begin = level_bounds[done], size = level_bounds[done + 1] - begin;
+    const Eigen::MatrixXd block = lower.block(begin, begin, size, size);
+    Solver solver(block * block.transpose(), Eigen::EigenvaluesOnly);
+    const double least = solver.eigenvalues()[0];
+    if (least < exact_eigenvalue) break;
+    smallest[done] = std::sqrt(least);
+  }
+  if (done == 0) return nothing();
+  // The leading block of a Cholesky factor is the leading block's factor.
+  const int rows = level_bounds[done];
+  const Eigen::MatrixXd inverse_lower =
+      lower.topLeftCorner(rows, rows).triangularView<Eigen::Lower>().solve(
+          Eigen::MatrixXd::Identity(rows, rows));
+  const Matrix directions = inverse_lower * normalized.topRows(rows);
+  const Vector target = scale.head(rows).cwiseProduct(
+      command.head(rows) + whitened.topRows(rows) * bias_whitened - drift.head(rows));
+  const Vector along = inverse_lower * target;
+  Matrix forces(n, done);
+  for (int level = 0; level < done; ++level) {
+    const int begin = level_bounds[level], size = level_bounds[level + 1] - begin;
+    forces.col(level) = directions.middleRows(begin, size).transpose() * along.segment(begin, size);
+  }
+  Matrix free = -directions.transpose() * directions;
+  free.diagonal().array() += 1.0;
+  return {done, std::move(forces), std::move(free), smallest.head(done)};
+}
+
+LevelStep descend_level(const MatrixRef& jacobian, const MatrixRef& whitening,
+                        const VectorRef& command, const VectorRef& drift,
+                        const VectorRef& activation, const std::vector<int>& segment_bounds,
+                        const std::vector<double>& segment_factors,
+                        const VectorRef& whitened_force, const VectorRef& bias_whitened,
+                        const MatrixRef& free, int free_rank, bool compensated,
+                        const Band& band) {
+  const Eigen::Index n = whitening.rows();
+  const int dim = static_cast<int>(jacobian.rows());
+  const bool identity = free.size() == 0;
+  LevelStep step{0, Vector(), Matrix(), free_rank, 0, 0, 0.0};
+  const Matrix whitened = jacobian * whitening;
+  const Vector scale = row_scale(whitened, segment_bounds, segment_factors);
+  const Matrix scaled = scale.asDiagonal() * whitened;
+  const Matrix projected = identity ? scaled : Matrix(scaled * free);
+  Vector target;
+  if (compensated) {
+    // Ŝ (F* − ẍ⁻): what is left for the level once the levels above and the bias have acted.
+    const Vector induced = whitened * (whitened_force - bias_whitened) + drift;
+    target = scale.cwiseProduct(command - induced);
+  }
+  if (free_rank >= 0 && dim > free_rank && activation.size() == 0) {
+    // The level takes all of the free space when B̂ᵀ B̂ + (I − Z) − λ_e I is positive definite.
+    Eigen::MatrixXd shifted = projected.transpose() * projected;
+    if (identity) {
+      shifted.diagonal().array() -= band.exact;
+    } else {
+      shifted -= free;
+      shifted.diagonal().array() += 1.0 - band.exact;
+    }
+    Eigen::LLT<Eigen::MatrixXd> test(shifted);
+    if (test.info() == Eigen::Success) {
+      shifted.diagonal().array() += band.exact;
+      Eigen::LLT<Eigen::MatrixXd> normal(shifted);
+      step.force = compensated ? Vector(normal.solve(projected.transpose() * target))
+                               : eq28_force(scaled, projected, whitened, scale, command, drift,
+                                            activation, bias_whitened, band);
+      step.kind = 1;
+      step.rank = free_rank;
+      step.dropped = dim - free_rank;
+      step.free_rank = 0;
+      return step;
+    }
+  }
+  Solver solver(Eigen::MatrixXd(projected * projected.transpose()));
+  const Vector& eigenvalues = solver.eigenvalues();
+  const Kept kept = kept_directions(eigenvalues, solver.eigenvectors(), activation, band);
+  // The diagnostics: counts above the band's low end or controlled at least one half.
+  int at_or_below_low = 0, below_midpoint = 0;
+  for (Eigen::Index i = 0; i < eigenvalues.size(); ++i) {
+    at_or_below_low += eigenvalues[i] <= band.low;
+    below_midpoint += eigenvalues[i] < band.midpoint;
+  }
+  step.dropped = below_midpoint;  // dim − controllable
+  step.smallest = dim ? std::sqrt(std::max(eigenvalues[0], 0.0)) : 0.0;
+  if (!kept.any) {
+    step.rank = dim - at_or_below_low;
+    step.force = Vector::Zero(n);
+    return step;
+  }
+  step.rank = kept.fully ? dim - at_or_below_low
+                         : static_cast<int>((kept.controlled.array() >= 0.5).count());
+  const Vector sigma = kept.eigenvalues.cwiseSqrt();
+  // Orthonormal directions of the level in the free space: B̂ᵀ u_i / σ_i.
+  const Eigen::MatrixXd basis =
+      projected.transpose() * (kept.vectors * sigma.cwiseInverse().asDiagonal());
+  Vector force;
+  if (compensated) {
+    force = basis * sigma.cwiseProduct(kept.inverse).cwiseProduct(kept.vectors.transpose() * target);
+  } else {
+    force = eq28_force(scaled, projected, whitened, scale, command, drift, activation,
+                       bias_whitened, band);
+  }
+  const bool projector = identity || free_rank >= 0;
+  if (!projector) force = free * force;
+  // Z ← Z (I − V diag(s) Vᵀ), s = 1 − √(1 − c): the directions leave as far as they are taken.
+  Eigen::MatrixXd taken;
+  if (kept.fully) {
+    taken = basis;
+    if (free_rank >= 0) step.free_rank = free_rank - static_cast<int>(sigma.size());
+  } else {
+    const Vector share =
+        (1.0 - (1.0 - kept.controlled.array()).max(0.0).sqrt()).matrix();
+    taken = basis * share.asDiagonal();
+    step.free_rank = -1;
+  }
+  if (!projector) taken = free * taken;
+  step.free = identity ? Matrix(Matrix::Identity(n, n)) : Matrix(free);
+  step.free.noalias() -= taken * basis.transpose();
+  step.force = std::move(force);
+  step.kind = 2;
+  return step;
+}
+
+std::tuple<bool, Vector> least_norm_wrench(const MatrixRef& base_columns, const VectorRef& metric,
+                                           const VectorRef& base_force) {
+  // scaled = J_bᵀ D (b x k).
+  const Eigen::MatrixXd scaled = base_columns.transpose() * metric.asDiagonal();
+  Eigen::LLT<Eigen::MatrixXd> gram(scaled * scaled.transpose());
+  if (gram.info() != Eigen::Success) return {false, Vector()};
+  return {true, metric.cwiseProduct(scaled.transpose() * gram.solve(base_force))};
+}
+
+}  // namespace wbcspec

@@ -1,0 +1,74 @@
+// The numeric core of the prioritized controller (wbcspec.controller), in Eigen.
+//
+// Each function is the compiled twin of the numpy function of the same name in wbcspec/core.py,
+// which stays the reference (tests/test_core.py compares the two on random inputs). The math and
+// its units are in the docstrings there and in wbcspec.controller's module docstring; here, only
+// what the C++ does differently.
+#pragma once
+
+#include <Eigen/Dense>
+#include <tuple>
+#include <vector>
+
+namespace wbcspec {
+
+// numpy arrays are row-major: the results are too, so they reach Python without a copy.
+using Matrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+using Vector = Eigen::VectorXd;
+// Inputs of any layout and stride (numpy's C order, eigenpy's Fortran order, slices) without a copy.
+using AnyStride = Eigen::Stride<Eigen::Dynamic, Eigen::Dynamic>;
+using MatrixRef = Eigen::Ref<const Matrix, 0, AnyStride>;
+using VectorRef = Eigen::Ref<const Vector, 0, AnyStride>;
+
+// The rank decisions' constants of a controller (λ = σ², normalized singular values squared).
+struct Band {
+  double low;        // below: dropped (rank_threshold²)
+  double high;       // above: fully controlled ((10 rank_threshold)²)
+  double midpoint;   // the blend at one half (10 rank_threshold²)
+  double floor;      // singular_floor²
+  double exact;      // max(floor, high): controlled exactly at and above
+};
+
+// (W, A W) with W = L⁻ᵀ, L the Cholesky factor of A (so W Wᵀ = A⁻¹ and A W = L); false when A is
+// not positive definite.
+std::tuple<bool, Matrix, Matrix> whiten(const MatrixRef& mass_matrix);
+
+// Per row S: per behavior (segment [bounds[s], bounds[s + 1])) its factor over the RMS row norm.
+Vector row_scale(const Matrix& whitened, const std::vector<int>& bounds,
+                 const std::vector<double>& factors);
+
+// The leading exact levels, stacked: (done, forces n x done, Z, smallest σ per level done).
+std::tuple<int, Matrix, Matrix, Vector> exact_leading_levels(
+    const MatrixRef& jacobian, const MatrixRef& whitening, const VectorRef& bias_whitened,
+    const VectorRef& command, const VectorRef& drift, const std::vector<int>& segment_bounds,
+    const std::vector<double>& segment_factors, const std::vector<int>& level_bounds,
+    double exact_eigenvalue);
+
+// What one level of the descent did.
+struct LevelStep {
+  int kind;          // 0: no direction kept (Z unchanged); 1: took all of the free space; 2: else
+  Vector force;      // the level's whitened force (n)
+  Matrix free;       // the new Z (kind 2; empty otherwise)
+  int free_rank;     // rank of Z while it is an orthogonal projector, −1 once it is not
+  int rank;          // directions controlled (fraction at least one half)
+  int dropped;       // directions uncontrollable (rank blend below one half)
+  double smallest;   // smallest normalized singular value (0 for a level that filled Z)
+};
+
+// One level of the descent (`PrioritizedController._descend`'s level body). `free` of zero size
+// stands for Z = I; `activation` of zero size for every row fully active; `free_rank` −1 for a Z
+// that is no orthogonal projector.
+LevelStep descend_level(const MatrixRef& jacobian, const MatrixRef& whitening,
+                        const VectorRef& command, const VectorRef& drift,
+                        const VectorRef& activation, const std::vector<int>& segment_bounds,
+                        const std::vector<double>& segment_factors,
+                        const VectorRef& whitened_force, const VectorRef& bias_whitened,
+                        const MatrixRef& free, int free_rank, bool compensated,
+                        const Band& band);
+
+// The supports' least weighted-norm wrench f = D (J_bᵀ D)ᵀ (J_bᵀ D² J_b)⁻¹ Γ_b, from the supports'
+// base columns J_b (k x b), the metric D (k) and Γ_b (b); false when J_b is rank deficient.
+std::tuple<bool, Vector> least_norm_wrench(const MatrixRef& base_columns, const VectorRef& metric,
+                                           const VectorRef& base_force);
+
+}  // namespace wbcspec

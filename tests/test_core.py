@@ -1,0 +1,212 @@
+"""The compiled numeric core (`wbcspec._core`) against its numpy reference (`wbcspec.core`).
+
+Kernel by kernel on random inputs: random mass matrices, random levels chained as the descent
+chains them (each level's Z from the one above, the numpy results fed forward so both cores see
+the same inputs), rank-deficient and nearly singular rows so that every branch (the shortcut
+that fills the free space, the rank blend, the singular floor, barrier activations, eq. (28))
+is taken. Agreement is to 1e-9 of each result's scale.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from wbcspec import core
+
+TOLERANCE = 1e-9
+# Z removes a direction of controlled fraction c by s = 1 − √(1 − c): at c = 1 − δ (a fully active
+# barrier row's involvement Σ v_i² a_i, one up to rounding) a rounding δ of 1e-16 moves s by √δ,
+# 1e-8, in either implementation. The levels below see such a remainder as a direction of
+# normalized singular value 1e-8, far under the rank band: dropped, no torque.
+FREE_SPACE_TOLERANCE = 1e-7
+compiled = core.kernels("compiled")
+reference = core.kernels("numpy")
+
+
+def test_the_compiled_core_is_built() -> None:
+    """CI proves the extension is built and imports: the default core is the compiled one."""
+    assert core.compiled is not None, core.COMPILED_ERROR
+    assert core.DEFAULT_CORE == "compiled"
+
+
+def close(a, b, tolerance: float = TOLERANCE) -> bool:
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    assert a.shape == b.shape, (a.shape, b.shape)
+    scale = max(1.0, float(np.abs(b).max(initial=0.0)))
+    return bool(np.abs(a - b).max(initial=0.0) <= tolerance * scale)
+
+
+def spd(rng: np.random.Generator, n: int) -> np.ndarray:
+    """A mass-matrix-like SPD matrix with eigenvalues spread over four decades."""
+    basis, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    return (basis * np.logspace(-2, 2, n)) @ basis.T
+
+
+def band(threshold: float = 1e-3, floor: float = 0.05):
+    low, high = threshold**2, (10 * threshold) ** 2
+    return low, high, 10 * threshold**2, floor**2, max(floor**2, high)
+
+
+def random_rows(rng: np.random.Generator, dim: int, n: int) -> np.ndarray:
+    """Rows of mixed scales, with a rank-deficient or nearly singular block at times."""
+    rows = rng.standard_normal((dim, n)) * rng.uniform(0.1, 10.0, (dim, 1))
+    kind = rng.integers(4)
+    if kind == 1 and dim > 1:  # a duplicate row: exactly singular
+        rows[-1] = rows[0] * rng.uniform(0.5, 2.0)
+    elif kind == 2 and dim > 1:  # nearly singular: inside or around the rank band
+        rows[-1] = rows[0] + 10.0 ** rng.uniform(-5, -1) * rng.standard_normal(n)
+    return rows
+
+
+def segments(rng: np.random.Generator, dim: int) -> tuple[list[int], list[float]]:
+    """One or several behaviors over `dim` rows, with relative √weights (a zero one at times)."""
+    cuts = (
+        sorted(
+            set(
+                rng.choice(
+                    np.arange(1, dim), size=min(dim - 1, int(rng.integers(3))), replace=False
+                ).tolist()
+            )
+        )
+        if dim > 1
+        else []
+    )
+    bounds = [0, *cuts, dim]
+    weights = rng.uniform(0.1, 3.0, len(bounds) - 1)
+    if len(weights) > 1 and rng.random() < 0.2:
+        weights[int(rng.integers(len(weights)))] = 0.0
+    return bounds, (weights / weights.max()).tolist()
+
+
+@pytest.mark.parametrize("seed", range(50))
+def test_whiten(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    mass = spd(rng, int(rng.integers(3, 40)))
+    ok_c, whitening_c, mass_whitening_c = compiled.whiten(mass)
+    ok_n, whitening_n, mass_whitening_n = reference.whiten(mass)
+    assert ok_c and ok_n
+    assert close(whitening_c, whitening_n) and close(mass_whitening_c, mass_whitening_n)
+    assert np.allclose(whitening_c @ whitening_c.T, np.linalg.inv(mass), rtol=1e-9, atol=1e-9)
+    assert np.allclose(mass @ whitening_c, mass_whitening_c, atol=1e-9)
+    assert not compiled.whiten(-mass)[0] and not reference.whiten(-mass)[0]
+
+
+@pytest.mark.parametrize("seed", range(100))
+def test_exact_leading_levels(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(6, 36))
+    whitening = np.linalg.cholesky(np.linalg.inv(spd(rng, n)))
+    level_bounds, segment_bounds, factors, blocks = [0], [0], [], []
+    while level_bounds[-1] < n - 2 and len(level_bounds) < 6:
+        dim = int(rng.integers(1, min(7, n - level_bounds[-1])))
+        blocks.append(random_rows(rng, dim, n))
+        bounds, level_factors = segments(rng, dim)
+        segment_bounds += [level_bounds[-1] + b for b in bounds[1:]]
+        factors += level_factors
+        level_bounds.append(level_bounds[-1] + dim)
+    jacobian = np.vstack(blocks)
+    rows = len(jacobian)
+    arguments = (
+        jacobian,
+        whitening,
+        rng.standard_normal(n),
+        rng.standard_normal(rows),
+        rng.standard_normal(rows),
+        segment_bounds,
+        factors,
+        level_bounds,
+        band()[4],
+    )
+    done_c, forces_c, free_c, smallest_c = compiled.exact_leading_levels(*arguments)
+    done_n, forces_n, free_n, smallest_n = reference.exact_leading_levels(*arguments)
+    assert done_c == done_n
+    if done_n:
+        assert close(forces_c, forces_n) and close(free_c, free_n)
+        assert close(smallest_c, smallest_n)
+
+
+def chained_levels(seed: int, compensated_levels: bool):
+    """Levels drawn one after the other, each run by both cores from the numpy state above."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(6, 36))
+    whitening = np.linalg.cholesky(np.linalg.inv(spd(rng, n)))
+    bias_whitened = rng.standard_normal(n)
+    free, free_rank, force = np.zeros((0, 0)), n, np.zeros(n)
+    kinds = set()
+    for index in range(int(rng.integers(2, 7))):
+        # A level of many rows (a posture) at times, so that one may fill the free space.
+        dim = int(rng.integers(n // 2, n + 3)) if rng.random() < 0.3 else int(rng.integers(1, 7))
+        jacobian = random_rows(rng, dim, n)
+        bounds, factors = segments(rng, dim)
+        activation = np.zeros(0)
+        if rng.random() < 0.3:  # a barrier's rows, some in their ramp
+            activation = np.where(rng.random(dim) < 0.5, 1.0, rng.uniform(0.01, 1.0, dim))
+        arguments = (
+            jacobian,
+            whitening,
+            rng.standard_normal(dim),
+            rng.standard_normal(dim),
+            activation,
+            bounds,
+            factors,
+            force,
+            bias_whitened,
+            free,
+            free_rank,
+            compensated_levels or index == 0,
+        )
+        result_c = compiled.descend_level(*arguments, compiled.Band(*band()))
+        result_n = reference.descend_level(*arguments, reference.Band(*band()))
+        yield result_c, result_n
+        kind, level_force, new_free, free_rank = result_n[:4]
+        kinds.add(kind)
+        force = force + level_force
+        if kind == 1:
+            free = np.zeros((n, n))
+            break
+        if kind == 2:
+            free = new_free
+
+
+@pytest.mark.parametrize("compensated", [True, False], ids=["consistent", "eq28"])
+@pytest.mark.parametrize("seed", range(200))
+def test_descend_level(seed: int, compensated: bool) -> None:
+    for result_c, result_n in chained_levels(seed, compensated):
+        kind_c, force_c, free_c, rank_c, *outcome_c = result_c
+        kind_n, force_n, free_n, rank_n, *outcome_n = result_n
+        assert (kind_c, rank_c) == (kind_n, rank_n)
+        assert close(force_c, force_n)
+        if kind_n == 2:
+            assert close(free_c, free_n, FREE_SPACE_TOLERANCE)
+        assert outcome_c[:2] == outcome_n[:2]
+        # The smallest singular value as λ = σ²: a singular level's σ is the root of rounding.
+        assert close(outcome_c[2] ** 2, outcome_n[2] ** 2)
+
+
+def test_the_descent_takes_every_branch() -> None:
+    """The random levels above reach each outcome: nothing kept, the free space filled, a
+    general step; else the comparison would not cover them."""
+    kinds = {
+        result_n[0]
+        for seed in range(200)
+        for _, result_n in chained_levels(seed, compensated_levels=True)
+    }
+    assert kinds == {0, 1, 2}
+
+
+@pytest.mark.parametrize("seed", range(50))
+def test_least_norm_wrench(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    supports = int(rng.integers(1, 3))
+    base_columns = rng.standard_normal((6 * supports, 6))
+    metric = np.tile([1.0, 1.0, 1.0, 0.05, 0.05, 0.05], supports)
+    base_force = rng.standard_normal(6) * 100.0
+    ok_c, wrench_c = compiled.least_norm_wrench(base_columns, metric, base_force)
+    ok_n, wrench_n = reference.least_norm_wrench(base_columns, metric, base_force)
+    assert ok_c and ok_n and close(wrench_c, wrench_n)
+    # It realizes the base's force.
+    assert np.allclose(base_columns.T @ wrench_c, base_force, atol=1e-8)
+    singular = np.zeros((6, 6))
+    assert not compiled.least_norm_wrench(singular, metric[:6], base_force)[0]
+    assert not reference.least_norm_wrench(singular, metric[:6], base_force)[0]
