@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import eigenpy
 import numpy as np
 import pinocchio as pin
 
+from wbcspec.core import DEFAULT_CORE, CoreName, kernels
 from wbcspec.robot import Robot
 
 
@@ -17,26 +17,27 @@ class RobotState:
     * ``mass_matrix`` A(q) (n x n, armature included) and ``bias`` h = b + g − τ_passive, with
       τ_passive = −K (q − q_s) − D v the joint springs and dampers MuJoCo applies in
       ``qfrc_passive`` (`Robot.passive_force`), so that A v̇ + h = Γ.
-    * ``inverse_mass_matrix`` A⁻¹ from Pinocchio's sparse (tree) Cholesky factorization of A,
-      and ``whitening`` W, a square root with W Wᵀ = A⁻¹. In the whitened coordinates
-      ũ = Wᵀ Γ the A⁻¹-weighted projections of the operational space formulation become
-      orthogonal projections (see `wbcspec.controller`).
+    * ``whitening`` W = L⁻ᵀ, L the Cholesky factor of A: a square root with W Wᵀ = A⁻¹. In the
+      whitened coordinates ũ = Wᵀ Γ the A⁻¹-weighted projections of the operational space
+      formulation become orthogonal projections (see `wbcspec.controller`). ``mass_whitening``
+      A W = L comes with it. ``inverse_mass_matrix`` A⁻¹ = W Wᵀ, formed when first asked for.
     * frame placements, joint Jacobians and the *drift* accelerations (joint accelerations set to
       zero), from which tasks read ``J`` and ``J̇ v``; the centre of mass, its Jacobian and drift
       when ``with_com``.
 
     `update` makes these Pinocchio calls, in this order:
     ``crba``, ``nonLinearEffects``, ``forwardKinematics(q, v, 0)``, ``computeJointJacobians``,
-    ``updateFramePlacements``, [``centerOfMass(ACCELERATION)``, ``jacobianCenterOfMass``],
-    ``cholesky.decompose``, ``cholesky.computeMinv``; then one dense Cholesky of A⁻¹ for W
-    (Eigen's, through eigenpy).
+    ``updateFramePlacements``, [``centerOfMass(ACCELERATION)``, ``jacobianCenterOfMass``];
+    then one dense Cholesky factorization of A and a triangular solve for W (`wbcspec.core`'s
+    ``whiten``, compiled or through eigenpy).
 
     Args:
         robot: the robot whose Pinocchio model to evaluate.
         with_com: also compute centre-of-mass quantities (a CoM task needs them).
+        core: the implementation of the whitening (`wbcspec.core`).
     """
 
-    def __init__(self, robot: Robot, with_com: bool = True) -> None:
+    def __init__(self, robot: Robot, with_com: bool = True, core: CoreName = DEFAULT_CORE) -> None:
         self.robot = robot
         self.model = robot.model
         self.data = robot.model.createData()
@@ -57,8 +58,11 @@ class RobotState:
         self.v = np.zeros(robot.nv)
         self.mass_matrix = np.eye(robot.nv)
         self.bias = np.zeros(robot.nv)
-        self.inverse_mass_matrix = np.eye(robot.nv)
+        self.core: CoreName = core
+        self._whiten = kernels(core).whiten
+        self._inverse_mass_matrix: np.ndarray | None = np.eye(robot.nv)
         self.whitening = np.eye(robot.nv)
+        self.mass_whitening = np.eye(robot.nv)
         self.com = np.zeros(3)
         self.com_velocity = np.zeros(3)
         self.com_drift = np.zeros(3)
@@ -91,9 +95,17 @@ class RobotState:
             self.com_velocity = fraction * data.vcom[0]
             self.com_drift = fraction * data.acom[0]
             self.com_jacobian = fraction * pin.jacobianCenterOfMass(model, data, False)
-        pin.cholesky.decompose(model, data)
-        self.inverse_mass_matrix = pin.cholesky.computeMinv(model, data)
-        self.whitening = eigenpy.LLT(self.inverse_mass_matrix).matrixL()
+        positive, self.whitening, self.mass_whitening = self._whiten(self.mass_matrix)
+        if not positive:
+            raise ValueError("the mass matrix is not positive definite at this state")
+        self._inverse_mass_matrix = None
+
+    @property
+    def inverse_mass_matrix(self) -> np.ndarray:
+        """A⁻¹ [1/kg, 1/(kg m²)] at the state."""
+        if self._inverse_mass_matrix is None:
+            self._inverse_mass_matrix = self.whitening @ self.whitening.T
+        return self._inverse_mass_matrix
 
     # --- frame quantities (valid after update) -----------------------------------------------
 
