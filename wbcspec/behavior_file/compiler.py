@@ -3,7 +3,9 @@
 Structure is checked by the pydantic schema (`wbcspec.behavior_file.schema`); this module checks what needs
 the robot: names of frames, joints, bodies, keyframes and obstacles, joint-limit violations of
 targets, gains too stiff for the control rate, and levels shadowed by higher ones at the initial
-state. Each behavior type's builder is its module's (`wbcspec.tasks`), found in the registry.
+state. Each behavior type's builder is its module's (`wbcspec.tasks`), found in the registry;
+the supports of a floating base are built in `contacts`, the control rate and the gains against
+it checked in `rates`.
 """
 
 from __future__ import annotations
@@ -14,14 +16,29 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
-import mujoco
 import numpy as np
 import yaml
 
-from wbcspec.behavior_file.checks import INSIDE_STATIC, start_problems
+from wbcspec.behavior_file.checks import start_problems
+from wbcspec.behavior_file.contacts import (
+    build_supports,
+    check_support_gaps,
+    contact_entries,
+    contact_names,
+    has_ground,
+    support_bodies,
+    support_settings,
+)
+from wbcspec.behavior_file.messages import located as _error
 from wbcspec.behavior_file.phases import resolve as resolve_phases
+from wbcspec.behavior_file.rates import (
+    allowed_rates,
+    check_gains,
+    control_substeps,
+    default_rate,
+    sampled_loop_unstable,
+)
 from wbcspec.behavior_file.schema import (
     BehaviorFile,
     load_behavior_spec,
@@ -38,45 +55,22 @@ from wbcspec.controller import (
 from wbcspec.controller_names import PAPER_CONTROLLERS
 from wbcspec.errors import (
     Diagnostic,
-    Severity,
     SpecError,
-    format_name_list,
     in_file_order,
-    nearest_names,
-    quoted,
     unknown_name_message,
 )
 from wbcspec.qp_controllers import QP_CONTROLLERS, QPController
 from wbcspec.robot import ObstacleGeometry, Robot, RobotError, load_robot
-from wbcspec.scenario import DEFAULT_CONTACTS, Push, Scenario, frame_body
+from wbcspec.scenario import DEFAULT_CONTACTS, Push, Scenario
 from wbcspec.state import RobotState
 from wbcspec.supports import (
     GRAVITY,
-    SoleError,
-    SupportKind,
     capture_bounds,
-    find_sole,
-    sole_corners,
-    support_frame_id,
     support_polygon,
 )
-from wbcspec.tasks import PointTask, PoseTask, Task, behavior_type
+from wbcspec.tasks import Task, behavior_type
 from wbcspec.tasks.building import BuildContext
-from wbcspec.trajectories import Hold, Schedule
-
-# A controlled level behaves as a unit mass; its discrete-time loop stays well damped while the
-# natural frequency is a small fraction of the control rate.
-MAX_FREQUENCY_FRACTION_OF_RATE = 0.05
-SUPPORT_STIFFNESS = 100.0
-SUPPORT_DAMPING = 20.0
-# Control rates [Hz]: never below MIN_RATE (a period over 20 ms makes a behavior's feedback a
-# coarse staircase); by default the fastest of whole simulator steps not above DEFAULT_MAX_RATE.
-MIN_RATE = 50.0
-DEFAULT_MAX_RATE = 1000.0
-# A level's sampled loop whose error grows by more than this fraction a period is refused.
-MAX_GROWTH_PER_PERIOD = 0.01
-# A written rate this close (relative) to a whole-step rate is that rate (333.33 Hz for 3 ms).
-RATE_TOLERANCE = 1e-4
+from wbcspec.trajectories import Schedule
 
 
 @dataclass
@@ -138,7 +132,7 @@ class CompiledBehavior:
     @property
     def contacts(self) -> list[str]:
         """The frames a floating base stands on (none for a fixed base)."""
-        return _contact_names(self.spec) if self.robot.floating else []
+        return contact_names(self.spec) if self.robot.floating else []
 
     @property
     def support_rows(self) -> int:
@@ -146,7 +140,7 @@ class CompiledBehavior:
         point contact (position)."""
         if not self.robot.floating:
             return 0
-        return sum(3 if kind == "point" else 6 for _, kind, _ in _contact_entries(self.spec))
+        return sum(3 if kind == "point" else 6 for _, kind, _ in contact_entries(self.spec))
 
     @property
     def scenario(self) -> Scenario:
@@ -186,14 +180,6 @@ class CompiledBehavior:
         if name in QP_CONTROLLERS:
             return QP_CONTROLLERS[name](self.robot, levels, supports=supports, settings=settings)
         return PrioritizedController(self.robot, levels, name, supports=supports, settings=settings)
-
-
-def _error(
-    document: YamlDocument, loc: tuple, message: str, severity: Severity = "error"
-) -> Diagnostic:
-    """An error (or warning) at the node ``loc`` of the file; its field path is derived from
-    ``loc``."""
-    return Diagnostic(document.location(loc), ".".join(map(str, loc)), message, severity)
 
 
 def _known_name(
@@ -265,249 +251,11 @@ def _build_stack(
                 if version.task_name in versions
             )
             by_priority.setdefault(priority, []).append(slot)
-    supports = _build_supports(spec, robot, document, errors)
+    supports = build_supports(spec, robot, document, errors)
     if errors:
         raise SpecError(str(path), errors)
     levels = [Level(priority, by_priority[priority]) for priority in sorted(by_priority)]
     return levels, supports
-
-
-def _contact_names(spec: BehaviorFile) -> list[str]:
-    return [name for name, _, _ in _contact_entries(spec)]
-
-
-def _contact_entries(spec: BehaviorFile) -> list[tuple[str, SupportKind, float | None]]:
-    """Per support (frame name, "flat" or "point", friction or None for the model's)."""
-    entries = spec.contacts if spec.contacts is not None else DEFAULT_CONTACTS
-    return [
-        (entry, "flat", None)
-        if isinstance(entry, str)
-        else (entry.frame, entry.type, entry.friction)
-        for entry in entries
-    ]
-
-
-def _build_supports(
-    spec: BehaviorFile, robot: Robot, document: YamlDocument, errors: list[Diagnostic]
-) -> list[Task]:
-    if not robot.floating:
-        if spec.contacts:
-            errors.append(
-                _error(
-                    document,
-                    ("contacts",),
-                    "contacts apply to a floating base only (base: floating)",
-                )
-            )
-        return []
-    names = _contact_names(spec)
-    if not names:
-        errors.append(
-            _error(
-                document,
-                ("contacts",),
-                "a floating base needs at least one support: list the frames in flat contact "
-                f"with the floor ({_frame_kinds(robot)})",
-            )
-        )
-    missing_defaults = [name for name in names if name not in robot.frame_names]
-    if spec.contacts is None and missing_defaults:
-        # No `contacts` key: the defaults are the file's only in spirit, say so where it is.
-        errors.append(
-            _error(
-                document,
-                ("base",),
-                f"a floating base stands on the default contacts {', '.join(DEFAULT_CONTACTS)}, "
-                f"but {robot.name} has no frame {quoted(missing_defaults[0])}: list the frames "
-                f"its feet stand on under 'contacts' ({_frame_kinds(robot)})",
-            )
-        )
-        return []
-    supports = []
-    for position, (name, kind, friction) in enumerate(_contact_entries(spec)):
-        # A default support is placed at the file's base; a listed one at its entry.
-        where = ("contacts", position) if spec.contacts is not None else ("base",)
-        if name not in robot.frame_names:
-            hint = nearest_names(name, robot.frame_names)
-            words = f"did you mean {' or '.join(map(quoted, hint))}?" if hint else ""
-            errors.append(
-                _error(
-                    document,
-                    where,
-                    f"unknown frame {quoted(name)} ({words or _frame_kinds(robot)})",
-                )
-            )
-            continue
-        try:
-            sole = find_sole(robot.mj_model, name, kind, friction)
-        except SoleError as error:
-            errors.append(_error(document, where, str(error)))
-            continue
-        frame_id = robot.frame_id(name)
-        gains: dict[str, Any] = {
-            "target": Hold(),
-            "stiffness": SUPPORT_STIFFNESS,
-            "damping": SUPPORT_DAMPING,
-        }
-        task: Task
-        if kind == "point":
-            task = PointTask(f"support/{name}", frame_id, **gains)
-        else:
-            task = PoseTask(f"support/{name}", frame_id, **gains)
-        # The controller reads the support's contact from its task (`PrioritizedController`).
-        task.sole = sole
-        supports.append(task)
-    return supports
-
-
-def _frame_kinds(robot: Robot) -> str:
-    """The robot's frames by kind, for a message: its sites, then its bodies."""
-    sites = format_name_list(robot.site_names) or "none"
-    return f"sites: {sites}; bodies: {format_name_list(robot.body_names)}"
-
-
-# A support farther than this from the floor at the initial state is refused [m].
-SUPPORT_GAP_TOLERANCE = 0.003
-
-
-def _ground_gap(robot: Robot, point: np.ndarray) -> float | None:
-    """Height [m] of a world point above the static geometry nearest to it in height (negative:
-    inside it); None with nothing under it. A plane's signed distance, or a ray cast down from
-    0.1 m above the point onto any other static geom."""
-    model = robot.mj_model
-    gaps = []
-    for geom in np.flatnonzero(robot.static_geoms).tolist():
-        # A welded base's own geoms are no floor; nor is what collides with nothing.
-        if model.geom_bodyid[geom] != 0 or not (
-            model.geom_contype[geom] or model.geom_conaffinity[geom]
-        ):
-            continue
-        rotation = np.zeros(9)
-        mujoco.mju_quat2Mat(rotation, model.geom_quat[geom])
-        rotation = rotation.reshape(3, 3)
-        size = model.geom_size[geom]
-        if model.geom_type[geom] == mujoco.mjtGeom.mjGEOM_PLANE:
-            local = rotation.T @ (point - model.geom_pos[geom])
-            inside = all(size[axis] <= 0 or abs(local[axis]) <= size[axis] for axis in (0, 1))
-            if inside:
-                gaps.append(float(local[2]))
-            continue
-        start = point + np.array([0.0, 0.0, 0.1])
-        down = mujoco.mju_rayGeom(
-            model.geom_pos[geom],
-            rotation.ravel(),
-            size,
-            start,
-            np.array([0.0, 0.0, -1.0]),
-            model.geom_type[geom],
-        )
-        if down >= 0.0:
-            gaps.append(float(down - 0.1))
-    return min(gaps, key=abs) if gaps else None
-
-
-def _check_support_gaps(
-    compiled_robot: Robot,
-    supports: list[Task],
-    q: np.ndarray,
-    spec: BehaviorFile,
-    document: YamlDocument,
-    errors: list[Diagnostic],
-) -> None:
-    """Every support touches the floor at the initial state (its footprint's corners within
-    `SUPPORT_GAP_TOLERANCE` of the ground below them)."""
-    state = RobotState(compiled_robot, with_com=False)
-    state.update(q, np.zeros(compiled_robot.nv), 0.0)
-    for position, task in enumerate(supports):
-        sole = task.sole
-        placement = state.frame_placement(support_frame_id(task))
-        corners = sole_corners(sole, placement.rotation, placement.translation)
-        gaps = [_ground_gap(compiled_robot, corner) for corner in corners]
-        name = task.name.removeprefix("support/")
-        where = ("contacts", position) if spec.contacts is not None else ("initial",)
-        if any(gap is None for gap in gaps):
-            errors.append(
-                _error(
-                    document, where, f"support '{name}' has no floor under it at the initial state"
-                )
-            )
-            continue
-        worst = max((gap for gap in gaps if gap is not None), key=abs)  # none is None here
-        # Deeper in the floor, the start check (`checks.INSIDE_STATIC`) refuses the whole robot.
-        if abs(worst) > SUPPORT_GAP_TOLERANCE and worst >= -INSIDE_STATIC:
-            side = "above" if worst > 0 else "into"
-            errors.append(
-                _error(
-                    document,
-                    where,
-                    f"support '{name}' starts {abs(worst) * 1e3:.1f} mm {side} the floor at the "
-                    f"initial state (a support must touch it within "
-                    f"{SUPPORT_GAP_TOLERANCE * 1e3:g} mm): move the base (initial.base_position) "
-                    "or the joints so that it stands on the floor",
-                )
-            )
-
-
-def _colliding_geoms(model, body: int) -> list[int]:
-    """Geoms of a body that collide with something (non-zero contype or conaffinity)."""
-    return [
-        geom
-        for geom in range(model.ngeom)
-        if model.geom_bodyid[geom] == body
-        and (model.geom_contype[geom] or model.geom_conaffinity[geom])
-    ]
-
-
-def _has_ground(robot: Robot) -> bool:
-    """Whether some geom fixed to the world can collide with some geom of the robot."""
-    model = robot.mj_model
-    static = np.flatnonzero(robot.static_geoms).tolist()
-    moving = np.flatnonzero(~robot.static_geoms).tolist()
-    return any(
-        (model.geom_contype[a] & model.geom_conaffinity[b])
-        or (model.geom_contype[b] & model.geom_conaffinity[a])
-        for a in static
-        for b in moving
-    )
-
-
-def support_body(robot: Robot, task: Task) -> int:
-    """MuJoCo body carrying a support's frame (a site, or a body of the frame's name)."""
-    return frame_body(robot, robot.model.frames[support_frame_id(task)].name)
-
-
-def support_bodies(robot: Robot, supports: list[Task]) -> list[int]:
-    """MuJoCo bodies of the supports, in their order."""
-    return [support_body(robot, task) for task in supports]
-
-
-def support_settings(robot: Robot, supports: list[Task]) -> ControllerSettings:
-    """Controller settings whose support moment arm is the narrowest sole's half width.
-
-    A sole is a support body's colliding box (its smaller horizontal half size) or sphere,
-    capsule or cylinder (its radius); without one the default arm stands.
-    """
-    settings = ControllerSettings()
-    model = robot.mj_model
-    widths = []
-    for task in supports:
-        body = support_body(robot, task)
-        for geom in _colliding_geoms(model, body) if body >= 0 else []:
-            size = model.geom_size[geom]
-            if model.geom_type[geom] == mujoco.mjtGeom.mjGEOM_BOX:
-                widths.append(float(min(size[0], size[1])))
-            elif model.geom_type[geom] in _ROUND_GEOMS:
-                widths.append(float(size[0]))
-    if not widths:
-        return settings
-    return dataclasses.replace(settings, support_moment_arm=min(widths))
-
-
-_ROUND_GEOMS = (
-    mujoco.mjtGeom.mjGEOM_SPHERE,
-    mujoco.mjtGeom.mjGEOM_CAPSULE,
-    mujoco.mjtGeom.mjGEOM_CYLINDER,
-)
 
 
 # --- the file as a whole -------------------------------------------------------------------
@@ -582,111 +330,6 @@ def _initial_state(
     return q, v
 
 
-def _check_gains(spec: BehaviorFile, rate: float, document: YamlDocument) -> list[Diagnostic]:
-    warnings = []
-    limit = MAX_FREQUENCY_FRACTION_OF_RATE * rate
-    # Critical damping at the highest frequency allowed: 2 ω_max [1/s].
-    damping_limit = 2.0 * 2.0 * math.pi * limit
-    for index, behavior in enumerate(spec.behaviors):
-        if not behavior_type(behavior.type).has_gains:
-            continue
-        stiffness, damping = behavior.gains.stiffness_damping()
-        frequency = math.sqrt(stiffness) / (2.0 * math.pi)
-        if sampled_loop_unstable(stiffness, damping, 1.0 / rate):
-            warnings.append(
-                _error(
-                    document,
-                    ("behaviors", index, "gains"),
-                    f"gains unstable at the {rate:g} Hz control rate: K_p dt² = "
-                    f"{stiffness / rate**2:.3g} and K_d dt = {damping / rate:.3g} make the "
-                    "level's loop, sampled once a period, diverge (keep the frequency below "
-                    f"{limit:.0f} Hz and the damping below {damping_limit:.0f} 1/s)",
-                )
-            )
-        elif frequency > limit or damping > damping_limit:
-            warnings.append(
-                _error(
-                    document,
-                    ("behaviors", index, "gains"),
-                    f"gains too stiff for the {rate:g} Hz control rate: natural frequency "
-                    f"{frequency:.1f} Hz, damping {damping:.0f} 1/s (keep the frequency below "
-                    f"{limit:.0f} Hz and the damping below {damping_limit:.0f} 1/s)",
-                    "warning",
-                )
-            )
-    return warnings
-
-
-def sampled_loop_unstable(stiffness: float, damping: float, period: float) -> bool:
-    """Whether a unit-mass level with these gains diverges when its command is held over each
-    control period (the acceleration a = −K_p e − K_d ė is computed once a period).
-
-    Over a period T the held acceleration moves (e, ė) by the matrix
-    [[1 − K_p T²/2, T − K_d T²/2], [−K_p T, 1 − K_d T]]; the loop diverges when an eigenvalue
-    leaves the unit circle. Holding the command adds a lag that an undamped loop turns into a
-    slow growth at any rate, so the loop counts as diverging when its error grows by more than
-    `MAX_GROWTH_PER_PERIOD` a period: critically damped from ω T = 1.004, undamped from
-    ω T = 0.2.
-    """
-    kp, kd = stiffness * period**2, damping * period
-    step = np.array([[1.0 - kp / 2.0, 1.0 - kd / 2.0], [-kp, 1.0 - kd]])
-    return bool(np.max(np.abs(np.linalg.eigvals(step))) > 1.0 + MAX_GROWTH_PER_PERIOD)
-
-
-def allowed_rates(timestep: float) -> list[float]:
-    """The control rates a simulator step allows [Hz], fastest first: one control period of
-    n whole steps, 1 / (n timestep), down to `MIN_RATE`."""
-    slowest = max(1, math.floor(1.0 / (MIN_RATE * timestep) + 1e-9))
-    return [1.0 / (steps * timestep) for steps in range(1, slowest + 1)]
-
-
-def default_rate(timestep: float) -> float:
-    """The fastest rate of whole simulator steps not above `DEFAULT_MAX_RATE` [Hz]."""
-    steps = max(1, math.ceil(1.0 / (DEFAULT_MAX_RATE * timestep) - 1e-9))
-    return 1.0 / (steps * timestep)
-
-
-def _rate_list(rates: list[float]) -> str:
-    return ", ".join(f"{rate:.6g}" for rate in rates) + " Hz"
-
-
-def control_substeps(rate: float | None, timestep: float) -> int:
-    """Simulator steps per control period for a rate (None: `default_rate`): the one place
-    where a control rate is checked.
-
-    A rate within `RATE_TOLERANCE` (relative) of a whole-step rate is taken as that rate, so
-    that 333.33 Hz means three 3 ms steps.
-
-    Raises:
-        ValueError: the rate is no whole number of steps, or outside [MIN_RATE, 1 / timestep];
-            the message lists the valid rates near it.
-    """
-    step_words = f"the simulator's {timestep * 1e3:g} ms steps"
-    rates = allowed_rates(timestep)
-    if 1.0 / timestep < MIN_RATE:
-        raise ValueError(
-            f"{step_words} allow no control rate of {MIN_RATE:g} Hz or more (one step is "
-            f"{1.0 / timestep:.6g} Hz); set a shorter `timestep`"
-        )
-    if rate is None:
-        rate = default_rate(timestep)
-    if not rates[-1] * (1 - RATE_TOLERANCE) <= rate <= rates[0] * (1 + RATE_TOLERANCE):
-        raise ValueError(
-            f"{rate:g} Hz is outside the rates {step_words} allow: from {rates[-1]:.6g} Hz "
-            f"({len(rates)} steps) to {rates[0]:.6g} Hz (one step)"
-        )
-    steps = 1.0 / (rate * timestep)
-    nearest = max(1, round(steps))
-    if abs(nearest / steps - 1.0) <= RATE_TOLERANCE:
-        return nearest
-    index = min(range(len(rates)), key=lambda i: abs(rates[i] - rate))
-    near = rates[max(0, index - 2) : index + 3]
-    raise ValueError(
-        f"{rate:g} Hz is {steps:.4g} of {step_words}: a control period must be a whole number "
-        f"of them; valid rates near it: {_rate_list(near)}"
-    )
-
-
 def compile_behavior(path: Path | str, document: YamlDocument | None = None) -> CompiledBehavior:
     """Load, validate and compile a behavior file.
 
@@ -713,7 +356,7 @@ def compile_behavior(path: Path | str, document: YamlDocument | None = None) -> 
     if spec.timestep is not None:
         # The file's simulator step replaces the model's (the model is this run's own copy).
         robot.mj_model.opt.timestep = spec.timestep
-    if robot.floating and not _has_ground(robot):
+    if robot.floating and not has_ground(robot):
         errors.append(
             _error(
                 document,
@@ -744,7 +387,7 @@ def compile_behavior(path: Path | str, document: YamlDocument | None = None) -> 
         errors.extend(error.diagnostics)
         levels, supports = [], []
     if supports and not errors:
-        _check_support_gaps(robot, supports, q, spec, document, errors)
+        check_support_gaps(robot, supports, q, spec, document, errors)
     timestep = float(robot.mj_model.opt.timestep)
     try:
         substeps = control_substeps(spec.rate, timestep)
@@ -767,7 +410,7 @@ def compile_behavior(path: Path | str, document: YamlDocument | None = None) -> 
         pushes=pushes,
         document=document,
     )
-    gain_problems = _check_gains(spec, rate, document)
+    gain_problems = check_gains(spec, rate, document)
     start = start_problems(compiled, document, compiled.contacts)
     refused = [problem for problem in gain_problems + start if problem.severity == "error"]
     if refused:
@@ -898,6 +541,7 @@ __all__ = [
     "compile_behavior",
     "control_substeps",
     "default_rate",
+    "sampled_loop_unstable",
     "support_bodies",
     "support_settings",
 ]

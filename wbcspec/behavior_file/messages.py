@@ -18,7 +18,14 @@ from pydantic.fields import FieldInfo
 from pydantic_core import ErrorDetails
 
 from wbcspec.behavior_file.yaml_source import YamlDocument, YamlPath
-from wbcspec.errors import Diagnostic, format_name_list, nearest_names, quoted, unknown_name_message
+from wbcspec.errors import (
+    Diagnostic,
+    Severity,
+    format_name_list,
+    nearest_names,
+    quoted,
+    unknown_name_message,
+)
 from wbcspec.tasks.fields import (
     _FORM_ERROR,
     _FORM_HINTS,
@@ -32,6 +39,14 @@ from wbcspec.tasks.registry import type_names
 
 # The error type of a behavior whose `type` is missing or unknown (the behaviors' union).
 BEHAVIOR_TYPE_ERROR = "wbc_behavior_type"
+
+
+def located(
+    document: YamlDocument, loc: tuple, message: str, severity: Severity = "error"
+) -> Diagnostic:
+    """An error (or warning) at the node ``loc`` of the file; its field path is derived from
+    ``loc``."""
+    return Diagnostic(document.location(loc), ".".join(map(str, loc)), message, severity)
 
 
 def diagnostic(details: ErrorDetails, document: YamlDocument, root: type[BaseModel]) -> Diagnostic:
