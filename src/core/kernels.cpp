@@ -9,6 +9,15 @@ namespace {
 
 using Solver = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>;
 
+// X Xᵀ, its lower triangle only: Eigen's LLT and self-adjoint eigensolver read no other, and the
+// product costs half the full one.
+template <typename Rows>
+Eigen::MatrixXd gram_lower(const Rows& rows) {
+  Eigen::MatrixXd gram = Eigen::MatrixXd::Zero(rows.rows(), rows.rows());
+  gram.selfadjointView<Eigen::Lower>().rankUpdate(rows);
+  return gram;
+}
+
 // C² smoothstep in log₁₀ σ over one decade below √high: 1 at λ ≥ high, 0 at λ ≤ high / 100.
 double rank_blend(double eigenvalue, double high) {
   double u = 1.0 + 0.5 * std::log10(std::max(eigenvalue, 1e-300) / high);
@@ -67,8 +76,7 @@ Kept kept_directions(const Vector& eigenvalues, const Eigen::MatrixXd& eigenvect
 Vector eq28_force(const Matrix& scaled, const Matrix& projected, const Matrix& whitened,
                   const Vector& scale, const VectorRef& command, const VectorRef& drift,
                   const VectorRef& activation, const VectorRef& bias_whitened, const Band& band) {
-  const Eigen::MatrixXd gram = scaled * scaled.transpose();
-  Solver solver(gram);
+  Solver solver(gram_lower(scaled));
   const Kept kept = kept_directions(solver.eigenvalues(), solver.eigenvectors(), activation, band);
   if (!kept.any) return Vector::Zero(projected.cols());
   const Vector own = scale.cwiseProduct(command + whitened * bias_whitened - drift);
@@ -111,7 +119,7 @@ std::tuple<int, Matrix, Matrix, Vector> exact_leading_levels(
   const Matrix whitened = jacobian * whitening;
   const Vector scale = row_scale(whitened, segment_bounds, segment_factors);
   const Matrix normalized = scale.asDiagonal() * whitened;
-  const Eigen::MatrixXd gram = normalized * normalized.transpose();
+  const Eigen::MatrixXd gram = gram_lower(normalized);
   int levels = static_cast<int>(level_bounds.size()) - 1;
   Eigen::LLT<Eigen::MatrixXd> factor(gram);
   // A singular level fails the whole factorization; the levels above it may still be exact.
@@ -127,7 +135,7 @@ std::tuple<int, Matrix, Matrix, Vector> exact_leading_levels(
   for (; done < levels; ++done) {
     const int begin = level_bounds[done], size = level_bounds[done + 1] - begin;
     const Eigen::MatrixXd block = lower.block(begin, begin, size, size);
-    Solver solver(block * block.transpose(), Eigen::EigenvaluesOnly);
+    Solver solver(gram_lower(block), Eigen::EigenvaluesOnly);
     const double least = solver.eigenvalues()[0];
     if (least < exact_eigenvalue) break;
     smallest[done] = std::sqrt(least);
@@ -175,7 +183,7 @@ LevelStep descend_level(const MatrixRef& jacobian, const MatrixRef& whitening,
   }
   if (free_rank >= 0 && dim > free_rank && activation.size() == 0) {
     // The level takes all of the free space when B̂ᵀ B̂ + (I − Z) − λ_e I is positive definite.
-    Eigen::MatrixXd shifted = projected.transpose() * projected;
+    Eigen::MatrixXd shifted = gram_lower(projected.transpose());
     if (identity) {
       shifted.diagonal().array() -= band.exact;
     } else {
@@ -196,7 +204,7 @@ LevelStep descend_level(const MatrixRef& jacobian, const MatrixRef& whitening,
       return step;
     }
   }
-  Solver solver(Eigen::MatrixXd(projected * projected.transpose()));
+  Solver solver(gram_lower(projected));
   const Vector& eigenvalues = solver.eigenvalues();
   const Kept kept = kept_directions(eigenvalues, solver.eigenvectors(), activation, band);
   // The diagnostics: counts above the band's low end or controlled at least one half.
