@@ -210,3 +210,28 @@ def test_least_norm_wrench(seed: int) -> None:
     singular = np.zeros((6, 6))
     assert not compiled.least_norm_wrench(singular, metric[:6], base_force)[0]
     assert not reference.least_norm_wrench(singular, metric[:6], base_force)[0]
+
+
+@pytest.mark.parametrize(
+    ("asked", "expected", "error"),
+    [
+        ("", "compiled", ""),
+        ("numpy", "numpy", ""),
+        ("compiled", "compiled", ""),
+        ("fast", "compiled", "WBCSPEC_CORE: unknown core 'fast' (valid: compiled, numpy)"),
+    ],
+)
+def test_the_environment_picks_the_default_core(monkeypatch, asked, expected, error) -> None:
+    monkeypatch.setenv("WBCSPEC_CORE", asked)
+    assert core._default_core() == (expected, error)
+
+
+def test_a_core_that_cannot_be_used_is_a_one_line_error(monkeypatch) -> None:
+    from typer.testing import CliRunner
+
+    from wbcspec.cli import app
+
+    monkeypatch.setattr(core, "CORE_ERROR", "WBCSPEC_CORE: unknown core 'fast' (valid: x)")
+    result = CliRunner().invoke(app, ["schema"])
+    assert result.exit_code == 2
+    assert result.output.strip() == "error: WBCSPEC_CORE: unknown core 'fast' (valid: x)"

@@ -24,13 +24,16 @@ factor over the RMS of its whitened row norms; Z of size 0 stands for the identi
 above), ``free_rank`` −1 for a Z that is no longer an orthogonal projector, an ``activation`` of
 size 0 for every row fully active.
 
-`ControllerSettings.core` picks the implementation; its default is the compiled one whenever
-the extension imports (`COMPILED_ERROR` says why it did not).
+`ControllerSettings.core` picks the implementation. Its default is the environment variable
+``WBCSPEC_CORE`` (``compiled`` or ``numpy``, for every command: ``WBCSPEC_CORE=numpy wbc run
+FILE`` runs the reference), else the compiled core whenever the extension imports
+(`COMPILED_ERROR` says why it did not); `CORE_ERROR` says what is wrong with the variable.
 """
 
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 from types import ModuleType
 from typing import Literal, Protocol
@@ -50,7 +53,26 @@ except ImportError as error:  # a checkout without a build: `make core`
     compiled = None
     COMPILED_ERROR = str(error)
 
-DEFAULT_CORE: CoreName = "compiled" if compiled is not None else "numpy"
+
+def _default_core() -> tuple[CoreName, str]:
+    """The default core and, when ``WBCSPEC_CORE`` asks for one it cannot be, why."""
+    built: CoreName = "compiled" if compiled is not None else "numpy"
+    asked = os.environ.get("WBCSPEC_CORE", "")
+    if not asked:
+        return built, ""
+    if asked == "numpy":
+        return "numpy", ""
+    if asked == "compiled":
+        if compiled is None:
+            return (
+                built,
+                f"WBCSPEC_CORE=compiled: the compiled core is not built ({COMPILED_ERROR})",
+            )
+        return "compiled", ""
+    return built, f"WBCSPEC_CORE: unknown core '{asked}' (valid: {', '.join(CORES)})"
+
+
+DEFAULT_CORE, CORE_ERROR = _default_core()
 
 _EMPTY_MATRIX = np.zeros((0, 0))
 _EMPTY_MATRIX.setflags(write=False)

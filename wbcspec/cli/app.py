@@ -146,6 +146,10 @@ def main(
     ] = False,
 ) -> None:
     """wbcspec: whole-body behaviors as prioritized potentials."""
+    from wbcspec.core import CORE_ERROR
+
+    if CORE_ERROR:  # WBCSPEC_CORE names a numeric core that cannot be used
+        raise fail(f"error: {CORE_ERROR}", 2)
 
 
 class _Termination:
