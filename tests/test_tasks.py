@@ -30,7 +30,7 @@ from wbcspec.tasks import (
     PointTask,
     PostureTask,
 )
-from wbcspec.tasks.registry import FINITE_DIFFERENCE_CHECKS, behavior_types
+from wbcspec.tasks.registry import FINITE_DIFFERENCE_CHECKS, behavior_types, unregister
 from wbcspec.trajectories import Constant, Hold, MinimumJerk, Schedule, Sine
 
 JACOBIAN_STEP = 1e-6
@@ -924,6 +924,30 @@ def test_potential_decreases_along_the_error(humanoid, helpers, kind):
         assert measured == pytest.approx(expected, rel=1e-5, abs=1e-8 * task.stiffness), kind
         rates.append(abs(expected))
     assert max(rates) > 1e-3 * task.stiffness, "no state moved the potential"
+
+
+def test_every_type_module_is_imported_by_the_package() -> None:
+    """Importing `wbcspec.tasks` registers every type its modules declare, one per module named
+    after it: a type module left out of the package's imports would be missing silently."""
+    import importlib
+    import pkgutil
+
+    import wbcspec.tasks
+
+    before = behavior_types()
+    for info in pkgutil.iter_modules(wbcspec.tasks.__path__):
+        if not info.name.startswith("_"):
+            importlib.import_module(f"wbcspec.tasks.{info.name}")
+    missing = [name for name in behavior_types() if name not in before]
+    for name in missing:  # leave the registry as the package makes it for the other tests
+        unregister(name)
+    assert not missing, f"types not imported by wbcspec/tasks/__init__.py: {missing}"
+    assert [kind.build.__module__ for kind in before.values()] == [
+        module.__name__ for module in wbcspec.tasks.TYPE_MODULES
+    ]
+    assert [module.__name__.rsplit(".", 1)[1] for module in wbcspec.tasks.TYPE_MODULES] == list(
+        before
+    )
 
 
 # --- a type added as one module ------------------------------------------------------------
