@@ -17,6 +17,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from wbcspec.bounds import BoundSettings
+from wbcspec.control import kernels
+from wbcspec.control.descent import Carried, Hierarchy, LeadingLevels
 from wbcspec.controller import ControllerSettings, Level, PrioritizedController
 from wbcspec.loop import Hooks, Run, Tick, simulate
 from wbcspec.scenario import Scenario
@@ -888,13 +890,13 @@ def test_saturated_torques_are_clipped_and_reported(helpers):
 
 
 def level_by_level(monkeypatch) -> None:
-    """Turn off the shortcuts, so that `_descend` decomposes every level on its own and treats
+    """Turn off the shortcuts, so that the descent decomposes every level on its own and treats
     the free space as a general square root Z (no rank known, so never an orthogonal
     projector whose products it could skip): the controller's plain algorithm."""
     monkeypatch.setattr(
-        PrioritizedController,
-        "_exact_leading_levels",
-        lambda self, state, *args: (0, None, None, np.zeros(state.nv)),
+        Hierarchy,
+        "exact_leading_levels",
+        lambda self, tick: LeadingLevels(0, [], Carried(None, None, np.zeros(self.nv))),
     )
 
 
@@ -969,24 +971,21 @@ def test_shortcuts_give_the_level_by_level_torques(helpers, monkeypatch, case):
         state.update(q, v, time)
         states.append(state)
     taken = {"leading": 0, "fill": 0}
-    leading, fill = (
-        PrioritizedController._exact_leading_levels,
-        PrioritizedController._fills_free_space,
-    )
+    leading, fill = Hierarchy.exact_leading_levels, kernels.fills_free_space
 
-    def counted_leading(self, *args):
-        result = leading(self, *args)
-        taken["leading"] += result[0]
+    def counted_leading(self, tick):
+        result = leading(self, tick)
+        taken["leading"] += result.start
         return result
 
-    def counted_fill(self, *args):
-        result = fill(self, *args)
+    def counted_fill(*args):
+        result = fill(*args)
         taken["fill"] += result is not None
         return result
 
     with monkeypatch.context() as patch:
-        patch.setattr(PrioritizedController, "_exact_leading_levels", counted_leading)
-        patch.setattr(PrioritizedController, "_fills_free_space", counted_fill)
+        patch.setattr(Hierarchy, "exact_leading_levels", counted_leading)
+        patch.setattr(kernels, "fills_free_space", counted_fill)
         fast = [controller.compute(state) for state in states]
     with monkeypatch.context() as patch:
         level_by_level(patch)

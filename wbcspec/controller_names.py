@@ -1,7 +1,7 @@
 """The controllers of wbcspec, by name.
 
 A module of its own so that the schema and the command line can name them without importing the
-numerics of `wbcspec.controller`.
+numerics of `wbcspec.control`.
 """
 
 from __future__ import annotations
@@ -15,5 +15,5 @@ ControllerName = Literal[
 # field's QP formulations (`wbcspec.qp_controllers`): soft priorities by weights, and a strict
 # hierarchy of QPs in the Euclidean metric of the accelerations.
 CONTROLLERS: tuple[ControllerName, ...] = get_args(ControllerName)
-# The paper's two, which `wbcspec.controller.PrioritizedController` implements.
+# The paper's two, which `wbcspec.control.PrioritizedController` implements.
 PAPER_CONTROLLERS: tuple[ControllerName, ...] = CONTROLLERS[:2]

@@ -19,7 +19,7 @@ class RobotState:
       ``qfrc_passive`` (`Robot.passive_force`), so that A v̇ + h = Γ.
     * ``whitening`` W = L⁻ᵀ, L the Cholesky factor of A: a square root with W Wᵀ = A⁻¹. In the
       whitened coordinates ũ = Wᵀ Γ the A⁻¹-weighted projections of the operational space
-      formulation become orthogonal projections (see `wbcspec.controller`). ``mass_whitening``
+      formulation become orthogonal projections (see `wbcspec.control.kernels`). ``mass_whitening``
       A W = L comes with it. ``inverse_mass_matrix`` A⁻¹ = W Wᵀ, formed when first asked for.
     * frame placements, joint Jacobians and the *drift* accelerations (joint accelerations set to
       zero), from which tasks read ``J`` and ``J̇ v``; the centre of mass, its Jacobian and drift
