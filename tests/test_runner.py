@@ -7,6 +7,7 @@ piece of the loop made to fail the way a real failure would.
 from __future__ import annotations
 
 import dataclasses
+import gc
 import json
 import math
 from pathlib import Path
@@ -18,6 +19,8 @@ from typer.testing import CliRunner
 from wbcspec import cli
 from wbcspec.behavior_file.compiler import compile_behavior
 from wbcspec.controller import PrioritizedController
+from wbcspec.joint_limits import LimitWatch
+from wbcspec.loop import Hooks, Run, Tick, simulate
 from wbcspec.runner import DEFAULT_JOINT_SPEED_LIMIT, run_behavior
 from wbcspec.simulator import Simulator
 
@@ -133,3 +136,38 @@ def test_a_behavior_that_starts_late_is_scored_only_while_active() -> None:
     assert balance["active_s"] == pytest.approx(1.5)
     table = cli.runs._summary_table({"dynamically_consistent": result})
     assert table.caption == "scored only while active, of 1.50 s: lift 0.50 s"
+
+
+def test_the_cyclic_collector_is_off_during_the_loop_and_restored_after_an_error(elbow) -> None:
+    """No collection lands inside a tick; the collector is on again after the run, even one
+    ended by an exception."""
+    seen: list[bool] = []
+
+    def ticked(run: Run, tick: Tick) -> None:
+        seen.append(gc.isenabled())
+        if tick.index == 3:
+            raise RuntimeError("an observer failed")
+
+    assert gc.isenabled()
+    with pytest.raises(RuntimeError, match="an observer failed"):
+        simulate(elbow.scenario.with_duration(0.01), elbow.build_controller(), [Hooks(ticked)])
+    assert seen == [False] * 4
+    assert gc.isenabled() and gc.get_freeze_count() == 0
+
+
+def test_the_limit_watch_skipped_far_from_the_limits_reports_what_the_full_check_does() -> None:
+    """`LimitWatch.update` with the caller's excursion counts the same ticks at the same limits
+    as without it, joints moving through the tolerance band of both limits."""
+    lower, upper = np.array([-1.0, 0.0, -np.inf]), np.array([1.0, 0.5, np.inf])
+    with_hint = LimitWatch(["a", "b", "c"], lower, upper)
+    without = LimitWatch(["a", "b", "c"], lower, upper)
+    rng = np.random.default_rng(3)
+    for tick in range(2000):
+        positions = np.array(
+            [rng.uniform(-1.01, 1.01), rng.uniform(-0.01, 0.51), rng.uniform(-5.0, 5.0)]
+        )
+        excursion = float(np.maximum(lower - positions, positions - upper).max())
+        with_hint.update(tick * 1e-3, positions, excursion)
+        without.update(tick * 1e-3, positions)
+    assert with_hint.events(1e-3) == without.events(1e-3)
+    assert {entry["joint"] for entry in without.events(1e-3)} == {"a", "b"}

@@ -33,20 +33,34 @@ class LimitWatch:
         self.names = names
         self.lower = np.asarray(lower, dtype=float)
         self.upper = np.asarray(upper, dtype=float)
+        # The positions from which a joint has reached a limit (the same subtraction as
+        # `limit_side`'s, done once).
+        self.upper_reached = self.upper - LIMIT_TOLERANCE
+        self.lower_reached = self.lower + LIMIT_TOLERANCE
         self.first: dict[tuple[int, int], float] = {}
         self.ticks: dict[tuple[int, int], int] = {}
 
-    def update(self, time: float, positions: np.ndarray) -> None:
-        """Check one tick's joint positions (one vector comparison while no joint is at a limit)."""
+    def update(self, time: float, positions: np.ndarray, excursion: float | None = None) -> None:
+        """Check one tick's joint positions (one vector comparison while no joint is at a limit).
+
+        Args:
+            time: the tick's time [s].
+            positions: the joints' positions [rad or m].
+            excursion: the caller's max over the joints of max(lower − q, q − upper), when it has
+                it (`wbcspec.loop.RunHealth`): minus the distance of the joint nearest a limit.
+                Below −2 `LIMIT_TOLERANCE` every joint is more than the tolerance from both of
+                its limits (rounding moves either figure by some 1e-16 m), so no comparison is
+                needed.
+        """
         if not self.names:
             return
-        at = (positions >= self.upper - LIMIT_TOLERANCE) | (
-            positions <= self.lower + LIMIT_TOLERANCE
-        )
+        if excursion is not None and excursion < -2.0 * LIMIT_TOLERANCE:
+            return
+        at = (positions >= self.upper_reached) | (positions <= self.lower_reached)
         if not at.any():
             return
         for joint in np.flatnonzero(at).tolist():
-            key = (joint, 1 if positions[joint] >= self.upper[joint] - LIMIT_TOLERANCE else -1)
+            key = (joint, 1 if positions[joint] >= self.upper_reached[joint] else -1)
             self.first.setdefault(key, time)
             self.ticks[key] = self.ticks.get(key, 0) + 1
 

@@ -12,8 +12,11 @@ the loop itself keeps only what decides whether it goes on.
 
 from __future__ import annotations
 
+import gc
+import math
 import time as wall_clock
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import mujoco
@@ -174,46 +177,79 @@ def simulate(
     )
     for observer in observers:
         observer.on_start(run)
+    # The hooks an observer overrides, looked up once: the base class's do nothing.
+    on_tick = [o.on_tick for o in observers if type(o).on_tick is not Observer.on_tick]
+    on_step = [o.on_step for o in observers if type(o).on_step is not Observer.on_step]
+    # The per-tick calls bound once (an attribute lookup each is a tenth of a microsecond).
+    clock = wall_clock.perf_counter
+    state, compute, step = simulator.state, stack.tick, simulator.step
+    check_state, check_torque = health.check_state, health.check_torque
+    check_simulator = health.check_simulator
     try:
-        for index in range(run.ticks):
-            if stop is not None and stop():
-                run.interrupted = True
-                break
-            now = simulator.time
-            q, v = simulator.state()
-            if health.check_state(q, v, now):
-                break
-            health.limits.update(now, q[health.q_index])
-            began = wall_clock.perf_counter()
-            try:
-                output = stack.tick(q, v, now)
-            except np.linalg.LinAlgError as error:
-                health.diverge(f"the controller failed ({error})", now)
-                break
-            compute_time = wall_clock.perf_counter() - began
-            if health.check_torque(output, now):
-                break
-            if sequence is not None:
-                sequence.step(now, output, stack.state, simulator.data)
-            if pushes:
-                _apply_pushes(simulator, pushes, now)
-            tick = Tick(index, now, q, v, output, compute_time)
-            for observer in observers:
-                observer.on_tick(run, tick)
-            simulator.step(output.torque)
-            run.done = index + 1
-            if health.check_simulator(simulator, now):
-                break
-            for observer in observers:
-                observer.on_step(run)
-            if sequence is not None and sequence.finished:
-                break
+        with steady_collector():
+            for index in range(run.ticks):
+                if stop is not None and stop():
+                    run.interrupted = True
+                    break
+                now = simulator.time
+                q, v = state()
+                # Also watches the joints' limits (`RunHealth.limits`).
+                if check_state(q, v, now):
+                    break
+                began = clock()
+                try:
+                    output = compute(q, v, now)
+                except np.linalg.LinAlgError as error:
+                    health.diverge(f"the controller failed ({error})", now)
+                    break
+                compute_time = clock() - began
+                if check_torque(output, now):
+                    break
+                if sequence is not None:
+                    sequence.step(now, output, stack.state, simulator.data)
+                if pushes:
+                    _apply_pushes(simulator, pushes, now)
+                tick = Tick(index, now, q, v, output, compute_time)
+                for hook in on_tick:
+                    hook(run, tick)
+                step(output.torque)
+                run.done = index + 1
+                if check_simulator(simulator, now):
+                    break
+                for hook in on_step:
+                    hook(run)
+                if sequence is not None and sequence.finished:
+                    break
     except KeyboardInterrupt:
         run.interrupted = True
     run.wall_time = wall_clock.perf_counter() - run.started
     for observer in observers:
         observer.on_end(run)
     return run
+
+
+@contextmanager
+def steady_collector() -> Iterator[None]:
+    """Python's cyclic garbage collector kept out of a timed loop, restored after it (also on an
+    exception or Ctrl-C).
+
+    `gc.freeze` moves every object made so far (the modules, the models, the controller) out of
+    the collector's generations, so that a collection walks only what was made after it; the
+    automatic collector is off meanwhile, so that no collection (a full one walks some 10⁵
+    objects, milliseconds) lands inside a tick. A tick frees its temporaries by reference
+    counting and makes no reference cycles (measured on the shipped files: the objects a
+    collection finds after a run are the same few hundred, made while setting it up, whatever
+    its length), so nothing accumulates while the collector is off.
+    """
+    enabled = gc.isenabled()
+    gc.freeze()
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
+        if enabled:
+            gc.enable()
 
 
 @dataclass
@@ -293,9 +329,21 @@ class _WarningTally:
         self.names = [mujoco.mjtWarning(index).name for index in range(len(data.warning))]
         self.seen = np.array(data.warning.number, dtype=int)
         self.totals = self.seen.copy()
+        # The counts as a live view of the data's memory, and their bytes at the last update:
+        # a step that raised nothing leaves them unchanged, which one comparison of bytes tells.
+        self.data = data
+        self.live = data.warning.number
+        self.seen_bytes = self.live.tobytes()
 
     def update(self, data) -> list[str]:
         """Count the warnings raised since the last update; returns the kinds raised."""
+        if data is self.data:
+            counts = self.live.tobytes()
+            if counts == self.seen_bytes:
+                return []
+            self.seen_bytes = counts
+        else:
+            self.seen_bytes = b""
         now = np.array(data.warning.number, dtype=int)
         # A count below the last one was reset: all of it is new.
         raised = np.where(now >= self.seen, now - self.seen, now)
@@ -342,6 +390,13 @@ class RunHealth:
         self.diverged_time: float | None = None
         self.limit_violation = 0.0
         self.fastest = 0.0
+        # Per tick: the joints' coordinates as slices where they are contiguous (views, no
+        # copy); the limits as two rows, so that one subtraction gives both sides' distances;
+        # the smallest speed bound, below which no joint is over its own.
+        self._q_joints = _as_slice(self.q_index)
+        self._v_joints = _as_slice(self.v_index)
+        self._bounds = np.vstack((self.lower, self.upper))
+        self._slowest_bound = float(self.speed_limits.min()) if self.names else math.inf
 
     def diverge(self, reason: str, time: float) -> bool:
         self.diverged_reason = reason
@@ -349,37 +404,49 @@ class RunHealth:
         return True
 
     def check_state(self, q: np.ndarray, v: np.ndarray, time: float) -> bool:
-        """Measure the state; whether it makes the run diverge."""
-        if not (np.isfinite(q).all() and np.isfinite(v).all()):
+        """Measure the state and watch the joints' limits (`limits`); whether the state makes
+        the run diverge (the limits are not watched on a tick that does)."""
+        if not _all_finite(q, v):
             return self.diverge("the state (q, v) is not finite", time)
         if not self.names:
             return False
-        positions = q[self.q_index]
-        # Unlimited joints have infinite bounds: their excursion is never positive.
-        excursion = np.maximum(self.lower - positions, positions - self.upper).max()
-        self.limit_violation = max(self.limit_violation, float(excursion))
-        speeds = np.abs(v[self.v_index])
-        self.fastest = max(self.fastest, float(speeds.max()))
-        over = speeds > self.speed_limits
-        if over.any():
-            index = int(np.argmax(np.where(over, speeds / self.speed_limits, 0.0)))
-            return self.diverge(
-                f"joint '{self.names[index]}' moves at {speeds[index]:.3g}, faster than its bound "
-                f"{self.speed_limits[index]:g} (rad/s, or m/s for a slide joint)",
-                time,
-            )
+        positions = q[self._q_joints]
+        # Rows lower − q and upper − q: the excursion past the range is the larger of
+        # lower − q and −(upper − q) = q − upper (negation is exact). Unlimited joints have
+        # infinite bounds: their excursion is never positive.
+        distances = self._bounds - positions
+        excursion = max(float(distances[0].max()), -float(distances[1].min()))
+        if excursion > self.limit_violation:
+            self.limit_violation = excursion
+        speeds = np.abs(v[self._v_joints])
+        fastest = float(speeds.max())
+        if fastest > self.fastest:
+            self.fastest = fastest
+        if fastest > self._slowest_bound:
+            over = speeds > self.speed_limits
+            if over.any():
+                index = int(np.argmax(np.where(over, speeds / self.speed_limits, 0.0)))
+                return self.diverge(
+                    f"joint '{self.names[index]}' moves at {speeds[index]:.3g}, faster than its "
+                    f"bound {self.speed_limits[index]:g} (rad/s, or m/s for a slide joint)",
+                    time,
+                )
+        self.limits.update(time, positions, excursion)
         return False
 
     def check_torque(self, output: ControlOutput, time: float) -> bool:
         """Whether the controller's torque makes the run diverge (a NaN or an infinity)."""
-        if np.isfinite(output.commanded).all() and np.isfinite(output.torque).all():
+        if _all_finite(output.commanded, output.torque):
             return False
         return self.diverge("the controller's torque is not finite", time)
 
     def check_simulator(self, simulator: Simulator, time: float) -> bool:
         """Whether the step just taken made MuJoCo warn of a bad value (it then resets the
         state or zeroes the controls)."""
-        bad = [name for name in self.warnings.update(simulator.data) if name in DIVERGENCE_WARNINGS]
+        raised = self.warnings.update(simulator.data)
+        if not raised:
+            return False
+        bad = [name for name in raised if name in DIVERGENCE_WARNINGS]
         if not bad:
             return False
         return self.diverge(
@@ -387,3 +454,16 @@ class RunHealth:
             "state or zeroes the controls) in the step from this time",
             time,
         )
+
+
+def _all_finite(first: np.ndarray, second: np.ndarray) -> bool:
+    """Whether every element of both vectors is finite."""
+    return bool(np.isfinite(first).all() and np.isfinite(second).all())
+
+
+def _as_slice(index: np.ndarray) -> slice | np.ndarray:
+    """The index array as the slice it is when its entries are consecutive (indexing by a slice
+    is a view, by an array a copy), else the array itself."""
+    if len(index) and np.array_equal(index, np.arange(index[0], index[0] + len(index))):
+        return slice(int(index[0]), int(index[0]) + len(index))
+    return index

@@ -186,47 +186,53 @@ class RunMetrics(Observer):
             _GroundContacts(robot, run.scenario.support_bodies()) if robot.floating else None
         )
         self.fell_at: float | None = None
+        # Bound once: the data (whose arrays are views of MuJoCo's memory, updated in place by
+        # every step) and the root's row of its body positions.
+        self.data = run.simulator.data
+        self.root_position = self.data.xpos[self.root]
+        self.floating = robot.floating
+        self.fallen_below = FALLEN_HEIGHT * self.initial_height
 
     def on_tick(self, run: Run, tick: Tick) -> None:
         output, now = tick.output, tick.time
         self.tick_times[tick.index] = tick.compute_time
-        if output.saturated.any():
+        saturated = output.saturated.any()
+        if saturated:
             self.saturated_ticks += 1
-        if output.bounds_active or output.saturated.any():
+        if output.bounds_active or saturated:
             self.constrained_ticks += 1
+        evaluations = output.evaluations
         if output.supports is not None:
             # A NaN (a support that does not push) is never the largest.
-            for ratio in output.supports.friction_ratio.tolist():
+            ratios = output.supports.friction_ratio.tolist()
+            for ratio in ratios:
                 if ratio > self.worst_friction:
                     self.worst_friction = ratio
             self.unilateral_ticks += int(output.supports.unilateral_violation.any())
             # A NaN compares false: a support that pulls is counted above, not here.
-            ratios = output.supports.friction_ratio.tolist()
             self.friction_ticks += int(any(r > 1.0 for r in ratios))
             if self.support_split is not None:
                 _, margin = self.support_split.capture_point(run.stack.state)
                 self.capture_margin = min(self.capture_margin, margin)
+            travel = self.support_travel
             for index, task in enumerate(self.supports):
                 # The support's error is its displacement from where it stood at the start.
-                moved = float(np.linalg.norm(output.evaluations[task.name].error[:3]))
-                self.support_travel[index] = max(self.support_travel[index], moved)
-        data = run.simulator.data
-        if self.fell_at is None and self.ground is not None and self.ground.fallen(data):
+                moved = _norm(evaluations[task.name].error[:3])
+                if moved > travel[index]:
+                    travel[index] = moved
+        if self.fell_at is None and self.ground is not None and self.ground.fallen(self.data):
             self.fell_at = now
         self.times.append(now)
         for behavior in self.series:
-            evaluation = output.evaluations.get(behavior.name)
-            behavior.errors.append(
-                math.nan if evaluation is None else float(np.linalg.norm(evaluation.error))
-            )
+            evaluation = evaluations.get(behavior.name)
+            behavior.errors.append(math.nan if evaluation is None else _norm(evaluation.error))
 
     def on_step(self, run: Run) -> None:
-        simulator = run.simulator
-        height = float(simulator.data.xpos[self.root, 2])
-        self.lowest_height = min(self.lowest_height, height)
-        floating = run.scenario.robot.floating
-        if self.fell_at is None and floating and height < FALLEN_HEIGHT * self.initial_height:
-            self.fell_at = simulator.time
+        height = float(self.root_position[2])
+        if height < self.lowest_height:
+            self.lowest_height = height
+        if self.fell_at is None and self.floating and height < self.fallen_below:
+            self.fell_at = run.simulator.time
 
     def on_end(self, run: Run) -> None:
         scenario, health, data = run.scenario, run.health, run.simulator.data
@@ -305,6 +311,15 @@ class _GroundContacts:
             return False
         contact = data.contact
         return bool(self._falls[contact.geom1, contact.geom2].any())
+
+
+def _norm(vector: np.ndarray) -> float:
+    """``np.linalg.norm`` of a vector, what it computes for a 1-D float array (√(x · x) of the
+    flattened array) without its checks and dispatch; anything else goes to it."""
+    if isinstance(vector, np.ndarray) and vector.ndim == 1 and vector.dtype == np.float64:
+        flat = vector.ravel(order="K")
+        return math.sqrt(flat.dot(flat))
+    return float(np.linalg.norm(vector))
 
 
 def _behavior_metrics(behavior: BehaviorSeries, control_dt: float) -> dict:

@@ -38,6 +38,11 @@ class Simulator:
         self.model = robot.mj_model
         self.data = mujoco.MjData(self.model)
         self.substeps = substeps
+        # `Robot.torque_to_ctrl`'s gather and division, written straight into the data's ctrl
+        # (a view of its memory, bound once).
+        self._actuated = robot.actuator_dof
+        self._gear = robot.actuator_gear
+        self._ctrl = self.data.ctrl
 
     @property
     def time(self) -> float:
@@ -69,9 +74,8 @@ class Simulator:
         Torques pass through the actuators, so MuJoCo's ``ctrlrange`` clamps them as it would a
         real motor's limit.
         """
-        self.data.ctrl[:] = self.robot.torque_to_ctrl(torque)
-        for _ in range(self.substeps):
-            mujoco.mj_step(self.model, self.data)
+        np.divide(torque[self._actuated], self._gear, out=self._ctrl)
+        mujoco.mj_step(self.model, self.data, self.substeps)
 
     def add_force(self, body: str, force: np.ndarray, point: np.ndarray | None = None) -> None:
         """Add a force [N, world axes] at a point of the body (its frame, [m]) to what it bears.

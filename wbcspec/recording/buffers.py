@@ -138,15 +138,23 @@ class TickBuffers:
         self.ground_height = 0.0
         # Pushes: sampled every step while one acts, then cleared once.
         self.pushes = Arrows()
+        # The recorded data's arrays, bound at its first tick: views of MuJoCo's memory, which
+        # every step updates in place (an attribute of MjData makes a new view per access).
+        self._data: mujoco.MjData | None = None
+        self._views: tuple[np.ndarray, ...] = ()
 
     def record(self, time: float, data: mujoco.MjData, output: ControlOutput) -> bool:
         """Copy one control tick into the buffers; True when they are full (time to send)."""
         i = self.count
+        if data is not self._data:
+            self._data = data
+            self._views = (data.xpos, data.xquat, data.qpos, data.qvel, data.xfrc_applied)
+        xpos, xquat, qpos, qvel, applied = self._views
         self.times[i] = time
-        self.xpos[i] = data.xpos
-        self.xquat[i] = data.xquat
-        self.qpos[i] = data.qpos
-        self.qvel[i] = data.qvel
+        self.xpos[i] = xpos
+        self.xquat[i] = xquat
+        self.qpos[i] = qpos
+        self.qvel[i] = qvel
         self.torque[i] = output.torque
         self.saturated[i] = output.saturated
         evaluations = output.evaluations
@@ -190,7 +198,7 @@ class TickBuffers:
                 self.sample_contacts(time, data)
             if self.floating:
                 self.sample_support(time, data)
-        if self.pushes.shown or data.xfrc_applied.any():
+        if self.pushes.shown or applied.any():
             self.sample_pushes(time, data)
         self.step += 1
         self.count = i + 1
