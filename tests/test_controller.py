@@ -942,13 +942,15 @@ CASES = ["four levels", "standing", "soft removal", *[f"random {i}" for i in ran
 CASES += [f"well-posed {i}" for i in range(8)]
 
 
+@pytest.mark.parametrize("core", ["numpy", "compiled"])
 @pytest.mark.parametrize("case", CASES)
-def test_shortcuts_give_the_level_by_level_torques(helpers, monkeypatch, case):
+def test_shortcuts_give_the_level_by_level_torques(helpers, monkeypatch, case, core):
     """Leading exact levels solved together, and a level that fills the free space solved by
     one Cholesky factorization, give the torques and diagnostics of the level-by-level
-    eigendecompositions (to 1e-9 of the torque's scale) at states near `stand`. The four-level
-    and standing stacks take both shortcuts; the random stacks (zero weights, duplicates,
-    barriers) mostly show that the shortcuts step aside when they do not apply."""
+    eigendecompositions (to 1e-9 of the torque's scale) at states near `stand`, in either
+    numeric core (`wbcspec.core`). The four-level and standing stacks take both shortcuts; the
+    random stacks (zero weights, duplicates, barriers) mostly show that the shortcuts step aside
+    when they do not apply."""
     rng = np.random.default_rng(CASES.index(case))
     if case == "standing":
         robot = helpers.robot("humanoid", "floating")
@@ -964,14 +966,22 @@ def test_shortcuts_give_the_level_by_level_torques(helpers, monkeypatch, case):
             controller = random_stack(robot, helpers, np.random.default_rng(2000 + number))
         else:
             controller = well_posed_stack(robot, helpers, np.random.default_rng(3000 + number))
+    controller = PrioritizedController(
+        robot,
+        controller.levels,
+        controller.controller,
+        controller.supports,
+        dataclasses.replace(controller.settings, core=core),
+    )
     states = []
     for time in (0.0, 0.01, 0.02):
         q, v = helpers.near_keyframe(robot, rng, spread=0.1, speed=0.0 if time == 0.0 else 0.5)
-        state = RobotState(robot)
+        state = RobotState(robot, core=core)
         state.update(q, v, time)
         states.append(state)
     taken = {"leading": 0, "fill": 0}
     leading, fill = Hierarchy.exact_leading_levels, kernels.fills_free_space
+    compiled = controller._hierarchy._compiled
 
     def counted_leading(self, tick):
         result = leading(self, tick)
@@ -983,9 +993,22 @@ def test_shortcuts_give_the_level_by_level_torques(helpers, monkeypatch, case):
         taken["fill"] += result is not None
         return result
 
+    class CountedCompiled:
+        """The compiled kernels, counting the levels that took all of the free space."""
+
+        def __getattr__(self, name):
+            return getattr(compiled, name)
+
+        def descend_level(self, *args):
+            result = compiled.descend_level(*args)
+            taken["fill"] += result[0] == 1
+            return result
+
     with monkeypatch.context() as patch:
         patch.setattr(Hierarchy, "exact_leading_levels", counted_leading)
         patch.setattr(kernels, "fills_free_space", counted_fill)
+        if compiled is not None:
+            patch.setattr(controller._hierarchy, "_compiled", CountedCompiled())
         fast = [controller.compute(state) for state in states]
     with monkeypatch.context() as patch:
         level_by_level(patch)

@@ -9,10 +9,26 @@ is taken. Agreement is to 1e-9 of each result's scale.
 
 from __future__ import annotations
 
+import dataclasses
+from pathlib import Path
+from types import SimpleNamespace
+from unittest import mock
+
 import numpy as np
 import pytest
 
 from wbcspec import core
+from wbcspec.behavior_file.compiler import compile_behavior
+from wbcspec.bounds import BoundSettings
+from wbcspec.controller import ControllerSettings, PrioritizedController, Stack
+from wbcspec.runner import run_behavior
+from wbcspec.state import RobotState
+from wbcspec.tasks import PoseTask
+from wbcspec.trajectories import Hold
+
+ROOT = Path(__file__).resolve().parent.parent
+DC = "dynamically_consistent"
+EQ28 = "non_dynamically_consistent"
 
 TOLERANCE = 1e-9
 # Z removes a direction of controlled fraction c by s = 1 − √(1 − c): at c = 1 − δ (a fully active
@@ -210,6 +226,155 @@ def test_least_norm_wrench(seed: int) -> None:
     singular = np.zeros((6, 6))
     assert not compiled.least_norm_wrench(singular, metric[:6], base_force)[0]
     assert not reference.least_norm_wrench(singular, metric[:6], base_force)[0]
+
+
+# --- the controller with either core ----------------------------------------------------------
+
+STACKS_PER_CASE = 100  # 400 random stacks: both bases, both of the paper's controllers
+FEET = ("left_foot", "right_foot")
+
+
+def twin_controllers(robot, helpers, seed: int, controller_name: str, overrides: dict):
+    """The same random stack (`tests/test_controller.random_stack`, feet as supports on a
+    floating base) built twice from one seed, with the numpy core and with the compiled one."""
+    import test_controller
+
+    def levels_only(robot, levels, controller):
+        """random_stack's levels, without the controller it builds (one with no supports)."""
+        return SimpleNamespace(levels=levels, settings=ControllerSettings())
+
+    built = []
+    for core_name in ("numpy", "compiled"):
+        with mock.patch.object(test_controller, "PrioritizedController", levels_only):
+            drawn = test_controller.random_stack(robot, helpers, np.random.default_rng(seed))
+        supports = (
+            [
+                PoseTask(
+                    f"support/{foot}",
+                    robot.frame_id(foot),
+                    target=Hold(),
+                    stiffness=100.0,
+                    damping=20.0,
+                )
+                for foot in FEET
+            ]
+            if robot.floating
+            else None
+        )
+        settings = dataclasses.replace(drawn.settings, core=core_name, **overrides)
+        built.append(
+            PrioritizedController(robot, drawn.levels, controller_name, supports, settings)
+        )
+    return built
+
+
+def agree(compiled_output, reference_output) -> float:
+    """The largest difference of the two outputs' torques (commanded, and each level's) over
+    the torque scale, after checking that the levels' diagnostics are the same."""
+    scale = np.abs(reference_output.commanded).max() + 1.0
+    error = np.abs(compiled_output.commanded - reference_output.commanded).max()
+    for ours, theirs in zip(compiled_output.levels, reference_output.levels, strict=True):
+        assert (ours.priority, ours.dim, ours.rank, ours.dropped) == (
+            theirs.priority,
+            theirs.dim,
+            theirs.rank,
+            theirs.dropped,
+        )
+        error = max(error, np.abs(ours.torque - theirs.torque).max())
+    return float(error / scale)
+
+
+PAPER_ONLY = {"bounds": BoundSettings(enforce=False), "contact_bounds": False}
+
+
+@pytest.mark.parametrize("controller_name", [DC, EQ28], ids=["consistent", "eq28"])
+@pytest.mark.parametrize("base", ["fixed", "floating"])
+def test_random_stacks_give_the_same_torques_with_either_core(helpers, base, controller_name):
+    """The paper's torque (no bound enforced) agrees to 1e-9 of the torque scale at every
+    state; with the bounds enforced, at every state where none acts.
+
+    Where a bound acts the bounded solve (`wbcspec.bounds`, daqp's active set) is not
+    continuous at rounding level: the numpy core alone moves its torque by 1e-3 of the torque
+    scale for a change of 1e-15 rad in q at some of these states, so no two implementations
+    can agree there to 1e-9; its inputs, the paper's torques and rows, are compared instead.
+    """
+    robot = helpers.robot("humanoid", base)
+    worst, bounded = 0.0, 0
+    for seed in range(STACKS_PER_CASE):
+        pairs = [
+            twin_controllers(robot, helpers, 5000 + seed, controller_name, overrides)
+            for overrides in ({}, PAPER_ONLY)
+        ]
+        rng = np.random.default_rng(seed)
+        for time in (0.0, 0.02):
+            q, v = helpers.near_keyframe(robot, rng, spread=0.1, speed=0.5)
+            for index, (reference_controller, compiled_controller) in enumerate(pairs):
+                outputs = []
+                for controller, core_name in (
+                    (reference_controller, "numpy"),
+                    (compiled_controller, "compiled"),
+                ):
+                    state = RobotState(robot, core=core_name)
+                    state.update(q, v, time)
+                    outputs.append(controller.compute(state))
+                reference_output, compiled_output = outputs
+                if index == 0 and reference_output.bounds_active:
+                    bounded += 1
+                    continue
+                error = agree(compiled_output, reference_output)
+                worst = max(worst, error)
+                assert error <= TOLERANCE, (seed, time, index, error)
+    states = 2 * STACKS_PER_CASE
+    print(f"{base} {controller_name}: largest difference {worst:.1e}, {bounded}/{states} bounded")
+
+
+SHIPPED = sorted(
+    path
+    for path in (ROOT / "behaviors").rglob("*.yaml")
+    if "phases:" not in path.read_text()  # a sequence drives its controller's schedules
+)
+SHIPPED_TICKS = 300
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda path: f"{path.parent.name}/{path.stem}")
+def test_shipped_files_give_the_same_torques_with_either_core(path):
+    """The file simulated with the numpy core; at every tick the compiled core's stack, fed the
+    same state, commands the same torque to 1e-9 of the torque scale."""
+    compiled_file = compile_behavior(path)
+    default = compiled_file.build_controller()
+    if not isinstance(default, PrioritizedController):
+        pytest.skip("a QP controller: it has no numeric core")
+    reference_controller = compiled_file.build_controller(
+        settings=dataclasses.replace(default.settings, core="numpy")
+    )
+    twin = Stack(
+        compiled_file.robot,
+        compiled_file.build_controller(
+            settings=dataclasses.replace(default.settings, core="compiled")
+        ),
+    )
+    worst, bounded = [0.0], [0]
+
+    def compare(time, simulator, output):
+        q, v = simulator.state()
+        compiled_output = twin.tick(q, v, time)
+        if output.bounds_active:  # not continuous at rounding level (see the test above)
+            bounded[0] += 1
+            return
+        error = agree(compiled_output, output)
+        worst[0] = max(worst[0], error)
+        assert error <= TOLERANCE, (time, error)
+
+    result = run_behavior(
+        compiled_file,
+        reference_controller,
+        duration=SHIPPED_TICKS * compiled_file.control_dt,
+        observer=compare,
+    )
+    assert len(result.times) >= SHIPPED_TICKS
+    assert bounded[0] < len(result.times) / 2, "too few ticks compared"
+    print(f"{path.name}: largest difference {worst[0]:.1e}, {bounded[0]} ticks bounded")
 
 
 @pytest.mark.parametrize(

@@ -2,21 +2,22 @@
 numpy reference.
 
 Each kernel is one numeric body of a tick, arrays in and arrays out, with the same signature and
-results in both implementations (`tests/test_core.py` compares them on random inputs, and the
-controller's torques with either core on random stacks and the shipped files):
+results in both implementations. The numpy ones (`NumpyKernels`) compose the steps of
+`wbcspec.control.kernels`, the controller's own numpy code, as `wbcspec.control.descent`
+composes them, so that the compiled core is compared with the reference itself
+(`tests/test_core.py`: kernel by kernel on random inputs, and the controller's torques with
+either core on random stacks and the shipped files):
 
-* `whiten` — a square root W of A⁻¹ (W Wᵀ = A⁻¹) and A W. The compiled core takes W = L⁻ᵀ from
-  the Cholesky factor L of A, so that A W = L comes free; the numpy reference keeps Pinocchio's
-  A⁻¹ and its Cholesky factor (`wbcspec.state`). Any square root gives the same torques: the
-  formulation depends on W only through W Wᵀ (orthogonal changes of whitened coordinates leave
-  every projection, singular value and force unchanged).
+* `whiten` — W = L⁻ᵀ from the Cholesky factor L of A: W Wᵀ = A⁻¹, and A W = L comes free. (Any
+  square root of A⁻¹ gives the same torques: the formulation depends on W only through W Wᵀ.)
 * `exact_leading_levels` — the leading levels controlled exactly, solved together from the
-  Cholesky factor of their stacked normalized Gram matrix (`wbcspec.controller`'s notes).
+  Cholesky factor of their stacked normalized Gram matrix.
 * `descend_level` — one level of the level-by-level descent: the normalized rows B̂ = Ŝ J W Z,
   the shortcut of a level that takes every free direction (one Cholesky factorization), else the
   symmetric eigendecomposition of B̂ B̂ᵀ with its C² rank blend, the singular floor, the kept
-  directions' force and the update Z ← Z (I − V diag(s) Vᵀ).
-* `least_norm_wrench` — the supports' least weighted-norm wrench (`wbcspec.supports`).
+  directions' force (eq. 19, or eq. 28 with the level's own inertia) and the update
+  Z ← Z (I − V diag(s) Vᵀ). `wbcspec.control.kernels` gives the derivation.
+* `least_norm_wrench` — the supports' least weighted-norm wrench (`wbcspec.control.supports`).
 
 Conventions shared by both: a behavior's rows are a segment [bounds[s], bounds[s + 1]) with a
 factor √w_s / max √w of its level (0: the behavior does not act), and its row scale is that
@@ -139,30 +140,6 @@ class Kernels(Protocol):
     ) -> tuple[bool, np.ndarray]: ...
 
 
-def symmetric_eigen(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Eigenvalues (ascending) and orthonormal eigenvectors of a symmetric matrix (Eigen's
-    self-adjoint solver through eigenpy: at 3-40 rows a fraction of `numpy.linalg.eigh`)."""
-    solver = eigenpy.SelfAdjointEigenSolver(matrix)
-    return solver.eigenvalues(), solver.eigenvectors()
-
-
-def symmetric_eigenvalues(matrix: np.ndarray) -> np.ndarray:
-    """Eigenvalues (ascending) of a symmetric matrix, without its eigenvectors."""
-    options = eigenpy.DecompositionOptions.EigenvaluesOnly
-    return eigenpy.SelfAdjointEigenSolver(matrix, options).eigenvalues()
-
-
-def rank_blend_eigenvalues(eigenvalues: np.ndarray, high: float) -> np.ndarray:
-    """Controlled fraction of each direction from λ = σ²: 1 at λ ≥ high, 0 at λ ≤ high / 100.
-
-    A C² smoothstep in log₁₀ σ over one decade of σ below √high, so the controlled fraction,
-    and with it the torque, change continuously as a direction becomes (un)controllable.
-    """
-    u = 1.0 + 0.5 * np.log10(np.maximum(eigenvalues, 1e-300) / high)
-    u = np.clip(u, 0.0, 1.0)
-    return u**3 * (10.0 - 15.0 * u + 6.0 * u**2)
-
-
 def row_scale(whitened: np.ndarray, bounds: list[int], factors: list[float]) -> np.ndarray:
     """S per row: per behavior its factor (√w / the level's largest √w) over the RMS of its
     whitened row norms, the inverse square root of its mean effective mass [1/√kg or so]; 0 for
@@ -175,51 +152,6 @@ def row_scale(whitened: np.ndarray, bounds: list[int], factors: list[float]) -> 
         if factor > 0.0 and mean > 1e-24:
             scale[start:stop] = factor / math.sqrt(mean)
     return scale
-
-
-def _kept_directions(
-    eigenvalues: np.ndarray, eigenvectors: np.ndarray, activation: np.ndarray, band: Band
-) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray] | None:
-    """The directions above the band's low end: (λ, eigenvectors, controlled fractions c or None
-    when all are fully controlled, c / max(λ, floor)); None when none is kept."""
-    first = 0 if eigenvalues[0] > band.low else int(np.searchsorted(eigenvalues, band.low, "right"))
-    if first == len(eigenvalues):
-        return None
-    kept, vectors = eigenvalues[first:], eigenvectors[:, first:]
-    full_rank = kept[0] >= band.high
-    controlled: np.ndarray | None
-    if not len(activation):
-        controlled = None if full_rank else rank_blend_eigenvalues(kept, band.high)
-    else:
-        involvement = (vectors * vectors).T @ activation
-        controlled = (
-            involvement if full_rank else rank_blend_eigenvalues(kept, band.high) * involvement
-        )
-    if controlled is None and kept[0] >= band.floor:
-        return kept, vectors, None, 1.0 / kept
-    inverse = 1.0 / np.maximum(kept, band.floor)
-    return kept, vectors, controlled, inverse if controlled is None else controlled * inverse
-
-
-def _eq28_force(
-    scaled: np.ndarray,
-    projected: np.ndarray,
-    whitened: np.ndarray,
-    scale: np.ndarray,
-    command: np.ndarray,
-    drift: np.ndarray,
-    activation: np.ndarray,
-    bias_whitened: np.ndarray,
-    band: Band,
-) -> np.ndarray:
-    """Eq. (28): Γ = J_{k|<k}ᵀ (Λ_k F*_k + μ_k + p_k) with the level's own inertia: in whitened
-    coordinates B̂ᵀ (Ĵ Ĵᵀ)⁺ Ŝ (F* + J̃ h̃ − J̇ v), Ĵ the unprojected scaled rows."""
-    kept = _kept_directions(*symmetric_eigen(scaled @ scaled.T), activation, band)
-    if kept is None:
-        return np.zeros(projected.shape[1])
-    _, vectors, _, inverse = kept
-    own = scale * (command + whitened @ bias_whitened - drift)
-    return projected.T @ (vectors @ (inverse * (vectors.T @ own)))
 
 
 class NumpyKernels:
@@ -250,53 +182,23 @@ class NumpyKernels:
         exact_eigenvalue: float,
     ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
         """The leading levels controlled exactly (levels [level_bounds[k], level_bounds[k + 1])
-        of the stacked rows), by Gram-Schmidt from one Cholesky factor L of B̂ B̂ᵀ.
+        of the stacked rows), by `wbcspec.control.kernels.exact_leading_levels`.
 
         Returns:
             (levels done, their whitened forces n x done, Z = I − Qᵀ Q, each level's smallest
             normalized singular value); (0, …) when the first level is not exact.
         """
-        nothing = (0, _EMPTY_MATRIX, _EMPTY_MATRIX, np.zeros(0))
+        from wbcspec.control import kernels as steps  # which imports this module's users
+
         whitened = jacobian @ whitening
         scale = row_scale(whitened, segment_bounds, segment_factors)
-        normalized = scale[:, None] * whitened
-        gram = normalized @ normalized.T
-        levels = len(level_bounds) - 1
-        factor = eigenpy.LLT(gram)
-        # A singular level (a duplicate behavior, a zero weight) fails the whole factorization;
-        # the levels above it may still be exact: the leading block of a Cholesky factor is the
-        # leading block's factor.
-        while factor.info() != eigenpy.ComputationInfo.Success and levels > 1:
-            levels -= 1
-            rows = level_bounds[levels]
-            factor = eigenpy.LLT(gram[:rows, :rows])
-        if factor.info() != eigenpy.ComputationInfo.Success:
-            return nothing
-        lower = factor.matrixL()
-        smallest = []
-        for level in range(levels):
-            begin, end = level_bounds[level], level_bounds[level + 1]
-            block = lower[begin:end, begin:end]
-            eigenvalues = symmetric_eigenvalues(block @ block.T)
-            if eigenvalues[0] < exact_eigenvalue:
-                break
-            smallest.append(math.sqrt(eigenvalues[0]))
-        done = len(smallest)
-        if done == 0:
-            return nothing
-        rows = level_bounds[done]
-        if done < levels:
-            lower = lower[:rows, :rows]
-            factor = eigenpy.LLT(gram[:rows, :rows])
-        # L⁻¹ = (L⁻ᵀ)ᵀ, and L⁻ᵀ = (L Lᵀ)⁻¹ L.
-        inverse_lower = factor.solve(lower).T
-        directions = inverse_lower @ normalized[:rows]
-        target = scale[:rows] * (command[:rows] + whitened[:rows] @ bias_whitened - drift[:rows])
-        # Column i: the force along direction i; the levels' forces sum their own directions.
-        contributions = directions.T * (inverse_lower @ target)
-        forces = np.add.reduceat(contributions, level_bounds[:done], axis=1)
-        free = np.eye(len(whitening)) - directions.T @ directions
-        return done, forces, free, np.array(smallest)
+        exact = steps.exact_leading_levels(
+            whitened, scale, level_bounds[:-1], command, drift, bias_whitened, exact_eigenvalue
+        )
+        if exact is None:
+            return 0, _EMPTY_MATRIX, _EMPTY_MATRIX, np.zeros(0)
+        free = np.eye(len(whitening)) - exact.directions.T @ exact.directions
+        return exact.count, exact.forces, free, np.array(exact.smallest)
 
     @staticmethod
     def descend_level(
@@ -314,7 +216,8 @@ class NumpyKernels:
         compensated: bool,
         band: Band,
     ) -> tuple[int, np.ndarray, np.ndarray, int, int, int, float]:
-        """One level of the descent.
+        """One level of the descent, from the steps of `wbcspec.control.kernels` composed as
+        `wbcspec.control.descent.Hierarchy` composes them.
 
         Args:
             jacobian, command, drift, activation: the level's acting rows (J, F*, J̇ v, and per
@@ -330,85 +233,60 @@ class NumpyKernels:
             returned Z is empty); 1: the level took all of the free space (Z = 0, rank 0, the
             returned Z empty); 2: Z is the one returned.
         """
-        dim = len(command)
+        from wbcspec.control import kernels as steps  # which imports this module's users
+
+        dim, n = len(command), len(whitening)
         identity = not free.size
+        free_or_none = None if identity else free
+        active = activation if len(activation) else None
+        rank_band = (band.low, band.high)
         whitened = jacobian @ whitening
         scale = row_scale(whitened, segment_bounds, segment_factors)
         scaled = scale[:, None] * whitened
         projected = scaled if identity else scaled @ free
-        target = np.zeros(0)
-        if compensated:
-            # The acceleration the levels above and the bias already produce in this level, and
-            # Ŝ (F* − ẍ⁻), what is left for the level to add.
-            induced = whitened @ (whitened_force - bias_whitened) + drift
-            target = scale * (command - induced)
 
-        def eq28() -> np.ndarray:
-            return _eq28_force(
-                scaled, projected, whitened, scale, command, drift, activation, bias_whitened, band
-            )
+        def force_of(directions=None, normal=None) -> np.ndarray:
+            if not compensated:  # eq. (28), the level's own inertia
+                own = scale * (command + whitened @ bias_whitened - drift)
+                return steps.own_inertia_force(
+                    scaled, projected, own, active, rank_band, band.floor
+                )
+            # Ŝ (F* − ẍ⁻): what is left for the level once the levels above have acted.
+            target = scale * (command - (whitened @ (whitened_force - bias_whitened) + drift))
+            if normal is not None:
+                return normal.solve(projected.T @ target)
+            assert directions is not None
+            return steps.directions_force(directions, target)
 
-        if free_rank >= 0 and dim > free_rank and not len(activation):
-            # With Z the orthogonal projector onto the free space, every singular value of B̂ on
-            # range(Z) exceeds √λ_e exactly when B̂ᵀ B̂ + (I − Z) − λ_e I is positive definite;
-            # the least-norm solution is then (B̂ᵀ B̂ + (I − Z))⁻¹ B̂ᵀ r.
-            normal = projected.T @ projected
-            n = len(normal)
+        if free_rank >= 0 and dim > free_rank and active is None:
             exact_identity = band.exact * np.eye(n)
-            shifted = (
-                normal - exact_identity
-                if identity
-                else normal + ((np.eye(n) - exact_identity) - free)
+            normal = steps.fills_free_space(
+                projected, free_or_none, exact_identity, np.eye(n) - exact_identity
             )
-            if eigenpy.LLT(shifted).info() == eigenpy.ComputationInfo.Success:
-                factor = eigenpy.LLT(shifted + exact_identity)
-                force = factor.solve(projected.T @ target) if compensated else eq28()
+            if normal is not None:
+                force = force_of(normal=normal)
                 return 1, force, _EMPTY_MATRIX, 0, free_rank, dim - free_rank, 0.0
-        eigenvalues, eigenvectors = symmetric_eigen(projected @ projected.T)
-        values = eigenvalues.tolist()
+        directions = steps.level_directions(projected, active, rank_band, band.floor)
+        eigenvalues = directions.eigenvalues
         at_or_below_low = int(np.count_nonzero(eigenvalues <= band.low))
         dropped = int(np.count_nonzero(eigenvalues < band.midpoint))
-        smallest = math.sqrt(max(values[0], 0.0)) if dim else 0.0
-        kept = _kept_directions(eigenvalues, eigenvectors, activation, band)
+        smallest = math.sqrt(max(float(eigenvalues[0]), 0.0)) if dim else 0.0
+        kept = directions.kept
         if kept is None:
-            n = projected.shape[1]
-            return (
-                0,
-                np.zeros(n),
-                _EMPTY_MATRIX,
-                free_rank,
-                dim - at_or_below_low,
-                dropped,
-                smallest,
-            )
-        eigenvalues_kept, vectors, controlled, inverse = kept
-        rank = (
-            dim - at_or_below_low
-            if controlled is None
-            else int(np.count_nonzero(controlled >= 0.5))
-        )
-        # Orthonormal directions of the level in the free space: B̂ᵀ u_i / σ_i.
-        sigma = np.sqrt(eigenvalues_kept)
-        basis = projected.T @ (vectors / sigma)
-        # Along each direction: c_i σ_i / max(σ_i², floor²) times its residual.
-        force = basis @ ((sigma * inverse) * (vectors.T @ target)) if compensated else eq28()
-        # An orthogonal projector Z leaves the directions it spans unchanged (Z B̂ᵀ = B̂ᵀ); a Z
-        # that a level before has controlled in part does not.
+            unchanged = (free_rank, dim - at_or_below_low, dropped, smallest)
+            return 0, np.zeros(n), _EMPTY_MATRIX, *unchanged
+        controlled = kept.controlled
+        rank = dim - at_or_below_low if controlled is None else int(np.sum(controlled >= 0.5))
+        force = force_of(directions=directions)
+        # An orthogonal projector Z leaves the directions it spans unchanged (Z B̂ᵀ = B̂ᵀ).
         projector = identity or free_rank >= 0
         if not projector:
             force = free @ force
-        # The directions this level controls leave the free space, as far as it controls them:
-        # Z ← Z (I − V diag(s) Vᵀ), s = 1 − √(1 − c).
-        if controlled is None:
-            taken = basis
-            if free_rank >= 0:
-                free_rank -= len(sigma)
-        else:
-            taken = basis * (1.0 - np.sqrt(np.maximum(1.0 - controlled, 0.0)))
+        new_free = steps.remove_directions(free_or_none, np.eye(n), directions, projector)
+        if controlled is not None:
             free_rank = -1
-        if not projector:
-            taken = free @ taken
-        new_free = (np.eye(len(basis)) if identity else free) - taken @ basis.T
+        elif free_rank >= 0:
+            free_rank -= len(kept.eigenvalues)
         return 2, force, new_free, free_rank, rank, dropped, smallest
 
     @staticmethod
@@ -423,6 +301,27 @@ class NumpyKernels:
         if gram.info() != eigenpy.ComputationInfo.Success:
             return False, np.zeros(0)
         return True, metric * (scaled.T @ gram.solve(base_force))
+
+
+def segment_factors(
+    sqrt_weight: float | list[float], segments: list[tuple[int, int]] | None, rows: int
+) -> tuple[list[int], list[float]]:
+    """A stacked level's behaviors as the kernels take them: their rows' bounds and their
+    factors √w / max √w (1 for a lone behavior of nonzero weight, whose weight trades nothing
+    off; 0 for a behavior of zero weight).
+
+    Args:
+        sqrt_weight: √weight of the level's one behavior, or one per segment.
+        segments: per behavior the (start, stop) of its rows; None for one behavior.
+        rows: the level's rows.
+    """
+    if segments is None:
+        assert isinstance(sqrt_weight, float)
+        return [0, rows], [1.0 if sqrt_weight > 0.0 else 0.0]
+    assert isinstance(sqrt_weight, list)
+    largest = max(sqrt_weight)
+    factors = [weight / largest if weight > 0.0 else 0.0 for weight in sqrt_weight]
+    return [0] + [stop for _, stop in segments], factors
 
 
 def kernels(core: CoreName) -> Kernels:

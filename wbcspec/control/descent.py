@@ -46,12 +46,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from wbcspec import core
 from wbcspec.control import kernels
 from wbcspec.control.interface import ControllerSettings, Level
 from wbcspec.control.stacking import BlendKey, Choices, StackedLevel, stack_level
-from wbcspec.control.strategies import PaperController, WhitenedLevel
+from wbcspec.control.strategies import CompensatedLaw, PaperController, WhitenedLevel
 from wbcspec.state import RobotState
 from wbcspec.tasks import TaskEvaluation
+
+# The compiled kernels' stand-ins for "every row fully active" and "Z = I" (`wbcspec.core`).
+_ALL_ACTIVE = np.zeros(0)
+_IDENTITY = np.zeros((0, 0))
+for _stand_in in (_ALL_ACTIVE, _IDENTITY):
+    _stand_in.setflags(write=False)
 
 
 @dataclass(slots=True)
@@ -164,6 +171,16 @@ class Hierarchy:
         self._no_freedom.setflags(write=False)
         self._exact_identity = self.exact_eigenvalue * self.identity
         self._unit_minus_exact_identity = self.identity - self._exact_identity
+        # The compiled core's steps (`wbcspec.core`) in place of the numpy ones of `kernels`,
+        # which stay the reference (settings.core "numpy").
+        self._compiled = None if settings.core == "numpy" else core.kernels(settings.core)
+        if self._compiled is not None:
+            self._band = self._compiled.Band(
+                *self.eigenvalue_band,
+                self.eigenvalue_midpoint,
+                self.eigenvalue_floor,
+                self.exact_eigenvalue,
+            )
 
     def solve(self, tick: Tick) -> Descent:
         """Every level's outcome at this tick, and the force of what no level controls."""
@@ -208,6 +225,8 @@ class Hierarchy:
         nothing = LeadingLevels(0, [], self.untouched())
         if not stacks:
             return nothing
+        if self._compiled is not None:
+            return self._compiled_leading_levels(tick, stacks, indices, empty) or nothing
         whitened_jacobian = (
             stacks[0].jacobian if len(stacks) == 1 else np.vstack([s.jacobian for s in stacks])
         ) @ tick.whitening
@@ -299,6 +318,8 @@ class Hierarchy:
         if free_rank == 0:
             # The levels above have taken every direction.
             return LevelOutcome(level.priority, dim, 0, dim, 0.0, tick.zero), carried
+        if self._compiled is not None:
+            return self._compiled_level(tick, index, stacked, carried)
         whitened = WhitenedLevel.of(stacked, tick.whitening)
         projected = whitened.scaled_jacobian if free is None else whitened.scaled_jacobian @ free
         law = self.controller.law(index)
@@ -334,6 +355,81 @@ class Hierarchy:
             free_rank -= len(kept.eigenvalues)
         outcome = self._outcome(level, dim, directions.eigenvalues, kept.controlled, force)
         return outcome, Carried(free, free_rank, carried.whitened_force + force)
+
+    def _compiled_leading_levels(
+        self,
+        tick: Tick,
+        stacks: list[StackedLevel],
+        indices: list[int],
+        empty: dict[int, LevelOutcome],
+    ) -> LeadingLevels | None:
+        """`exact_leading_levels` in the compiled core, from the candidate levels' stacks."""
+        assert self._compiled is not None
+        segment_bounds, factors, level_bounds = [0], [], [0]
+        for stacked in stacks:
+            rows = len(stacked.command)
+            bounds, level_factors = core.segment_factors(
+                stacked.sqrt_weight, stacked.segments, rows
+            )
+            segment_bounds += [level_bounds[-1] + bound for bound in bounds[1:]]
+            factors += level_factors
+            level_bounds.append(level_bounds[-1] + rows)
+        single = len(stacks) == 1
+        done, forces, free, smallest = self._compiled.exact_leading_levels(
+            stacks[0].jacobian if single else np.vstack([s.jacobian for s in stacks]),
+            tick.whitening,
+            tick.bias_whitened,
+            stacks[0].command if single else np.concatenate([s.command for s in stacks]),
+            stacks[0].drift if single else np.concatenate([s.drift for s in stacks]),
+            segment_bounds,
+            factors,
+            level_bounds,
+            self.exact_eigenvalue,
+        )
+        if done == 0:
+            return None
+        start = indices[done - 1] + 1
+        done_outcomes = dict(empty)
+        for column, (index, stacked) in enumerate(zip(indices[:done], stacks, strict=False)):
+            dim = len(stacked.command)
+            done_outcomes[index] = LevelOutcome(
+                self.levels[index].priority, dim, dim, 0, float(smallest[column]), forces[:, column]
+            )
+        outcomes = [done_outcomes[index] for index in range(start)]
+        carried = Carried(free, self.nv - level_bounds[done], forces.sum(axis=1))
+        return LeadingLevels(start, outcomes, carried)
+
+    def _compiled_level(
+        self, tick: Tick, index: int, stacked: StackedLevel, carried: Carried
+    ) -> tuple[LevelOutcome, Carried]:
+        """`_level` in the compiled core (`wbcspec.core`'s ``descend_level``): a level with rows,
+        some of the free space left."""
+        assert self._compiled is not None
+        level = self.levels[index]
+        dim = len(stacked.command)
+        bounds, factors = core.segment_factors(stacked.sqrt_weight, stacked.segments, dim)
+        kind, force, free, free_rank, rank, dropped, smallest = self._compiled.descend_level(
+            stacked.jacobian,
+            tick.whitening,
+            stacked.command,
+            stacked.drift,
+            _ALL_ACTIVE if stacked.activation is None else stacked.activation,
+            bounds,
+            factors,
+            carried.whitened_force,
+            tick.bias_whitened,
+            _IDENTITY if carried.free is None else carried.free,
+            -1 if carried.free_rank is None else carried.free_rank,
+            isinstance(self.controller.law(index), CompensatedLaw),
+            self._band,
+        )
+        if kind == 0:  # no direction kept
+            return LevelOutcome(level.priority, dim, rank, dropped, smallest, tick.zero), carried
+        outcome = LevelOutcome(level.priority, dim, rank, dropped, smallest, force)
+        whitened_force = carried.whitened_force + force
+        if kind == 1:  # the level took every direction left
+            return outcome, Carried(self._no_freedom, 0, whitened_force)
+        return outcome, Carried(free, None if free_rank < 0 else free_rank, whitened_force)
 
     def _outcome(
         self,

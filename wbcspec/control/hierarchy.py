@@ -40,6 +40,7 @@ from wbcspec.control.stacking import StackedLevel
 from wbcspec.control.strategies import WhitenedLevel, paper_controller
 from wbcspec.control.supports import SupportForces, SupportSplit
 from wbcspec.controller_names import PAPER_CONTROLLERS, ControllerName
+from wbcspec.core import DEFAULT_CORE, CoreName
 from wbcspec.robot import Robot
 from wbcspec.state import RobotState
 from wbcspec.tasks import Task, TaskEvaluation
@@ -154,7 +155,7 @@ class PrioritizedController:
         n = state.nv
         whitening = state.whitening
         bias_whitened = whitening.T @ state.bias
-        mass_whitening = state.mass_matrix @ whitening
+        mass_whitening = state.mass_whitening  # A W = L, the whitening's by-product
         # Whatever no behavior controls: gravity compensated and damped in joint space.
         free_target = (
             mass_whitening.T @ (-self.settings.null_space_damping * state.v) + bias_whitened
@@ -378,7 +379,9 @@ class Stack:
     state: RobotState = field(init=False)
 
     def __post_init__(self) -> None:
-        self.state = RobotState(self.robot)
+        # The state's whitening in the controller's core (a QP controller's: the default).
+        core: CoreName = getattr(getattr(self.controller, "settings", None), "core", DEFAULT_CORE)
+        self.state = RobotState(self.robot, core=core)
 
     def tick(self, q: np.ndarray, v: np.ndarray, time: float) -> ControlOutput:
         """Update the state at (q, v, time) and compute the torque."""

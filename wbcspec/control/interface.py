@@ -10,6 +10,7 @@ import numpy as np
 from wbcspec.control.bounds import BoundSettings
 from wbcspec.control.soles import MIN_NORMAL_FORCE, Sole
 from wbcspec.control.supports import SupportForces
+from wbcspec.core import DEFAULT_CORE, CoreName
 from wbcspec.tasks import Task, TaskEvaluation
 
 
@@ -37,6 +38,9 @@ class ControllerSettings:
         control_period: the period T [s] the torque is held for (the joint bounds read one
             tick ahead).
         bounds: torque and joint bounds (`wbcspec.control.bounds`), always enforced.
+        core: the implementation of the descent's numeric steps (`wbcspec.core`): "compiled"
+            (the C++ extension; the default when it is built) or "numpy" (the reference, the
+            steps of `wbcspec.control.kernels`).
     """
 
     rank_threshold: float = 1e-3
@@ -49,6 +53,7 @@ class ControllerSettings:
     contact_bounds: bool = True
     control_period: float = 1e-3
     bounds: BoundSettings = field(default_factory=BoundSettings)
+    core: CoreName = DEFAULT_CORE
 
 
 @dataclass

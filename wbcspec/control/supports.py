@@ -57,6 +57,7 @@ from wbcspec.control.soles import (
     support_polygon,
     support_soles,
 )
+from wbcspec.core import DEFAULT_CORE, CoreName, kernels
 
 # Weight of the tangential forces and yaw moments in the wrench's cost.
 TANGENTIAL_WEIGHT = 0.0
@@ -138,6 +139,7 @@ class SupportSplit:
         friction: μ of the friction ratio reported for a support whose sole says nothing else.
         min_normal_force: f_min [N].
         bounded: False keeps the least-norm split always (the wrenches only reported).
+        core: the implementation of the least-norm split (`wbcspec.core`).
     """
 
     def __init__(
@@ -149,8 +151,11 @@ class SupportSplit:
         moment_arm: float,
         min_normal_force: float = MIN_NORMAL_FORCE,
         bounded: bool = True,
+        core: CoreName = DEFAULT_CORE,
     ) -> None:
         self.soles = soles
+        # The compiled least-norm split; None: numpy's, below.
+        self._least_norm = kernels(core).least_norm_wrench if core == "compiled" else None
         self.frame_ids = frame_ids
         self.names = names
         self.base = base
@@ -198,6 +203,7 @@ class SupportSplit:
             settings.support_moment_arm,
             settings.min_normal_force,
             bounded,
+            settings.core,
         )
 
     def footprint(self, state) -> np.ndarray:
@@ -245,9 +251,15 @@ class SupportSplit:
         # Least weighted norm f = D u with J_bᵀ D u = Γ_b (J_b: the supports' base columns, full
         # column rank when the supports hold the base): u = (J_bᵀ D)ᵀ (J_bᵀ D² J_b)⁻¹ Γ_b, where
         # D = diag(1, 1, 1, ℓ, ℓ, ℓ) per support turns the weighted norm into ‖u‖.
-        scaled = support_jacobian[:, base].T * self.metric
-        gram = eigenpy.LLT(scaled @ scaled.T)
-        wrench = self.metric * (scaled.T @ gram.solve(generalized[base]))
+        scaled = None
+        if self._least_norm is not None:
+            held, wrench = self._least_norm(
+                support_jacobian[:, base], self.metric, generalized[base]
+            )
+        if self._least_norm is None or not held:
+            scaled = support_jacobian[:, base].T * self.metric
+            gram = eigenpy.LLT(scaled @ scaled.T)
+            wrench = self.metric * (scaled.T @ gram.solve(generalized[base]))
         rotations = self._contact_axes(state)
         active = False
         given_way = None
@@ -257,6 +269,8 @@ class SupportSplit:
             limits = self._limits
             if np.any(bounds @ wrench > limits):
                 active = True
+                if scaled is None:
+                    scaled = support_jacobian[:, base].T * self.metric
                 generalized, wrench, given_way = self._admissible(
                     state,
                     scaled,
