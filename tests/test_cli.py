@@ -499,6 +499,13 @@ def test_bench_json() -> None:
     assert figures["dynamics_floor_isolated_us"] < figures["tick_us"]["median"]
     assert figures["nv"] == 29
     assert figures["levels"] == 4
+    # Both numeric cores are timed, the default one first.
+    assert figures["core"] == "compiled"
+    other = figures["other_core"]
+    assert other["core"] == "numpy"
+    assert other["ratio"] == pytest.approx(
+        other["tick_us"]["median"] / figures["dynamics_floor_us"]
+    )
 
 
 # --- live viewer ---------------------------------------------------------------------------

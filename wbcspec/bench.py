@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 import time
 from typing import Any
@@ -12,6 +13,7 @@ import pinocchio as pin
 from wbcspec.bounds import BoundSettings
 from wbcspec.controller import ControllerSettings, Level, PrioritizedController
 from wbcspec.controller_names import ControllerName
+from wbcspec.core import DEFAULT_CORE, CoreName, compiled
 from wbcspec.qp_controllers import QP_CONTROLLERS
 from wbcspec.robot import BaseType, load_robot
 from wbcspec.scenario import DEFAULT_CONTACTS
@@ -30,6 +32,7 @@ def benchmark_tick(
     ticks: int = 3000,
     seed: int = 0,
     controller_name: ControllerName = "dynamically_consistent",
+    core: CoreName = DEFAULT_CORE,
 ) -> dict:
     """Time the 4-level stack (both hands, CoM, joint posture) on the bundled humanoid.
 
@@ -41,6 +44,8 @@ def benchmark_tick(
         ticks: timed ticks (after 200 of warm-up).
         seed: seed of the perturbation.
         controller_name: the controller timed (any of `wbcspec.controller_names.CONTROLLERS`).
+        core: the numeric core of the paper's controllers (`wbcspec.core`); the other one is
+            timed in turn with it when the compiled core is built (``other_core``).
 
     Returns:
         ``{"tick_us": {"median", "p99"}, "dynamics_floor_us", "ratio", "nv", "levels",
@@ -91,14 +96,40 @@ def benchmark_tick(
     if controller_name in QP_CONTROLLERS:
         controller = QP_CONTROLLERS[controller_name](robot, levels, supports=supports)
     else:
-        controller = PrioritizedController(robot, levels, controller_name, supports=supports)
-    state = RobotState(robot)
+        controller = PrioritizedController(
+            robot,
+            levels,
+            controller_name,
+            supports=supports,
+            settings=ControllerSettings(core=core),
+        )
+    state = RobotState(robot, core=core)
     frames = [robot.frame_id(name) for name in ("left_hand", "right_hand")]
     frames += [support_frame_id(task) for task in supports]
 
     def tick() -> None:
         state.update(q, v, 0.01)
         controller.compute(state)
+
+    # The other core on the same stack (its own copy of the tasks and its own state), timed in
+    # turn with this one.
+    timed = [tick]
+    other_core: CoreName = "numpy" if core == "compiled" else "compiled"
+    if controller_name not in QP_CONTROLLERS and compiled is not None:
+        other_state = RobotState(robot, core=other_core)
+        other = PrioritizedController(
+            robot,
+            copy.deepcopy(levels),
+            controller_name,
+            supports=copy.deepcopy(supports),
+            settings=ControllerSettings(core=other_core),
+        )
+
+        def other_tick() -> None:
+            other_state.update(q, v, 0.01)
+            other.compute(other_state)
+
+        timed.append(other_tick)
 
     model, data = robot.model, state.data
 
@@ -116,7 +147,7 @@ def benchmark_tick(
                 model, data, frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
             )
 
-    tick_samples, floor_samples = _time_in_turn((tick, floor), ticks)
+    *tick_samples, floor_samples = _time_in_turn((*timed, floor), ticks)
     isolated_floor = float(np.median(_time_in_turn((floor,), ticks)))
     # The paper's controllers: what their bounded solve costs (the QP controllers have theirs in
     # every tick).
@@ -125,11 +156,20 @@ def benchmark_tick(
         if controller_name in QP_CONTROLLERS
         else _bounds_cost(robot, levels, supports, state, q, v, ticks)
     )
-    tick_stats = _percentiles(tick_samples)
+    tick_stats = _percentiles(tick_samples[0])
     dynamics_floor = float(np.median(floor_samples))
+    other_stats = None
+    if len(tick_samples) > 1:
+        other_tick_stats = _percentiles(tick_samples[1])
+        other_stats = {
+            "core": other_core,
+            "tick_us": other_tick_stats,
+            "ratio": other_tick_stats["median"] / dynamics_floor,
+        }
     return {
         "base": base,
         "controller": controller_name,
+        "core": core if controller_name not in QP_CONTROLLERS else None,
         "tick_us": tick_stats,
         "dynamics_floor_us": dynamics_floor,
         "ratio": tick_stats["median"] / dynamics_floor,
@@ -138,6 +178,7 @@ def benchmark_tick(
         "nv": robot.nv,
         "levels": len(levels) + (1 if supports else 0),
         "bounds": bounds,
+        "other_core": other_stats,
     }
 
 
@@ -153,7 +194,7 @@ def _bounds_cost(robot, levels, supports, state, q, v, ticks: int) -> dict:
         robot,
         levels,
         supports=supports,
-        settings=ControllerSettings(bounds=BoundSettings(enforce=False)),
+        settings=ControllerSettings(bounds=BoundSettings(enforce=False), core=state.core),
     )
     stiff_posture = levels[-1].tasks[0]
     stiff = PostureTask(
@@ -168,7 +209,10 @@ def _bounds_cost(robot, levels, supports, state, q, v, ticks: int) -> dict:
         max_speed=math.inf,
     )
     bounded = PrioritizedController(
-        robot, [*levels[:-1], Level(levels[-1].priority, [stiff])], supports=supports
+        robot,
+        [*levels[:-1], Level(levels[-1].priority, [stiff])],
+        supports=supports,
+        settings=ControllerSettings(core=state.core),
     )
     active = [0, 0]
 

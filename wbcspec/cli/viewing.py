@@ -96,9 +96,10 @@ def bench(
     if json_output:
         sys.stdout.write(json.dumps(figures) + "\n")
         return
+    core = f", {figures['core']} core" if figures["core"] else ""
     lines = [
         f"humanoid, {base} base, nv {figures['nv']}, {figures['levels']} levels, {ticks} ticks, "
-        f"{controller}",
+        f"{controller}{core}",
         f"controller tick   median {figures['tick_us']['median']:.1f} µs, "
         f"p99 {figures['tick_us']['p99']:.1f} µs",
         f"dynamics floor    median {figures['dynamics_floor_us']:.1f} µs "
@@ -108,6 +109,13 @@ def bench(
         f"floor on its own  median {figures['dynamics_floor_isolated_us']:.1f} µs "
         f"(back to back, warm caches), ratio {figures['ratio_isolated']:.2f}",
     ]
+    other = figures["other_core"]
+    if other is not None:
+        lines.append(
+            f"{other['core']} core tick  median {other['tick_us']['median']:.1f} µs, "
+            f"p99 {other['tick_us']['p99']:.1f} µs, ratio {other['ratio']:.2f} (the other numeric "
+            f"core, in turn with the tick above)"
+        )
     bounds = figures["bounds"]
     if bounds is not None:
         lines += [
