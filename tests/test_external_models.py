@@ -260,18 +260,17 @@ def test_floating_base_takes_or_refuses_the_feet_as_soles(model_name: str, tmp_p
         assert f"'{foot}'" in line and model.feet_refused in line, line
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the G1's feet (four 5 mm spheres, the frame 35 mm above them) are no sole the "
-    "supports accept, and with no rotor inertia in the URDF the feet's support level is nearly "
-    "singular (normalized σ 0.015, under the controller's singular_floor 0.05): it stands 5 s "
-    "with the CoM within 0.3 mm when the floor is 0.005, and diverges at 0.47 s with 0.05",
-)
+@pytest.mark.slow
 def test_the_urdf_humanoid_stands_five_seconds(tmp_path: Path) -> None:
     model = MODELS["g1_urdf"]
+    """Its feet's soles are four 5 mm spheres 35 mm below the ankle frames, and its ankle links
+    weigh 0.07 kg (no rotor inertia in the URDF): it stands, the CoM held within a millimetre."""
     metrics = run_metrics(balance_file(tmp_path, model, "g1_urdf", duration=5.0))
     assert metrics["fell"] is False
     assert metrics["duration_s"] == pytest.approx(5.0)
+    balance = next(b for b in metrics["behaviors"] if b["name"] == "balance")
+    assert balance["max_error"] < 1e-3, balance
+    assert metrics["supports"]["unilateral_violation_ticks"] == 0
 
 
 ROBOTS_FOLDER = "cmeel.prefix/share/example-robot-data/robots/"

@@ -36,7 +36,7 @@ from wbcspec.control.bounds import BoundedHierarchy, BoundedLevel, JointBounds
 from wbcspec.control.descent import Hierarchy, Tick
 from wbcspec.control.interface import ControllerSettings, ControlOutput, Level, LevelDiagnostics
 from wbcspec.control.kernels import eigenvalue_band
-from wbcspec.control.stacking import StackedLevel
+from wbcspec.control.stacking import StackedLevel, behavior_segments
 from wbcspec.control.strategies import WhitenedLevel, paper_controller
 from wbcspec.control.supports import SupportForces, SupportSplit
 from wbcspec.controller_names import PAPER_CONTROLLERS, ControllerName
@@ -90,7 +90,9 @@ class PrioritizedController:
             slice(int(unactuated[0]), int(unactuated[-1]) + 1) if contiguous else unactuated
         )
         self._all_levels = (
-            [Level(priority=-1, tasks=self.supports)] if self.supports else []
+            [Level(priority=-1, tasks=self.supports, rows_scaled_alone=True)]
+            if self.supports
+            else []
         ) + self.levels
         self._paper = paper_controller(
             controller,
@@ -346,17 +348,17 @@ class PrioritizedController:
                 levels.append(None)
                 continue
             jacobian = np.vstack([e.jacobian[acting] for _, e, acting, _ in parts])
-            segments, start = [], 0
-            for _, _, acting, _ in parts:
-                count = int(np.count_nonzero(acting))
-                segments.append((start, start + count))
-                start += count
+            counts = [int(np.count_nonzero(acting)) for _, _, acting, _ in parts]
+            sqrt_weights = [math.sqrt(task.weight) for task, *_ in parts]
+            segments, sqrt_weights = behavior_segments(
+                counts, sqrt_weights, level.rows_scaled_alone
+            )
             stacked = StackedLevel(
                 jacobian,
                 np.concatenate([e.drift[acting] for _, e, acting, _ in parts]),
                 np.concatenate([e.command[acting] for _, e, acting, _ in parts]),
                 None,
-                [math.sqrt(task.weight) for task, *_ in parts],
+                sqrt_weights,
                 segments,
             )
             # Per-row scales: the level was stacked with its behaviors' segments.

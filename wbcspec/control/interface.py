@@ -58,10 +58,24 @@ class ControllerSettings:
 
 @dataclass
 class Level:
-    """Behaviors that share one priority: stacked, traded off by their weights."""
+    """Behaviors that share one priority: stacked, traded off by their weights.
+
+    Attributes:
+        priority: the level's priority (−1: the supports).
+        tasks: its behaviors.
+        rows_scaled_alone: each row is normalized on its own, not with the rest of its
+            behavior's rows (the supports: a constraint held exactly, whose rank and singular
+            floor are decided on its rows' geometry; a foot's pose mixes metres with radians
+            and the heavy directions of the whole robot with the light ones of an ankle, so that
+            normalized as one behavior a humanoid's feet have a smallest σ of 0.07, a URDF
+            humanoid's with light ankle links 0.015, under the singular floor; row by row
+            0.45 and 0.53). A level controlled exactly gets the same force whatever its rows'
+            scales; only its rank decisions change.
+    """
 
     priority: int
     tasks: list[Task]
+    rows_scaled_alone: bool = False
 
     @property
     def dim(self) -> int:

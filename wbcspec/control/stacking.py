@@ -110,7 +110,7 @@ def stack_level(
         rows.append((math.sqrt(task.weight), jacobian, drift, command, activation))
     if not rows:
         return None, None
-    if len(rows) == 1:
+    if len(rows) == 1 and not level.rows_scaled_alone:
         sqrt_weight, jacobian, drift, command, activation = rows[0]
         return StackedLevel(jacobian, drift, command, activation, sqrt_weight), None
     activation = None
@@ -118,19 +118,37 @@ def stack_level(
         activation = np.concatenate(
             [np.ones(len(row[3])) if row[4] is None else row[4] for row in rows]
         )
-    segments, start = [], 0
-    for row in rows:
-        segments.append((start, start + len(row[3])))
-        start += len(row[3])
+    segments, sqrt_weights = behavior_segments(
+        [len(row[3]) for row in rows], [row[0] for row in rows], level.rows_scaled_alone
+    )
     stacked = StackedLevel(
         np.vstack([row[1] for row in rows]),
         np.concatenate([row[2] for row in rows]),
         np.concatenate([row[3] for row in rows]),
         activation,
-        [row[0] for row in rows],
+        sqrt_weights,
         segments,
     )
     return stacked, None
+
+
+def behavior_segments(
+    counts: list[int], sqrt_weights: list[float], rows_alone: bool
+) -> tuple[list[tuple[int, int]], list[float]]:
+    """The (start, stop) of each behavior's rows in a stack and its √weight; with `rows_alone`
+    (`Level.rows_scaled_alone`) every row is a segment of its own, with its behavior's √weight."""
+    segments: list[tuple[int, int]] = []
+    weights: list[float] = []
+    start = 0
+    for count, sqrt_weight in zip(counts, sqrt_weights, strict=True):
+        if rows_alone:
+            segments += [(row, row + 1) for row in range(start, start + count)]
+            weights += [sqrt_weight] * count
+        else:
+            segments.append((start, start + count))
+            weights.append(sqrt_weight)
+        start += count
+    return segments, weights
 
 
 def decide_rows(
