@@ -430,7 +430,7 @@ def compile_behavior(path: Path | str, document: YamlDocument | None = None) -> 
     except ValueError as error:
         raise SpecError(str(path), [_error(document, ("base",), str(error))]) from None
     if spec.phases:
-        from wbcspec.sequence import check_sequence
+        from wbcspec.behavior_file.sequence_checks import check_sequence
 
         check_sequence(compiled, controller)
         return compiled

@@ -66,7 +66,7 @@ def _stack_table(compiled, summary) -> Table:
 
 def _print_phases(compiled) -> None:
     """A sequence's phases: how each ends and its stack at the initial state."""
-    from wbcspec.sequence import describe_exits
+    from wbcspec.behavior_file.sequence_checks import describe_exits
 
     for index, (name, summary) in enumerate(compiled.phase_summaries):
         say(f"phase {name}: {describe_exits(compiled.spec, index)}")
