@@ -228,6 +228,46 @@ def test_least_norm_wrench(seed: int) -> None:
     assert not reference.least_norm_wrench(singular, metric[:6], base_force)[0]
 
 
+@pytest.mark.parametrize("seed", range(50))
+def test_joint_acceleration_bounds(helpers, seed: int) -> None:
+    """At random states near `stand`, some joints past their margins and fast: the same bounds."""
+    from wbcspec.control.bounds import JointBounds
+
+    robot = helpers.robot("humanoid", "fixed")
+    rng = np.random.default_rng(seed)
+    q, v = helpers.near_keyframe(robot, rng, spread=1.0, speed=5.0)
+    state = RobotState(robot, core="numpy")
+    state.update(q, v, 0.0)
+    period = float(rng.choice([1e-3, 3e-3]))
+    bounds = [
+        JointBounds(robot, period, BoundSettings(), core=core_name)
+        for core_name in ("numpy", "compiled")
+    ]
+    (lower_n, upper_n), (lower_c, upper_c) = (b.acceleration_bounds(state) for b in bounds)
+    assert close(lower_c, lower_n) and close(upper_c, upper_n)
+    # The states reach the bounds' every branch between them: past a margin, braking capped.
+    assert np.all(lower_n <= upper_n)
+
+
+@pytest.mark.parametrize("seed", range(100))
+def test_breaks_bounds(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(6, 36))
+    whitening = np.linalg.cholesky(np.linalg.inv(spd(rng, n)))
+    rows = np.sort(rng.choice(n, size=int(rng.integers(0, n)), replace=False))
+    limits = rng.uniform(10.0, 100.0, n)
+    commanded = limits * rng.uniform(-1.0, 1.0, n) * (1.0 if rng.random() < 0.7 else 1.2)
+    total, bias = rng.standard_normal(n), rng.standard_normal(n)
+    acceleration = whitening[rows] @ (total - bias)
+    width = rng.uniform(0.5, 3.0) * np.abs(acceleration).max(initial=1.0)
+    lower, upper = (
+        -width * rng.uniform(0.5, 1.0, len(rows)),
+        width * rng.uniform(0.5, 1.0, len(rows)),
+    )
+    arguments = (commanded, limits, whitening, rows, total, bias, lower, upper)
+    assert compiled.breaks_bounds(*arguments) == reference.breaks_bounds(*arguments)
+
+
 # --- the controller with either core ----------------------------------------------------------
 
 STACKS_PER_CASE = 100  # 400 random stacks: both bases, both of the paper's controllers
@@ -400,3 +440,24 @@ def test_a_core_that_cannot_be_used_is_a_one_line_error(monkeypatch) -> None:
     result = CliRunner().invoke(app, ["schema"])
     assert result.exit_code == 2
     assert result.output.strip() == "error: WBCSPEC_CORE: unknown core 'fast' (valid: x)"
+
+
+def test_the_bounds_check_cases_break_and_hold() -> None:
+    """The random cases of `test_breaks_bounds` include ticks that break a bound and ticks that
+    do not."""
+    outcomes = set()
+    for seed in range(100):
+        rng = np.random.default_rng(seed)
+        n = int(rng.integers(6, 36))
+        whitening = np.linalg.cholesky(np.linalg.inv(spd(rng, n)))
+        rows = np.sort(rng.choice(n, size=int(rng.integers(0, n)), replace=False))
+        limits = rng.uniform(10.0, 100.0, n)
+        commanded = limits * rng.uniform(-1.0, 1.0, n) * (1.0 if rng.random() < 0.7 else 1.2)
+        total, bias = rng.standard_normal(n), rng.standard_normal(n)
+        acceleration = whitening[rows] @ (total - bias)
+        width = rng.uniform(0.5, 3.0) * np.abs(acceleration).max(initial=1.0)
+        lower = -width * rng.uniform(0.5, 1.0, len(rows))
+        upper = width * rng.uniform(0.5, 1.0, len(rows))
+        arguments = (commanded, limits, whitening, rows, total, bias, lower, upper)
+        outcomes.add(reference.breaks_bounds(*arguments))
+    assert outcomes == {True, False}

@@ -139,6 +139,35 @@ class Kernels(Protocol):
         self, base_columns: np.ndarray, metric: np.ndarray, base_force: np.ndarray
     ) -> tuple[bool, np.ndarray]: ...
 
+    def joint_acceleration_bounds(
+        self,
+        q: np.ndarray,
+        v: np.ndarray,
+        mass_matrix: np.ndarray,
+        bias: np.ndarray,
+        q_indices: np.ndarray,
+        v_indices: np.ndarray,
+        lower_position: np.ndarray,
+        upper_position: np.ndarray,
+        max_speed: np.ndarray,
+        torque_limits: np.ndarray,
+        period: float,
+        braking_fraction: float,
+        max_braking: float,
+    ) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def breaks_bounds(
+        self,
+        commanded: np.ndarray,
+        limits: np.ndarray,
+        whitening: np.ndarray,
+        v_indices: np.ndarray,
+        whitened_total: np.ndarray,
+        bias_whitened: np.ndarray,
+        lower: np.ndarray,
+        upper: np.ndarray,
+    ) -> bool: ...
+
 
 def row_scale(whitened: np.ndarray, bounds: list[int], factors: list[float]) -> np.ndarray:
     """S per row: per behavior its factor (√w / the level's largest √w) over the RMS of its
@@ -288,6 +317,60 @@ class NumpyKernels:
         elif free_rank >= 0:
             free_rank -= len(kept.eigenvalues)
         return 2, force, new_free, free_rank, rank, dropped, smallest
+
+    @staticmethod
+    def joint_acceleration_bounds(
+        q: np.ndarray,
+        v: np.ndarray,
+        mass_matrix: np.ndarray,
+        bias: np.ndarray,
+        q_indices: np.ndarray,
+        v_indices: np.ndarray,
+        lower_position: np.ndarray,
+        upper_position: np.ndarray,
+        max_speed: np.ndarray,
+        torque_limits: np.ndarray,
+        period: float,
+        braking_fraction: float,
+        max_braking: float,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The joints' acceleration bounds (`wbcspec.control.bounds.joint_acceleration_bounds`)."""
+        from wbcspec.control.bounds import joint_acceleration_bounds  # which imports this module
+
+        return joint_acceleration_bounds(
+            q,
+            v,
+            mass_matrix,
+            bias,
+            q_indices,
+            v_indices,
+            lower_position,
+            upper_position,
+            max_speed,
+            torque_limits,
+            period,
+            braking_fraction,
+            max_braking,
+        )
+
+    @staticmethod
+    def breaks_bounds(
+        commanded: np.ndarray,
+        limits: np.ndarray,
+        whitening: np.ndarray,
+        v_indices: np.ndarray,
+        whitened_total: np.ndarray,
+        bias_whitened: np.ndarray,
+        lower: np.ndarray,
+        upper: np.ndarray,
+    ) -> bool:
+        """Whether the paper's torque leaves a torque limit (beyond 1e-9 of it) or a bounded
+        joint's acceleration v̇ = W (ũ − h̃) leaves [lower, upper] (the controller's check)."""
+        slack = 1e-9 * limits
+        if np.any(commanded > limits + slack) or np.any(commanded < -limits - slack):
+            return True
+        acceleration = whitening[v_indices] @ (whitened_total - bias_whitened)
+        return bool(np.any(acceleration > upper) or np.any(acceleration < lower))
 
     @staticmethod
     def least_norm_wrench(

@@ -42,6 +42,12 @@ NB_MODULE(_core, module) {
       "jacobian"_a, "whitening"_a, "command"_a, "drift"_a, "activation"_a, "segment_bounds"_a,
       "segment_factors"_a, "whitened_force"_a, "bias_whitened"_a, "free"_a, "free_rank"_a,
       "compensated"_a, "band"_a);
+  module.def("joint_acceleration_bounds", &wbcspec::joint_acceleration_bounds, "q"_a, "v"_a,
+             "mass_matrix"_a, "bias"_a, "q_indices"_a, "v_indices"_a, "lower"_a, "upper"_a,
+             "max_speed"_a, "torque_limits"_a, "period"_a, "braking_fraction"_a,
+             "max_braking"_a);
+  module.def("breaks_bounds", &wbcspec::breaks_bounds, "commanded"_a, "limits"_a, "whitening"_a,
+             "v_indices"_a, "whitened_total"_a, "bias_whitened"_a, "lower"_a, "upper"_a);
   module.def("least_norm_wrench", &wbcspec::least_norm_wrench, "base_columns"_a, "metric"_a,
              "base_force"_a);
 }

@@ -263,4 +263,55 @@ std::tuple<bool, Vector> least_norm_wrench(const MatrixRef& base_columns, const 
   return {true, metric.cwiseProduct(scaled.transpose() * gram.solve(base_force))};
 }
 
+std::tuple<Vector, Vector> joint_acceleration_bounds(
+    const VectorRef& q, const VectorRef& v, const MatrixRef& mass_matrix, const VectorRef& bias,
+    const IndicesRef& q_indices, const IndicesRef& v_indices, const VectorRef& lower,
+    const VectorRef& upper, const VectorRef& max_speed, const VectorRef& torque_limits,
+    double period, double braking_fraction, double max_braking) {
+  const Eigen::Index count = v_indices.size();
+  Vector lower_bound(count), upper_bound(count);
+  const auto sign = [](double x) { return static_cast<double>((x > 0.0) - (x < 0.0)); };
+  for (Eigen::Index j = 0; j < count; ++j) {
+    const Eigen::Index qi = q_indices[j], vi = v_indices[j];
+    const double speed = v[vi];
+    const double spare = std::max(torque_limits[j] - std::abs(bias[vi]), 0.0);
+    // A joint without torque to spare still gets a small braking allowance.
+    const double braking = std::max(
+        std::min(braking_fraction * spare / mass_matrix(vi, vi), max_braking), 1.0);
+    const double ahead = speed * period;
+    const double upper_left = upper[j] - q[qi] - ahead;
+    const double lower_left = q[qi] - lower[j] + ahead;
+    const double upper_speed =
+        sign(upper_left) * std::min(std::sqrt(2.0 * braking * std::abs(upper_left)), max_speed[j]);
+    const double lower_speed =
+        sign(lower_left) * std::min(std::sqrt(2.0 * braking * std::abs(lower_left)), max_speed[j]);
+    double high = std::max((upper_speed - speed) / period, -2.0 * braking);
+    double low = std::min((-lower_speed - speed) / period, 2.0 * braking);
+    if (low > high) {  // both sides cannot hold: the middle
+      const double middle = 0.5 * (low + high);
+      low = high = middle;
+    }
+    lower_bound[j] = low;
+    upper_bound[j] = high;
+  }
+  return {std::move(lower_bound), std::move(upper_bound)};
+}
+
+bool breaks_bounds(const VectorRef& commanded, const VectorRef& limits,
+                   const MatrixRef& whitening, const IndicesRef& v_indices,
+                   const VectorRef& whitened_total, const VectorRef& bias_whitened,
+                   const VectorRef& lower, const VectorRef& upper) {
+  // A relative tolerance: a torque at its limit to rounding is not past it.
+  for (Eigen::Index i = 0; i < commanded.size(); ++i) {
+    const double limit = limits[i] + 1e-9 * limits[i];
+    if (commanded[i] > limit || commanded[i] < -limit) return true;
+  }
+  const Vector force = whitened_total - bias_whitened;
+  for (Eigen::Index j = 0; j < v_indices.size(); ++j) {
+    const double acceleration = whitening.row(v_indices[j]).dot(force);
+    if (acceleration > upper[j] || acceleration < lower[j]) return true;
+  }
+  return false;
+}
+
 }  // namespace wbcspec

@@ -7,6 +7,7 @@
 #pragma once
 
 #include <Eigen/Dense>
+#include <cstdint>
 #include <tuple>
 #include <vector>
 
@@ -70,5 +71,26 @@ LevelStep descend_level(const MatrixRef& jacobian, const MatrixRef& whitening,
 // base columns J_b (k x b), the metric D (k) and Γ_b (b); false when J_b is rank deficient.
 std::tuple<bool, Vector> least_norm_wrench(const MatrixRef& base_columns, const VectorRef& metric,
                                            const VectorRef& base_force);
+
+// Indices into q or v (numpy's int64), of any stride.
+using Indices = Eigen::Matrix<std::int64_t, Eigen::Dynamic, 1>;
+using IndicesRef = Eigen::Ref<const Indices, 0, AnyStride>;
+
+// The joints' acceleration bounds (`wbcspec.control.bounds.JointBounds.acceleration_bounds`):
+// per bounded joint (q at q_indices, v and A_ii and h_i at v_indices) the (lower, upper) q̈ that
+// keep it inside [lower, upper] (the margins applied) and below max_speed, braking with
+// braking_fraction of the torque its bias leaves it, at most max_braking, looking one period ahead.
+std::tuple<Vector, Vector> joint_acceleration_bounds(
+    const VectorRef& q, const VectorRef& v, const MatrixRef& mass_matrix, const VectorRef& bias,
+    const IndicesRef& q_indices, const IndicesRef& v_indices, const VectorRef& lower,
+    const VectorRef& upper, const VectorRef& max_speed, const VectorRef& torque_limits,
+    double period, double braking_fraction, double max_braking);
+
+// Whether the paper's torque breaks a bound: a torque limit (beyond 1e-9 of it), or a bounded
+// joint's acceleration v̇_i = (W (ũ − h̃))_i outside [lower_i, upper_i].
+bool breaks_bounds(const VectorRef& commanded, const VectorRef& limits,
+                   const MatrixRef& whitening, const IndicesRef& v_indices,
+                   const VectorRef& whitened_total, const VectorRef& bias_whitened,
+                   const VectorRef& lower, const VectorRef& upper);
 
 }  // namespace wbcspec

@@ -53,6 +53,7 @@ import daqp
 import eigenpy
 import numpy as np
 
+from wbcspec.core import DEFAULT_CORE, CoreName, kernels
 from wbcspec.robot import Robot
 from wbcspec.state import RobotState
 
@@ -121,10 +122,23 @@ class JointBounds:
         robot: the robot (its joints' ranges and torque limits).
         control_period: T [s].
         settings: margins and speeds.
+        core: the implementation of the bounds' arithmetic (`wbcspec.core`): the compiled
+            ``joint_acceleration_bounds``, or numpy's (`joint_acceleration_bounds` here).
     """
 
-    def __init__(self, robot: Robot, control_period: float, settings: BoundSettings) -> None:
+    def __init__(
+        self,
+        robot: Robot,
+        control_period: float,
+        settings: BoundSettings,
+        core: CoreName = DEFAULT_CORE,
+    ) -> None:
         self.settings = settings
+        self._bounds = (
+            joint_acceleration_bounds
+            if core == "numpy"
+            else kernels(core).joint_acceleration_bounds
+        )
         self.period = control_period
         joints = [joint for joint in robot.joints if robot.actuated[joint.v_index]]
         self.names = [joint.name for joint in joints]
@@ -154,33 +168,68 @@ class JointBounds:
         """(lower, upper) joint accelerations [rad/s²] allowed at this tick, per bounded joint
         (in the order of `v_indices`)."""
         settings = self.settings
-        period = self.period
-        q = state.q[self.q_indices]
-        v = state.v[self.v_indices]
-        inertia = state.mass_matrix[self.v_indices, self.v_indices]
-        spare = np.maximum(self.torque_limits - np.abs(state.bias[self.v_indices]), 0.0)
-        braking = np.minimum(settings.braking_fraction * spare / inertia, settings.max_braking)
-        # A joint without torque to spare still gets a small braking allowance: its bound must
-        # not demand an infinite deceleration.
-        braking = np.maximum(braking, 1.0)
-        ahead = v * period
-        upper_left = self.upper - q - ahead
-        lower_left = q - self.lower + ahead
-        upper_speed = np.sign(upper_left) * np.minimum(
-            np.sqrt(2.0 * braking * np.abs(upper_left)), self.max_speed
+        return self._bounds(
+            state.q,
+            state.v,
+            state.mass_matrix,
+            state.bias,
+            self.q_indices,
+            self.v_indices,
+            self.lower,
+            self.upper,
+            self.max_speed,
+            self.torque_limits,
+            self.period,
+            settings.braking_fraction,
+            settings.max_braking,
         )
-        lower_speed = np.sign(lower_left) * np.minimum(
-            np.sqrt(2.0 * braking * np.abs(lower_left)), self.max_speed
-        )
-        upper = np.maximum((upper_speed - v) / period, -2.0 * braking)
-        lower = np.minimum((-lower_speed - v) / period, 2.0 * braking)
-        # Both sides cannot hold (a joint pushed past both margins at once): its middle.
-        crossed = lower > upper
-        if crossed.any():
-            middle = 0.5 * (lower + upper)
-            lower = np.where(crossed, middle, lower)
-            upper = np.where(crossed, middle, upper)
-        return lower, upper
+
+
+def joint_acceleration_bounds(
+    q: np.ndarray,
+    v: np.ndarray,
+    mass_matrix: np.ndarray,
+    bias: np.ndarray,
+    q_indices: np.ndarray,
+    v_indices: np.ndarray,
+    lower_position: np.ndarray,
+    upper_position: np.ndarray,
+    max_speed: np.ndarray,
+    torque_limits: np.ndarray,
+    period: float,
+    braking_fraction: float,
+    max_braking: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """`JointBounds.acceleration_bounds` on plain arrays (the numpy reference of the compiled
+    core's): (lower, upper) q̈ [rad/s²] per bounded joint, from the full q, v, A and h, the
+    joints' indices, their ranges with the margins applied [rad], speed limits [rad/s] and
+    torque limits [N m]."""
+    q = q[q_indices]
+    v = v[v_indices]
+    inertia = mass_matrix[v_indices, v_indices]
+    spare = np.maximum(torque_limits - np.abs(bias[v_indices]), 0.0)
+    braking = np.minimum(braking_fraction * spare / inertia, max_braking)
+    # A joint without torque to spare still gets a small braking allowance: its bound must
+    # not demand an infinite deceleration.
+    braking = np.maximum(braking, 1.0)
+    ahead = v * period
+    upper_left = upper_position - q - ahead
+    lower_left = q - lower_position + ahead
+    upper_speed = np.sign(upper_left) * np.minimum(
+        np.sqrt(2.0 * braking * np.abs(upper_left)), max_speed
+    )
+    lower_speed = np.sign(lower_left) * np.minimum(
+        np.sqrt(2.0 * braking * np.abs(lower_left)), max_speed
+    )
+    upper = np.maximum((upper_speed - v) / period, -2.0 * braking)
+    lower = np.minimum((-lower_speed - v) / period, 2.0 * braking)
+    # Both sides cannot hold (a joint pushed past both margins at once): its middle.
+    crossed = lower > upper
+    if crossed.any():
+        middle = 0.5 * (lower + upper)
+        lower = np.where(crossed, middle, lower)
+        upper = np.where(crossed, middle, upper)
+    return lower, upper
 
 
 @dataclass

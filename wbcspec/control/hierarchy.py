@@ -40,7 +40,7 @@ from wbcspec.control.stacking import StackedLevel, behavior_segments
 from wbcspec.control.strategies import WhitenedLevel, paper_controller
 from wbcspec.control.supports import SupportForces, SupportSplit
 from wbcspec.controller_names import PAPER_CONTROLLERS, ControllerName
-from wbcspec.core import DEFAULT_CORE, CoreName
+from wbcspec.core import DEFAULT_CORE, CoreName, kernels
 from wbcspec.robot import Robot
 from wbcspec.state import RobotState
 from wbcspec.tasks import Task, TaskEvaluation
@@ -110,7 +110,13 @@ class PrioritizedController:
             self._support_names,
             self.settings.contact_bounds,
         )
-        self._joint_bounds = JointBounds(robot, self.settings.control_period, self.settings.bounds)
+        self._joint_bounds = JointBounds(
+            robot, self.settings.control_period, self.settings.bounds, self.settings.core
+        )
+        # The compiled bounds check (`wbcspec.core`); None: numpy's, in `_breaks_bounds`.
+        self._compiled_check = (
+            None if self.settings.core == "numpy" else kernels(self.settings.core).breaks_bounds
+        )
         self._bounded = BoundedHierarchy(
             self.settings.bounds,
             self.rank_midpoint,
@@ -263,6 +269,16 @@ class PrioritizedController:
         joint_bounds: tuple[np.ndarray, np.ndarray],
     ) -> bool:
         """Whether the paper's torque leaves a torque limit or a joint's acceleration bound."""
+        if self._compiled_check is not None:
+            return self._compiled_check(
+                commanded,
+                self._limits,
+                tick.whitening,
+                self._joint_bounds.v_indices,
+                whitened_total,
+                tick.bias_whitened,
+                *joint_bounds,
+            )
         # A relative tolerance: a torque at its limit to rounding is not past it.
         slack = 1e-9 * self._limits
         if np.any(commanded > self._limits + slack) or np.any(commanded < -self._limits - slack):
