@@ -20,7 +20,7 @@ from wbcspec import cli
 from wbcspec.behavior_file.compiler import compile_behavior
 from wbcspec.controller import PrioritizedController
 from wbcspec.joint_limits import LimitWatch
-from wbcspec.loop import Hooks, Run, Tick, simulate
+from wbcspec.loop import Hooks, Run, Tick, simulate, vector_norm
 from wbcspec.runner import DEFAULT_JOINT_SPEED_LIMIT, run_behavior
 from wbcspec.simulator import Simulator
 
@@ -171,3 +171,16 @@ def test_the_limit_watch_skipped_far_from_the_limits_reports_what_the_full_check
         without.update(tick * 1e-3, positions)
     assert with_hint.events(1e-3) == without.events(1e-3)
     assert {entry["joint"] for entry in without.events(1e-3)} == {"a", "b"}
+
+
+def test_the_loop_s_vector_norm_is_numpy_s_to_the_last_bit() -> None:
+    """The metrics' error norms come from `vector_norm`: the same floats as np.linalg.norm on
+    contiguous and strided vectors, and np.linalg.norm itself for anything else."""
+    rng = np.random.default_rng(5)
+    for size in (1, 3, 6, 29, 35):
+        vector = rng.normal(scale=10.0 ** rng.uniform(-9, 3), size=2 * size)
+        for sample in (vector[:size], vector[::2], vector[1:4]):
+            assert vector_norm(sample) == float(np.linalg.norm(sample))
+    small = np.array([3.0, 4.0], dtype=np.float32)
+    assert vector_norm(small) == float(np.linalg.norm(small)) == 5.0
+    assert vector_norm(np.ones((2, 2))) == 2.0
