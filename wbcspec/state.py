@@ -25,6 +25,12 @@ class RobotState:
       zero), from which tasks read ``J`` and ``J̇ v``; the centre of mass, its Jacobian and drift
       when ``with_com``.
 
+    A frame's Jacobian, velocity, drift and placement are read from Pinocchio's data on first
+    use at a state and kept until the next `update`, so that the tasks and supports sharing a
+    frame (a hand's position and orientation, an obstacle row and the point task on its body)
+    make one Pinocchio call per frame and quantity per tick. The arrays handed out are shared:
+    callers must not write into them.
+
     `update` makes these Pinocchio calls, in this order:
     ``crba``, ``nonLinearEffects``, ``forwardKinematics(q, v, 0)``, ``computeJointJacobians``,
     ``updateFramePlacements``, [``centerOfMass(ACCELERATION)``, ``jacobianCenterOfMass``];
@@ -67,6 +73,12 @@ class RobotState:
         self.com_velocity = np.zeros(3)
         self.com_drift = np.zeros(3)
         self.com_jacobian = np.zeros((3, robot.nv))
+        # Per frame id, what was read of it at this state (emptied by `update`).
+        self._frame_jacobians: dict[int, np.ndarray] = {}
+        self._frame_velocities: dict[int, np.ndarray] = {}
+        self._frame_drifts: dict[int, np.ndarray] = {}
+        self._frame_rotations: dict[int, np.ndarray] = {}
+        self._frame_translations: dict[int, np.ndarray] = {}
 
     def update(self, q: np.ndarray, v: np.ndarray, time: float = 0.0) -> None:
         """Evaluate everything at (q, v).
@@ -79,6 +91,11 @@ class RobotState:
         model, data = self.model, self.data
         self.time = time
         self.revision += 1
+        self._frame_jacobians.clear()
+        self._frame_velocities.clear()
+        self._frame_drifts.clear()
+        self._frame_rotations.clear()
+        self._frame_translations.clear()
         self.q = q
         self.v = v
         self.mass_matrix = pin.crba(model, data, q)
@@ -110,22 +127,47 @@ class RobotState:
     # --- frame quantities (valid after update) -----------------------------------------------
 
     def frame_placement(self, frame_id: int) -> pin.SE3:
+        """The frame's placement in world (Pinocchio's, read live: prefer `frame_rotation` and
+        `frame_translation`, kept per state)."""
         return self.data.oMf[frame_id]
+
+    def frame_rotation(self, frame_id: int) -> np.ndarray:
+        """3 x 3 rotation of the frame's axes in world."""
+        rotation = self._frame_rotations.get(frame_id)
+        if rotation is None:
+            rotation = self._frame_rotations[frame_id] = self.data.oMf[frame_id].rotation
+        return rotation
+
+    def frame_translation(self, frame_id: int) -> np.ndarray:
+        """Position of the frame's origin in world [m]."""
+        translation = self._frame_translations.get(frame_id)
+        if translation is None:
+            translation = self._frame_translations[frame_id] = self.data.oMf[frame_id].translation
+        return translation
 
     def frame_jacobian(self, frame_id: int) -> np.ndarray:
         """6 x n Jacobian [linear; angular] in world-aligned axes at the frame's origin."""
-        return pin.getFrameJacobian(
-            self.model, self.data, frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        )
+        jacobian = self._frame_jacobians.get(frame_id)
+        if jacobian is None:
+            jacobian = self._frame_jacobians[frame_id] = pin.getFrameJacobian(
+                self.model, self.data, frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+            )
+        return jacobian
 
     def frame_velocity(self, frame_id: int) -> np.ndarray:
         """[linear; angular] velocity of the frame's origin in world-aligned axes."""
-        return pin.getFrameVelocity(
-            self.model, self.data, frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        ).vector
+        velocity = self._frame_velocities.get(frame_id)
+        if velocity is None:
+            velocity = self._frame_velocities[frame_id] = pin.getFrameVelocity(
+                self.model, self.data, frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+            ).vector
+        return velocity
 
     def frame_drift(self, frame_id: int) -> np.ndarray:
         """J̇ v of the frame: classical [linear; angular] acceleration at zero joint acceleration."""
-        return pin.getFrameClassicalAcceleration(
-            self.model, self.data, frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        ).vector
+        drift = self._frame_drifts.get(frame_id)
+        if drift is None:
+            drift = self._frame_drifts[frame_id] = pin.getFrameClassicalAcceleration(
+                self.model, self.data, frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+            ).vector
+        return drift

@@ -169,21 +169,23 @@ class Task(ABC):
         xdd_ref: np.ndarray | None,
     ) -> np.ndarray:
         """F* = ẍ_ref + K_p e + K_d (ẋ_ref − ẋ), its desired velocity bounded by V_max."""
+        stiffness, damping = self.stiffness, self.damping
         if xd_ref is None or xdd_ref is None:  # a trajectory's sample gives both or neither
-            plain = self.stiffness * error - self.damping * velocity
+            plain = stiffness * error - damping * velocity
         else:
-            plain = xdd_ref + self.stiffness * error + self.damping * (xd_ref - velocity)
-        if self._speed_groups is None:
-            self._speed_groups = self.speed_groups() if self.damping > 0.0 else []
-        if not self._speed_groups:
+            plain = xdd_ref + stiffness * error + damping * (xd_ref - velocity)
+        groups = self._speed_groups
+        if groups is None:
+            groups = self._speed_groups = self.speed_groups() if damping > 0.0 else []
+        if not groups:
             return plain
         # ẋ_d = ẋ_ref + (K_p / K_d) e, the velocity the PD term asks for.
-        desired = (self.stiffness / self.damping) * error
+        desired = (stiffness / damping) * error
         if xd_ref is not None:
-            desired = desired + xd_ref
+            desired += xd_ref
         bounded = None
-        for rows, limit, order in self._speed_groups:
-            speed = float(np.linalg.norm(desired[rows], order))
+        for rows, limit, order in groups:
+            speed = vector_norm(desired[rows], order)
             if speed <= limit:
                 continue
             scale = limit / speed
@@ -192,7 +194,7 @@ class Task(ABC):
             # The reference's acceleration scales with the square of the speed's scale: a
             # trajectory followed ν times as fast has ν² its acceleration.
             feed_forward = 0.0 if xdd_ref is None else scale * scale * xdd_ref[rows]
-            bounded[rows] = feed_forward + self.damping * (scale * desired[rows] - velocity[rows])
+            bounded[rows] = feed_forward + damping * (scale * desired[rows] - velocity[rows])
         return plain if bounded is None else bounded
 
     # --- assembly -------------------------------------------------------------------------
@@ -200,11 +202,15 @@ class Task(ABC):
     def activation(self, time: float) -> float:
         return self.schedule.activation(time)
 
+    def compute_velocity(self, state: RobotState, jacobian: np.ndarray) -> np.ndarray:
+        """ẋ = J v (m); a type whose J selects joints overrides it with the selection."""
+        return jacobian @ state.v
+
     def evaluate(self, state: RobotState) -> TaskEvaluation:
         """Everything the controller needs from this task at the current state."""
         jacobian = self.compute_jacobian(state)
         drift = self.compute_drift(state)
-        velocity = jacobian @ state.v
+        velocity = self.compute_velocity(state, jacobian)
         reference = xd_ref = xdd_ref = None
         target = self.target
         if target is not None:
@@ -234,6 +240,18 @@ class Task(ABC):
     def reset(self) -> None:
         """Forget the bound start value (before a new run)."""
         self._bound = False
+
+
+def vector_norm(vector: np.ndarray, order: float) -> float:
+    """‖vector‖ of the given order, as `np.linalg.norm` computes it (the same floating-point
+    operations: √(x · x) for 2, max |xᵢ| for ∞) without its dispatch, which costs more than the
+    norm of a short vector."""
+    if order == 2.0:
+        flat = vector.ravel(order="K")  # as numpy's: a strided view would sum in another order
+        return math.sqrt(flat.dot(flat))
+    if order == math.inf:
+        return float(np.abs(vector).max())
+    return float(np.linalg.norm(vector, order))
 
 
 def axis_indices(axes: str) -> np.ndarray | slice:
@@ -286,10 +304,10 @@ class FramePoint:
     def _lever(self, state: RobotState) -> np.ndarray | None:
         if self.point is None:
             return None
-        return state.frame_placement(self.frame_id).rotation @ self.point
+        return state.frame_rotation(self.frame_id) @ self.point
 
     def position(self, state: RobotState) -> np.ndarray:
-        translation = state.frame_placement(self.frame_id).translation
+        translation = state.frame_translation(self.frame_id)
         lever = self._lever(state)
         return translation.copy() if lever is None else translation + lever
 

@@ -73,6 +73,9 @@ class JointLimitTask(Task):
     def compute_drift(self, state: RobotState) -> np.ndarray:
         return self._posture.compute_drift(state)
 
+    def compute_velocity(self, state: RobotState, jacobian: np.ndarray) -> np.ndarray:
+        return self._posture.compute_velocity(state, jacobian)
+
     def _penetrations(self, state: RobotState) -> tuple[np.ndarray, np.ndarray]:
         q = state.q[self.q_indices]
         into_lower = np.maximum(0.0, self.lower + self.margin - q)

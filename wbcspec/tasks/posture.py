@@ -74,6 +74,10 @@ class PostureTask(Task):
     def compute_drift(self, state: RobotState) -> np.ndarray:
         return self._drift
 
+    def compute_velocity(self, state: RobotState, jacobian: np.ndarray) -> np.ndarray:
+        # J selects the joints: J v is their velocities, without the product.
+        return state.v[self.v_indices]
+
     def compute_error(self, state: RobotState, reference: np.ndarray | None) -> np.ndarray:
         return reference - state.q[self.q_indices]
 
