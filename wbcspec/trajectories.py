@@ -109,14 +109,24 @@ class Sine(Trajectory):
         self.angular_frequency = 2.0 * math.pi * np.array(frequency, dtype=float)
         self.phase = np.array(phase, dtype=float)
         self.offset = np.array(offset, dtype=float)
+        # The factors that do not change with τ, formed once (the same operations as per sample).
+        self._velocity_amplitude = self.amplitude * self.angular_frequency
+        self._acceleration_amplitude = -self.amplitude * self.angular_frequency**2
+        self._centre: np.ndarray | None = None
+
+    def bind(self, origin: np.ndarray) -> None:
+        super().bind(origin)
+        self._centre = self._origin() + self.offset - self.amplitude * np.sin(self.phase)
 
     def sample(self, tau: float) -> Sample:
+        centre = self._centre
+        if centre is None:
+            raise RuntimeError("trajectory sampled before its start value was bound")
         angle = self.angular_frequency * tau + self.phase
-        sine, cosine = np.sin(angle), np.cos(angle)
-        centre = self._origin() + self.offset - self.amplitude * np.sin(self.phase)
+        sine = np.sin(angle)
         x = centre + self.amplitude * sine
-        xd = self.amplitude * self.angular_frequency * cosine
-        xdd = -self.amplitude * self.angular_frequency**2 * sine
+        xd = self._velocity_amplitude * np.cos(angle)
+        xdd = self._acceleration_amplitude * sine
         return x, xd, xdd
 
 
@@ -185,7 +195,8 @@ def smoothstep(u: float) -> float:
 
 def smoothstep_array(u: np.ndarray) -> np.ndarray:
     """Element-wise `smoothstep`."""
-    u = np.clip(u, 0.0, 1.0)
+    # np.clip's values, without its dispatch (which costs more than the rest on a few rows).
+    u = np.minimum(np.maximum(u, 0.0), 1.0)
     return u**3 * (10.0 - 15.0 * u + 6.0 * u**2)
 
 

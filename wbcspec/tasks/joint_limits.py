@@ -66,6 +66,11 @@ class JointLimitTask(Task):
         self.upper = np.asarray(upper, dtype=float)
         self.margin = margin
         self._posture = PostureTask(name, q_indices, v_indices, nv, stiffness=0.0, damping=0.0)
+        # The margins' inner edges [rad or m]: a joint inside one is penetrating.
+        self._lower_edge = self.lower + self.margin
+        self._upper_edge = self.upper - self.margin
+        self._stamp: tuple[int, int] | None = None
+        self._penetration = (np.zeros(len(q_indices)), np.zeros(len(q_indices)))
 
     def compute_jacobian(self, state: RobotState) -> np.ndarray:
         return self._posture.compute_jacobian(state)
@@ -77,10 +82,15 @@ class JointLimitTask(Task):
         return self._posture.compute_velocity(state, jacobian)
 
     def _penetrations(self, state: RobotState) -> tuple[np.ndarray, np.ndarray]:
-        q = state.q[self.q_indices]
-        into_lower = np.maximum(0.0, self.lower + self.margin - q)
-        into_upper = np.maximum(0.0, q - (self.upper - self.margin))
-        return into_lower, into_upper
+        """Penetrations into the lower and the upper margins (cached per state: the error and
+        the activation both read them)."""
+        stamp = (id(state), state.revision)
+        if stamp != self._stamp:
+            q = state.q[self.q_indices]
+            into_lower = np.maximum(0.0, self._lower_edge - q)
+            into_upper = np.maximum(0.0, q - self._upper_edge)
+            self._stamp, self._penetration = stamp, (into_lower, into_upper)
+        return self._penetration
 
     def compute_error(self, state: RobotState, reference: np.ndarray | None) -> np.ndarray:
         into_lower, into_upper = self._penetrations(state)

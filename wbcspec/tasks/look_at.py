@@ -100,7 +100,7 @@ class LookAtTask(Task):
 
     def _frame_axes(self, state: RobotState) -> np.ndarray:
         """R B: the two perpendicular axes in world (3 x 2)."""
-        return state.frame_placement(self.origin.frame_id).rotation @ self.basis
+        return state.frame_rotation(self.origin.frame_id) @ self.basis
 
     def coordinates(self, state: RobotState) -> np.ndarray:
         direction, *_ = self._direction(state)

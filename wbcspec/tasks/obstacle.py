@@ -187,7 +187,7 @@ class ObstacleTask(Task):
 
     def _point_kinematics(self, state: RobotState, row: int):
         frame_id = self.pairs[row][2]
-        lever = self._points[row] - state.frame_placement(frame_id).translation
+        lever = self._points[row] - state.frame_translation(frame_id)
         return frame_id, lever
 
     def compute_jacobian(self, state: RobotState) -> np.ndarray:

@@ -73,7 +73,7 @@ class OrientationTask(Task):
         return state.frame_drift(self.frame_id)[3:]
 
     def compute_error(self, state: RobotState, reference: np.ndarray) -> np.ndarray:
-        rotation = state.frame_placement(self.frame_id).rotation
+        rotation = state.frame_rotation(self.frame_id)
         return pin.log3(self.reference_rotation(reference) @ rotation.T)
 
 

@@ -91,12 +91,12 @@ class PoseTask(Task):
 
     def compute_error(self, state: RobotState, reference: np.ndarray) -> np.ndarray:
         if self.translation.point is None:
-            # One read of the frame's placement for both parts (supports take this path).
-            placement = state.frame_placement(self.translation.frame_id)
+            # The frame's placement for both parts at once (supports take this path).
+            frame_id = self.translation.frame_id
             error = np.empty(6)
-            error[:3] = reference[:3] - placement.translation
+            error[:3] = reference[:3] - state.frame_translation(frame_id)
             target = self.rotation.reference_rotation(reference[3:])
-            error[3:] = pin.log3(target @ placement.rotation.T)
+            error[3:] = pin.log3(target @ state.frame_rotation(frame_id).T)
             return error
         return np.concatenate(
             (

@@ -53,17 +53,24 @@ class PointTask(Task):
         self.frame_id = frame_id
         self.point = None if point is None or not np.any(point) else np.asarray(point, float)
         self.rows = axis_indices(axes)
+        self._lever_stamp: tuple[int, int] | None = None
+        self._lever_value = np.zeros(3)
 
     def _lever(self, state: RobotState) -> np.ndarray | None:
+        """R p: the point's offset from the frame's origin in world axes [m] (cached per state:
+        the Jacobian, the drift and the error all read it)."""
         if self.point is None:
             return None
-        return state.frame_placement(self.frame_id).rotation @ self.point
+        stamp = (id(state), state.revision)
+        if stamp != self._lever_stamp:
+            self._lever_stamp = stamp
+            self._lever_value = state.frame_rotation(self.frame_id) @ self.point
+        return self._lever_value
 
     def position(self, state: RobotState) -> np.ndarray:
-        placement = state.frame_placement(self.frame_id)
+        translation = state.frame_translation(self.frame_id)
         lever = self._lever(state)
-        full = placement.translation if lever is None else placement.translation + lever
-        return full
+        return translation if lever is None else translation + lever
 
     def start_value(self, state: RobotState) -> np.ndarray:
         return self.position(state)[self.rows].copy()
