@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pinocchio as pin
 
 from wbcspec.core import DEFAULT_CORE, CoreName, kernels
 from wbcspec.robot import Robot
+
+_REVISIONS = itertools.count(1)
 
 
 class RobotState:
@@ -58,8 +62,10 @@ class RobotState:
         self._com_moving_fraction = moving_mass / (moving_mass + fixed.mass)
         self._com_fixed_part = fixed.mass * fixed.lever / (moving_mass + fixed.mass)
         self.time = 0.0
-        # Counts updates, so that tasks caching per-state work can tell states apart.
-        self.revision = 0
+        # Tells states apart for the tasks that cache per-state work: unique over every update of
+        # every RobotState in the process (a state's id is not: a new state may reuse a freed
+        # one's, with the same count of updates).
+        self.revision = next(_REVISIONS)
         self.q = pin.neutral(robot.model)
         self.v = np.zeros(robot.nv)
         self.mass_matrix = np.eye(robot.nv)
@@ -90,7 +96,7 @@ class RobotState:
         """
         model, data = self.model, self.data
         self.time = time
-        self.revision += 1
+        self.revision = next(_REVISIONS)
         self._frame_jacobians.clear()
         self._frame_velocities.clear()
         self._frame_drifts.clear()

@@ -69,7 +69,7 @@ class JointLimitTask(Task):
         # The margins' inner edges [rad or m]: a joint inside one is penetrating.
         self._lower_edge = self.lower + self.margin
         self._upper_edge = self.upper - self.margin
-        self._stamp: tuple[int, int] | None = None
+        self._stamp: int | None = None
         self._penetration = (np.zeros(len(q_indices)), np.zeros(len(q_indices)))
 
     def compute_jacobian(self, state: RobotState) -> np.ndarray:
@@ -84,7 +84,7 @@ class JointLimitTask(Task):
     def _penetrations(self, state: RobotState) -> tuple[np.ndarray, np.ndarray]:
         """Penetrations into the lower and the upper margins (cached per state: the error and
         the activation both read them)."""
-        stamp = (id(state), state.revision)
+        stamp = state.revision
         if stamp != self._stamp:
             q = state.q[self.q_indices]
             into_lower = np.maximum(0.0, self._lower_edge - q)

@@ -122,7 +122,7 @@ class ObstacleTask(Task):
             frame_id = robot.model.getFrameId(body, pin.FrameType.BODY)
             self.pairs.append((geoms, obstacle_geom, frame_id))
         self._fromto = np.zeros(6)
-        self._stamp: tuple | None = None
+        self._stamp: int | None = None
         self._distances = np.zeros(len(pairs))
         self._normals = np.zeros((len(pairs), 3))
         self._points = np.zeros((len(pairs), 3))
@@ -131,7 +131,7 @@ class ObstacleTask(Task):
 
     def _measure(self, state: RobotState) -> None:
         """Nearest distances, points and surface patches at the state (cached per state)."""
-        stamp = (id(state), state.revision)
+        stamp = state.revision
         if stamp == self._stamp:
             return
         self._stamp = stamp

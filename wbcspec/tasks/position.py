@@ -53,7 +53,7 @@ class PointTask(Task):
         self.frame_id = frame_id
         self.point = None if point is None or not np.any(point) else np.asarray(point, float)
         self.rows = axis_indices(axes)
-        self._lever_stamp: tuple[int, int] | None = None
+        self._lever_stamp: int | None = None
         self._lever_value = np.zeros(3)
 
     def _lever(self, state: RobotState) -> np.ndarray | None:
@@ -61,7 +61,7 @@ class PointTask(Task):
         the Jacobian, the drift and the error all read it)."""
         if self.point is None:
             return None
-        stamp = (id(state), state.revision)
+        stamp = state.revision
         if stamp != self._lever_stamp:
             self._lever_stamp = stamp
             self._lever_value = state.frame_rotation(self.frame_id) @ self.point

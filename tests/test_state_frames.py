@@ -1,0 +1,81 @@
+"""The state's per-state frame quantities and the tasks' per-state caches: what they hand out is
+what Pinocchio gives at that state, however the states follow one another."""
+
+import gc
+
+import numpy as np
+import pinocchio as pin
+
+from wbcspec.state import RobotState
+from wbcspec.tasks import JointLimitTask, PointTask
+
+GAINS = {"stiffness": 100.0, "damping": 20.0}
+WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+def test_frame_quantities_are_pinocchios_at_each_update(helpers):
+    robot = helpers.robot("humanoid")
+    state = RobotState(robot)
+    frame = robot.frame_id("right_hand")
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        q, v = helpers.near_keyframe(robot, rng, spread=0.3, speed=1.0)
+        state.update(q, v)
+        model, data = state.model, state.data
+        # Read twice: the second read is the kept one.
+        for _ in range(2):
+            np.testing.assert_array_equal(
+                state.frame_jacobian(frame), pin.getFrameJacobian(model, data, frame, WORLD_ALIGNED)
+            )
+            np.testing.assert_array_equal(
+                state.frame_velocity(frame),
+                pin.getFrameVelocity(model, data, frame, WORLD_ALIGNED).vector,
+            )
+            np.testing.assert_array_equal(
+                state.frame_drift(frame),
+                pin.getFrameClassicalAcceleration(model, data, frame, WORLD_ALIGNED).vector,
+            )
+            np.testing.assert_array_equal(state.frame_rotation(frame), data.oMf[frame].rotation)
+            np.testing.assert_array_equal(
+                state.frame_translation(frame), data.oMf[frame].translation
+            )
+
+
+def test_task_caches_tell_a_new_state_from_a_freed_one(helpers):
+    """A state made after another was freed may take its id and its count of updates: the
+    tasks' per-state caches must not take the one for the other."""
+    robot = helpers.robot("humanoid")
+    q_indices, v_indices = helpers.joint_indices(robot)
+    lower = np.array([joint.lower for joint in robot.joints])
+    upper = np.array([joint.upper for joint in robot.joints])
+    point = PointTask("point", robot.frame_id("left_hand"), np.array([0.03, -0.02, 0.05]), **GAINS)
+    limits = JointLimitTask("limits", q_indices, v_indices, lower, upper, 0.5, robot.nv, **GAINS)
+    rng = np.random.default_rng(5)
+    revisions = set()
+    for _ in range(4):
+        q, v = helpers.near_keyframe(robot, rng, spread=0.5, speed=1.0)
+        state = RobotState(robot)
+        state.update(q, v)
+        revisions.add(state.revision)
+        fresh_point = PointTask(
+            "point", robot.frame_id("left_hand"), np.array([0.03, -0.02, 0.05]), **GAINS
+        )
+        fresh_limits = JointLimitTask(
+            "limits", q_indices, v_indices, lower, upper, 0.5, robot.nv, **GAINS
+        )
+        reference = np.zeros(3)
+        np.testing.assert_array_equal(
+            point.compute_error(state, reference), fresh_point.compute_error(state, reference)
+        )
+        np.testing.assert_array_equal(
+            point.compute_jacobian(state), fresh_point.compute_jacobian(state)
+        )
+        np.testing.assert_array_equal(
+            limits.compute_error(state, None), fresh_limits.compute_error(state, None)
+        )
+        np.testing.assert_array_equal(
+            limits.compute_row_activation(state), fresh_limits.compute_row_activation(state)
+        )
+        del state
+        gc.collect()
+    assert len(revisions) == 4
