@@ -2,6 +2,7 @@
 what Pinocchio gives at that state, however the states follow one another."""
 
 import gc
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -9,7 +10,7 @@ import pinocchio as pin
 from wbcspec.state import RobotState
 from wbcspec.tasks import JointLimitTask, PointTask
 
-GAINS = {"stiffness": 100.0, "damping": 20.0}
+GAINS: dict[str, Any] = {"stiffness": 100.0, "damping": 20.0}
 WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
