@@ -1027,3 +1027,35 @@ def test_shortcuts_give_the_level_by_level_torques(helpers, monkeypatch, case, c
             )
             np.testing.assert_allclose(ours.torque, theirs.torque, atol=1e-9 * scale)
             assert abs(ours.min_singular_value - theirs.min_singular_value) < 1e-6
+
+
+def test_a_blend_stacks_and_evaluates_each_level_once_per_decision(helpers, monkeypatch):
+    """Two behaviors blending at one tick (right hand at level 1, CoM at level 2): every
+    behavior is evaluated once, a level is stacked once per blend decision on its own
+    behaviors (the blending levels three times: undecided, absent, present), and the levels
+    below them once for all four branches."""
+    from wbcspec.control import descent
+    from wbcspec.tasks import Task
+
+    controller, tasks, state = blend_setup(helpers, 0)
+    stacked: dict[int, int] = {}
+    evaluated: dict[str, int] = {}
+    stack_level, evaluate = descent.stack_level, Task.evaluate
+
+    def counted_stack(level, *args):
+        stacked[level.priority] = stacked.get(level.priority, 0) + 1
+        return stack_level(level, *args)
+
+    def counted_evaluate(self, *args):
+        evaluated[self.name] = evaluated.get(self.name, 0) + 1
+        return evaluate(self, *args)
+
+    monkeypatch.setattr(descent, "stack_level", counted_stack)
+    monkeypatch.setattr(Task, "evaluate", counted_evaluate)
+    schedules = {"right_hand": entering_at(0.3), "com": entering_at(0.7)}
+    output = compute_with(controller, state, tasks, schedules)
+    assert evaluated == {name: 1 for name in output.evaluations}, evaluated
+    blending = {controller.levels[1].priority, controller.levels[2].priority}
+    for level in controller.levels:
+        expected = 3 if level.priority in blending else 1
+        assert stacked[level.priority] == expected, (level.priority, stacked)

@@ -42,14 +42,14 @@ from __future__ import annotations
 
 import bisect
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from wbcspec import core
 from wbcspec.control import kernels
 from wbcspec.control.interface import ControllerSettings, Level
-from wbcspec.control.stacking import BlendKey, Choices, StackedLevel, stack_level
+from wbcspec.control.stacking import MAX_BLENDS, BlendKey, Choices, StackedLevel, stack_level
 from wbcspec.control.strategies import CompensatedLaw, PaperController, WhitenedLevel
 from wbcspec.state import RobotState
 from wbcspec.tasks import TaskEvaluation
@@ -73,6 +73,10 @@ class Tick:
             compensation plus joint damping), Wᵀ (h − A K_d v).
         evaluations: per behavior its evaluation at this tick, filled on first use.
         zero: a read-only zero force (n), the force of a level that adds none.
+        stacks: per level and the blend decisions that concern it, its stacked rows
+            (`Hierarchy.stacked`): a level is stacked once per tick and decision, however many
+            branches of a blend descend through it.
+        whitened: per stacked level (by identity) its whitened rows, computed once.
     """
 
     state: RobotState
@@ -81,6 +85,10 @@ class Tick:
     free_target: np.ndarray
     evaluations: dict[str, TaskEvaluation]
     zero: np.ndarray
+    stacks: dict[tuple, tuple[StackedLevel | None, tuple[BlendKey, float] | None]] = field(
+        default_factory=dict
+    )
+    whitened: dict[int, WhitenedLevel] = field(default_factory=dict)
 
 
 @dataclass(frozen=True, slots=True)
@@ -154,6 +162,8 @@ class Hierarchy:
     ) -> None:
         self.levels = levels
         self.controller = controller
+        # Per level the names of its behaviors: the blend decisions that concern it.
+        self._names = [frozenset(task.name for task in level.tasks) for level in levels]
         self.nv = nv
         threshold = settings.rank_threshold
         # Rank decisions on eigenvalues λ = σ² of the normalized Gram matrix.
@@ -198,8 +208,37 @@ class Hierarchy:
     def stacked(
         self, tick: Tick, index: int, choices: Choices
     ) -> tuple[StackedLevel | None, tuple[BlendKey, float] | None]:
-        """The level's acting rows under the blend decisions `choices` (`stack_level`)."""
-        return stack_level(self.levels[index], tick.state, tick.evaluations, choices)
+        """The level's acting rows under the blend decisions `choices` (`stack_level`), once
+        per tick for each set of decisions that concern the level.
+
+        A level's stack depends on `choices` only through the decisions on its own behaviors
+        and rows and, when one of them is undecided, on whether another blend may begin
+        (fewer than `MAX_BLENDS` decided): the levels below a blend are stacked once for all
+        its branches.
+        """
+        if choices:
+            names = self._names[index]
+            decided = frozenset(
+                (key, choice)
+                for key, choice in choices.items()
+                if (key if isinstance(key, str) else key[0]) in names
+            )
+            key = (index, decided, len(choices) < MAX_BLENDS)
+        else:
+            key = (index, frozenset(), True)
+        result = tick.stacks.get(key)
+        if result is None:
+            result = stack_level(self.levels[index], tick.state, tick.evaluations, choices)
+            tick.stacks[key] = result
+        return result
+
+    def whitened(self, tick: Tick, stacked: StackedLevel) -> WhitenedLevel:
+        """The stacked level's whitened rows, once per tick (`WhitenedLevel.of`)."""
+        whitened = tick.whitened.get(id(stacked))
+        if whitened is None:
+            whitened = WhitenedLevel.of(stacked, tick.whitening)
+            tick.whitened[id(stacked)] = whitened
+        return whitened
 
     def exact_leading_levels(self, tick: Tick) -> LeadingLevels:
         """The leading levels that are controlled exactly, solved together
@@ -320,7 +359,7 @@ class Hierarchy:
             return LevelOutcome(level.priority, dim, 0, dim, 0.0, tick.zero), carried
         if self._compiled is not None:
             return self._compiled_level(tick, index, stacked, carried)
-        whitened = WhitenedLevel.of(stacked, tick.whitening)
+        whitened = self.whitened(tick, stacked)
         projected = whitened.scaled_jacobian if free is None else whitened.scaled_jacobian @ free
         law = self.controller.law(index)
         if free_rank is not None and dim > free_rank and stacked.activation is None:
