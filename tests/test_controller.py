@@ -896,7 +896,9 @@ def level_by_level(monkeypatch) -> None:
     monkeypatch.setattr(
         Hierarchy,
         "exact_leading_levels",
-        lambda self, tick: LeadingLevels(0, [], Carried(None, None, np.zeros(self.nv))),
+        lambda self, tick, start, carried, choices: LeadingLevels(
+            start, [], Carried(carried.free, None, carried.whitened_force)
+        ),
     )
 
 
@@ -939,7 +941,7 @@ def well_posed_stack(robot, helpers, rng):
 
 
 CASES = ["four levels", "standing", "soft removal", *[f"random {i}" for i in range(8)]]
-CASES += [f"well-posed {i}" for i in range(8)]
+CASES += [f"well-posed {i}" for i in range(8)] + ["blending"]
 
 
 @pytest.mark.parametrize("core", ["numpy", "compiled"])
@@ -960,6 +962,13 @@ def test_shortcuts_give_the_level_by_level_torques(helpers, monkeypatch, case, c
         number = int(case.split()[-1]) if case[-1].isdigit() else 0
         if case == "four levels":
             controller = four_level_stack(robot, helpers)
+        elif case == "blending":
+            # The right hand (level 1) and the CoM (level 2) leaving at every state: the
+            # branches of the blends solve their exact levels together below level 0.
+            controller = four_level_stack(robot, helpers)
+            tasks = {task.name: task for task in controller.tasks}
+            tasks["right_hand"].schedule = Schedule(stop=0.6, blend=1.0)
+            tasks["com"].schedule = Schedule(stop=0.3, blend=1.0)
         elif case == "soft removal":
             controller = softly_removed_stack(robot, helpers)
         elif case.startswith("random"):
@@ -979,13 +988,14 @@ def test_shortcuts_give_the_level_by_level_torques(helpers, monkeypatch, case, c
         state = RobotState(robot, core=core)
         state.update(q, v, time)
         states.append(state)
-    taken = {"leading": 0, "fill": 0}
+    taken = {"leading": 0, "fill": 0, "in a branch": 0}
     leading, fill = Hierarchy.exact_leading_levels, kernels.fills_free_space
     compiled = controller._hierarchy._compiled
 
-    def counted_leading(self, tick):
-        result = leading(self, tick)
-        taken["leading"] += result.start
+    def counted_leading(self, tick, start, *args):
+        result = leading(self, tick, start, *args)
+        taken["leading"] += result.start - start
+        taken["in a branch"] += start > 0 and result.start > start
         return result
 
     def counted_fill(*args):
@@ -1013,6 +1023,8 @@ def test_shortcuts_give_the_level_by_level_torques(helpers, monkeypatch, case, c
     with monkeypatch.context() as patch:
         level_by_level(patch)
         slow = [controller.compute(state) for state in states]
+    if case == "blending":
+        assert taken["in a branch"] >= 3 * len(states), taken
     if case in ("four levels", "standing"):
         assert taken["leading"] >= 3 * len(states) and taken["fill"] == len(states), taken
     for shortcut, reference in zip(fast, slow, strict=True):

@@ -133,12 +133,12 @@ class Descent:
 
 @dataclass(slots=True)
 class LeadingLevels:
-    """The leading exact levels solved together (`Hierarchy.exact_leading_levels`).
+    """Leading exact levels solved together (`Hierarchy.exact_leading_levels`).
 
     Attributes:
         start: the first level the descent goes on from (empty levels after the last one done
             included).
-        outcomes: the outcomes of the levels before `start`.
+        outcomes: the outcomes of the levels done (from the first level given on).
         carried: what the descent starts from.
     """
 
@@ -194,12 +194,7 @@ class Hierarchy:
 
     def solve(self, tick: Tick) -> Descent:
         """Every level's outcome at this tick, and the force of what no level controls."""
-        if self.controller.leading_levels_together:
-            leading = self.exact_leading_levels(tick)
-        else:
-            leading = LeadingLevels(0, [], self.untouched())
-        descent = self.descend(tick, leading.start, leading.carried, {})
-        return Descent(leading.outcomes + descent.outcomes, descent.free_force)
+        return self.descend(tick, 0, self.untouched(), {})
 
     def untouched(self) -> Carried:
         """What the first level starts from: everything free, no force."""
@@ -240,28 +235,37 @@ class Hierarchy:
             tick.whitened[id(stacked)] = whitened
         return whitened
 
-    def exact_leading_levels(self, tick: Tick) -> LeadingLevels:
-        """The leading levels that are controlled exactly, solved together
-        (`kernels.exact_leading_levels`); none when the first level is not exact."""
-        n = self.nv
+    def exact_leading_levels(
+        self, tick: Tick, start: int, carried: Carried, choices: Choices
+    ) -> LeadingLevels:
+        """The levels from `start` on that are controlled exactly, solved together
+        (`kernels.exact_leading_levels`); none when the first of them is not exact.
+
+        Args:
+            carried: what the levels above leave, an orthogonal projector (its rank known).
+            choices: the blend decisions of the branch.
+        """
+        free_rank = carried.free_rank
+        nothing = LeadingLevels(start, [], carried)
+        if free_rank is None or free_rank == 0:
+            return nothing
         # The levels with rows, and their indices; an empty level on the way is done as it is.
         stacks: list[StackedLevel] = []
         indices: list[int] = []
         empty: dict[int, LevelOutcome] = {}
         rows = 0
-        for index, level in enumerate(self.levels):
-            stacked, blending = self.stacked(tick, index, {})
+        for index in range(start, len(self.levels)):
+            stacked, blending = self.stacked(tick, index, choices)
             if stacked is None and blending is None:
-                empty[index] = LevelOutcome(level.priority, 0, 0, 0, 0.0, tick.zero)
+                empty[index] = LevelOutcome(self.levels[index].priority, 0, 0, 0, 0.0, tick.zero)
                 continue
             if blending is not None or stacked is None or stacked.activation is not None:
                 break
             rows += len(stacked.command)
-            if rows > n:
+            if rows > free_rank:
                 break
             stacks.append(stacked)
             indices.append(index)
-        nothing = LeadingLevels(0, [], self.untouched())
         if not stacks:
             return nothing
         if self._compiled is not None:
@@ -270,18 +274,21 @@ class Hierarchy:
             stacks[0].jacobian if len(stacks) == 1 else np.vstack([s.jacobian for s in stacks])
         ) @ tick.whitening
         row_scales: list[float] = []
-        starts, start = [], 0
+        starts, first = [], 0
         for stacked in stacks:
-            stop = start + len(stacked.command)
+            stop = first + len(stacked.command)
             scale = kernels.row_scale(
-                whitened_jacobian[start:stop], stacked.sqrt_weight, stacked.segments
+                whitened_jacobian[first:stop], stacked.sqrt_weight, stacked.segments
             )
             if isinstance(scale, np.ndarray):  # per row: the level's behaviors have segments
                 row_scales += scale.tolist()
             else:
-                row_scales += [scale] * (stop - start)
-            starts.append(start)
-            start = stop
+                row_scales += [scale] * (stop - first)
+            starts.append(first)
+            first = stop
+        # Before any level (Z = I, no force above) the targets are written without the force
+        # above, as the level-by-level descent writes a first level's.
+        above = carried.free is not None
         exact = kernels.exact_leading_levels(
             whitened_jacobian,
             np.array(row_scales),
@@ -290,12 +297,14 @@ class Hierarchy:
             np.concatenate([s.drift for s in stacks]),
             tick.bias_whitened,
             self.exact_eigenvalue,
+            carried.free,
+            carried.whitened_force if above else None,
         )
         if exact is None:
             return nothing
         done = exact.count
         # The descent goes on from the first level not done (empty levels after it included).
-        start = indices[done - 1] + 1
+        end = indices[done - 1] + 1
         done_outcomes = dict(empty)
         for column, (index, stacked) in enumerate(zip(indices[:done], stacks, strict=False)):
             dim = len(stacked.command)
@@ -304,12 +313,14 @@ class Hierarchy:
             done_outcomes[index] = LevelOutcome(
                 priority, dim, dim, 0, exact.smallest[column], force
             )
-        # Every level before `start` is empty or done.
-        outcomes = [done_outcomes[index] for index in range(start)]
+        # Every level from `start` to `end` is empty or done.
+        outcomes = [done_outcomes[index] for index in range(start, end)]
         directions = exact.directions
-        free = self.identity - directions.T @ directions
-        carried = Carried(free, n - len(directions), exact.forces.sum(axis=1))
-        return LeadingLevels(start, outcomes, carried)
+        free = (self.identity if carried.free is None else carried.free) - directions.T @ directions
+        force = exact.forces.sum(axis=1)
+        if above:
+            force = carried.whitened_force + force
+        return LeadingLevels(end, outcomes, Carried(free, free_rank - len(directions), force))
 
     def descend(self, tick: Tick, start: int, carried: Carried, choices: Choices) -> Descent:
         """The levels from `start` (an index of `levels`) down, from what the levels above left.
@@ -322,6 +333,10 @@ class Hierarchy:
                 active, False absent.
         """
         outcomes: list[LevelOutcome] = []
+        if self.controller.leading_levels_together:
+            leading = self.exact_leading_levels(tick, start, carried, choices)
+            outcomes += leading.outcomes
+            start, carried = leading.start, leading.carried
         for index in range(start, len(self.levels)):
             stacked, blending = self.stacked(tick, index, choices)
             if blending is not None:

@@ -123,6 +123,8 @@ def exact_leading_levels(
     drift: np.ndarray,
     bias_whitened: np.ndarray,
     exact_eigenvalue: float,
+    free: np.ndarray | None = None,
+    whitened_force: np.ndarray | None = None,
 ) -> ExactLevels | None:
     """The leading levels that are controlled exactly, solved together.
 
@@ -138,6 +140,12 @@ def exact_leading_levels(
     The space left is Z = I − Qᵀ Q. This is what the level-by-level descent computes, in a
     handful of products instead of two dozen per level.
 
+    Below levels that left an orthogonal projector Z (every level above controlled its
+    directions fully, as in a branch of a blend), the same holds with the rows projected,
+    B̂ = Ŝ J̃ Z: then Q = L⁻¹ B̂ lies in range(Z), the targets also compensate the force
+    ũ_< of the levels above, t_k = Ŝ_k (F*_k − J̃_k (ũ_< − h̃) − J̇_k v), and the space left is
+    Z − Qᵀ Q.
+
     Args:
         whitened_jacobian: the candidate levels' stacked rows J̃ (at most n of them).
         scale: per row its scale Ŝ (`row_scale` of its level).
@@ -146,6 +154,8 @@ def exact_leading_levels(
         bias_whitened: h̃.
         exact_eigenvalue: λ_e, the square of the smallest normalized singular value that is
             controlled exactly.
+        free: Z, the orthogonal projector the levels above leave (None: the identity).
+        whitened_force: ũ_<, their force (None: no level above).
 
     Returns:
         The leading candidate levels that are exact (as many as there are, from the first);
@@ -154,6 +164,8 @@ def exact_leading_levels(
     starts = list(starts)
     rows = len(whitened_jacobian)
     normalized = scale[:, None] * whitened_jacobian
+    if free is not None:
+        normalized = normalized @ free
     gram = normalized @ normalized.T
     factor = eigenpy.LLT(gram)
     # A singular level (a duplicate behavior, a zero weight) fails the whole factorization;
@@ -185,7 +197,11 @@ def exact_leading_levels(
     # L⁻¹ = (L⁻ᵀ)ᵀ, and L⁻ᵀ = (L Lᵀ)⁻¹ L.
     inverse_lower = factor.solve(lower).T
     directions = inverse_lower @ normalized
-    target = scale * (command[:rows] + whitened_jacobian @ bias_whitened - drift[:rows])
+    if whitened_force is None:
+        target = scale * (command[:rows] + whitened_jacobian @ bias_whitened - drift[:rows])
+    else:
+        induced = whitened_jacobian @ (whitened_force - bias_whitened) + drift[:rows]
+        target = scale * (command[:rows] - induced)
     # Column i: the force along direction i; the levels' forces sum their own directions.
     contributions = directions.T * (inverse_lower @ target)
     forces = np.add.reduceat(contributions, starts, axis=1)
