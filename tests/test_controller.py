@@ -1023,7 +1023,8 @@ def test_shortcuts_give_the_level_by_level_torques(helpers, monkeypatch, case, c
     with monkeypatch.context() as patch:
         level_by_level(patch)
         slow = [controller.compute(state) for state in states]
-    if case == "blending":
+    if case == "blending" and core == "numpy":
+        # The compiled core takes the branches level by level, its faster step there.
         assert taken["in a branch"] >= 3 * len(states), taken
     if case in ("four levels", "standing"):
         assert taken["leading"] >= 3 * len(states) and taken["fill"] == len(states), taken

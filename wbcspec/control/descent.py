@@ -269,7 +269,11 @@ class Hierarchy:
         if not stacks:
             return nothing
         if self._compiled is not None:
-            return self._compiled_leading_levels(tick, stacks, indices, empty) or nothing
+            # The compiled kernel starts from Z = I with no force above; below levels that
+            # took directions, its level-by-level step is the faster one.
+            if carried.free is not None:
+                return nothing
+            return self._compiled_leading_levels(tick, start, stacks, indices, empty) or nothing
         whitened_jacobian = (
             stacks[0].jacobian if len(stacks) == 1 else np.vstack([s.jacobian for s in stacks])
         ) @ tick.whitening
@@ -413,11 +417,13 @@ class Hierarchy:
     def _compiled_leading_levels(
         self,
         tick: Tick,
+        first: int,
         stacks: list[StackedLevel],
         indices: list[int],
         empty: dict[int, LevelOutcome],
     ) -> LeadingLevels | None:
-        """`exact_leading_levels` in the compiled core, from the candidate levels' stacks."""
+        """`exact_leading_levels` in the compiled core, from the candidate levels' stacks (the
+        levels from `first` on, with nothing above them)."""
         assert self._compiled is not None
         segment_bounds, factors, level_bounds = [0], [], [0]
         for stacked in stacks:
@@ -449,7 +455,7 @@ class Hierarchy:
             done_outcomes[index] = LevelOutcome(
                 self.levels[index].priority, dim, dim, 0, float(smallest[column]), forces[:, column]
             )
-        outcomes = [done_outcomes[index] for index in range(start)]
+        outcomes = [done_outcomes[index] for index in range(first, start)]
         carried = Carried(free, self.nv - level_bounds[done], forces.sum(axis=1))
         return LeadingLevels(start, outcomes, carried)
 
