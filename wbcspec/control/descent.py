@@ -18,7 +18,12 @@ values of Mansard, Khatib and Kheddar (2009), the controller instead interpolate
     Γ(a) = (1 − a) Γ(stack without the behavior) + a Γ(stack with it fully active).
 
 Both stacks share every level above the behavior's, which is computed once; the levels from the
-behavior's down are computed twice, only while a blend is under way. Hence (i) the levels above
+behavior's down are descended twice, only while a blend is under way. What the two descents
+share is not repeated: each behavior is evaluated once per tick, and each level stacked and
+whitened once per tick and per blend decision on its own behaviors and rows (`Tick.stacks`), so
+the levels below a blend are stacked once for all its branches; what differs, the free space the
+levels above leave, is the descent's own work, in which each branch again solves its leading
+exact levels together (`Hierarchy.exact_leading_levels`). Hence (i) the levels above
 are exact in both stacks and so in the blend; (ii) the behavior itself gets
 ẍ = a F* + (1 − a) ẍ_without, where ẍ_without = J A⁻¹ (Γ_without − h) + J̇ v is the acceleration
 the rest of the stack would give it (Γ is affine in a at a fixed state, so is J A⁻¹ Γ); (iii)
