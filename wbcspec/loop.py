@@ -228,6 +228,16 @@ def simulate(
     return run
 
 
+def vector_norm(vector: np.ndarray) -> float:
+    """``np.linalg.norm`` of a vector: what it computes for a 1-D float array (√(x · x) of the
+    flattened array), without its checks and dispatch (a microsecond a call, some per tick);
+    anything else goes to it."""
+    if isinstance(vector, np.ndarray) and vector.ndim == 1 and vector.dtype == np.float64:
+        flat = vector.ravel(order="K")
+        return math.sqrt(flat.dot(flat))
+    return float(np.linalg.norm(vector))
+
+
 @contextmanager
 def steady_collector() -> Iterator[None]:
     """Python's cyclic garbage collector kept out of a timed loop, restored after it (also on an
@@ -276,9 +286,7 @@ class PushRecord:
             self.end_velocity = _body_velocity(data, self.body_id)
         if self.start_position is not None:
             offset = data.xpos[self.body_id] - self.start_position
-            self.largest_displacement = max(
-                self.largest_displacement, float(np.linalg.norm(offset))
-            )
+            self.largest_displacement = max(self.largest_displacement, vector_norm(offset))
         return active
 
     def metrics(self, data) -> dict:

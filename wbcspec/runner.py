@@ -19,6 +19,7 @@ from wbcspec.loop import (
     Run,
     Tick,
     simulate,
+    vector_norm,
 )
 from wbcspec.scenario import Controller, Scenario
 from wbcspec.simulator import Simulator
@@ -217,7 +218,7 @@ class RunMetrics(Observer):
             travel = self.support_travel
             for index, task in enumerate(self.supports):
                 # The support's error is its displacement from where it stood at the start.
-                moved = _norm(evaluations[task.name].error[:3])
+                moved = vector_norm(evaluations[task.name].error[:3])
                 if moved > travel[index]:
                     travel[index] = moved
         if self.fell_at is None and self.ground is not None and self.ground.fallen(self.data):
@@ -225,7 +226,9 @@ class RunMetrics(Observer):
         self.times.append(now)
         for behavior in self.series:
             evaluation = evaluations.get(behavior.name)
-            behavior.errors.append(math.nan if evaluation is None else _norm(evaluation.error))
+            behavior.errors.append(
+                math.nan if evaluation is None else vector_norm(evaluation.error)
+            )
 
     def on_step(self, run: Run) -> None:
         height = float(self.root_position[2])
@@ -311,15 +314,6 @@ class _GroundContacts:
             return False
         contact = data.contact
         return bool(self._falls[contact.geom1, contact.geom2].any())
-
-
-def _norm(vector: np.ndarray) -> float:
-    """``np.linalg.norm`` of a vector, what it computes for a 1-D float array (√(x · x) of the
-    flattened array) without its checks and dispatch; anything else goes to it."""
-    if isinstance(vector, np.ndarray) and vector.ndim == 1 and vector.dtype == np.float64:
-        flat = vector.ravel(order="K")
-        return math.sqrt(flat.dot(flat))
-    return float(np.linalg.norm(vector))
 
 
 def _behavior_metrics(behavior: BehaviorSeries, control_dt: float) -> dict:

@@ -41,6 +41,7 @@ import numpy as np
 
 from wbcspec.behavior_file.phases import resolve, transitions
 from wbcspec.controller import ControlOutput, PrioritizedController
+from wbcspec.loop import vector_norm
 from wbcspec.state import RobotState
 from wbcspec.supports import polygon_margin, support_polygon
 from wbcspec.tasks import Task, TaskEvaluation
@@ -324,7 +325,7 @@ class SequenceRun:
         record = self.records[-1]
         for name, (slot, _) in stack.items():
             evaluation = output.evaluations.get(slot)
-            error = math.nan if evaluation is None else float(np.linalg.norm(evaluation.error))
+            error = math.nan if evaluation is None else vector_norm(evaluation.error)
             record.errors.setdefault(name, []).append(error)
         if any(push.active(time) for push in self.pushes):
             self._pushed = True
@@ -360,10 +361,10 @@ class SequenceRun:
             ):
                 return False  # on the way: the error is the tracking error, not the distance
             evaluation = self._evaluation(condition.behavior, output, state)
-            return float(np.linalg.norm(evaluation.error)) < condition.tolerance
+            return vector_norm(evaluation.error) < condition.tolerance
         if kind == "speed_below":
             evaluation = self._evaluation(condition.behavior, output, state)
-            return float(np.linalg.norm(evaluation.velocity)) < condition.bound
+            return vector_norm(evaluation.velocity) < condition.bound
         if kind == "contact":
             touching = self._touching(self.body_ids[condition.body], data)
             return touching if condition.event == "made" else not touching

@@ -642,18 +642,21 @@ class RunRecorder:
         active = np.isfinite(current).all(axis=1)
         target, current = target[active], current[active]
         arms = np.eye(3) * CROSSHAIR_HALF
-        strips = []
-        for point, now in zip(target, current, strict=True):
-            strips += [np.array([point - arm, point + arm]) for arm in arms]
-            strips.append(np.array([point, now]))
+        # Per marker row four two-point strips: the three arms, then the error line; one array
+        # (strips x 2 x 3) goes to Rerun as one batch instead of a batch per strip.
+        strips = np.empty((len(target), 4, 2, 3))
+        strips[:, :3, 0] = target[:, None, :] - arms
+        strips[:, :3, 1] = target[:, None, :] + arms
+        strips[:, 3, 0] = target
+        strips[:, 3, 1] = current
+        strips = strips.reshape(-1, 2, 3)
         index = [rr.TimeColumn(TIMELINE, duration=times)]
         lengths = active.astype(np.int64)
         path = f"{self.root}/scene/targets/{part(slot.meta.name)}"
-        self.stream.send_columns(
-            path,
-            indexes=index,
-            columns=rr.LineStrips3D.columns(strips=strips).partition(lengths * 4),
-        )
+        # Rerun converts a (strips x points x 3) array in one piece (its numpy fast path), which
+        # its type hints leave out.
+        columns = rr.LineStrips3D.columns(strips=strips)  # type: ignore[arg-type]
+        self.stream.send_columns(path, indexes=index, columns=columns.partition(lengths * 4))
         self.stream.send_columns(
             f"{path}/current",
             indexes=index,
