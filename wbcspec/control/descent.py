@@ -5,7 +5,9 @@ free space Z (Z Zᵀ the projector onto the whitened directions no level above c
 while it is an orthogonal projector, and the whitened force Wᵀ Γ_<k of the levels above
 (`Carried`); each level returns its diagnostics and its own whitened force (`LevelOutcome`). The
 numeric steps are in `wbcspec.control.kernels`, the force law of each level in
-`wbcspec.control.strategies`.
+`wbcspec.control.strategies`. Over 500 lines: `Hierarchy` holds both the numpy steps and the
+calls of the compiled core's (`wbcspec.core`) beside each other, so that the two paths of every
+step read side by side.
 
 **Schedule blends.** A behavior entering or leaving has a schedule activation a(t) ∈ [0, 1] (a
 C² smoothstep over its blend time). Softly removing its directions as a barrier's rows are
