@@ -35,6 +35,9 @@ target_compile_definitions(_core PRIVATE EIGEN_MPL2_ONLY)
 
 if(SKBUILD)
   install(TARGETS _core LIBRARY DESTINATION wbcspec)
+  # The bundled robots go into a wheel beside the package (`wbcspec.robot.model.ROBOTS_DIR`), so
+  # that `pip install .` on a cluster's machines installs them; a checkout reads robots/ itself.
+  install(DIRECTORY robots/ DESTINATION wbcspec/robots)
 else()
   # A build outside pip (`make core`): the module next to the package's Python files.
   set_target_properties(_core PROPERTIES LIBRARY_OUTPUT_DIRECTORY "${PROJECT_SOURCE_DIR}/wbcspec")

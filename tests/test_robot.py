@@ -916,3 +916,28 @@ def test_urdf_through_mujoco_is_the_robot_pinocchios_urdf_parser_reads(helpers, 
             placement = state.frame_placement(ours.model.getFrameId(link, pin.FrameType.BODY))
             expected = data.oMf[theirs.getFrameId(link, pin.FrameType.BODY)]
             helpers.assert_relative(placement.homogeneous, expected.homogeneous, 1e-12, 1.0, link)
+
+
+def test_an_installed_package_finds_its_own_copy_of_the_robots(tmp_path: Path) -> None:
+    """A wheel installs robots/ inside the package (CMakeLists.txt); with no checkout around it,
+    the bundled robots are read from there."""
+    import shutil
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    installed = tmp_path / "site" / "wbcspec"
+    shutil.copytree(root / "wbcspec", installed, ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(root / "robots", installed / "robots")
+    script = (
+        "from wbcspec.robot import ROBOTS_DIR, bundled_robots; print(ROBOTS_DIR, *bundled_robots())"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", script],
+        env={"PYTHONPATH": str(tmp_path / "site"), "PATH": "/usr/bin:/bin"},
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert result.stdout.split() == [str(installed / "robots"), "humanoid"]

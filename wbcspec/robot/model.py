@@ -31,7 +31,13 @@ from wbcspec.errors import WbcError
 BaseType = Literal["fixed", "floating"]
 BASE_TYPES: tuple[BaseType, ...] = ("fixed", "floating")
 
-ROBOTS_DIR = Path(__file__).resolve().parents[2] / "robots"
+# The bundled robots: a checkout's robots/, or the copy a wheel installs inside the package.
+_CHECKOUT_ROBOTS = Path(__file__).resolve().parents[2] / "robots"
+ROBOTS_DIR = (
+    _CHECKOUT_ROBOTS
+    if _CHECKOUT_ROBOTS.is_dir()
+    else Path(__file__).resolve().parents[1] / "robots"
+)
 
 
 class RobotError(WbcError):
