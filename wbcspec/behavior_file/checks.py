@@ -8,7 +8,6 @@ pose targets beyond the reach of the kinematic chain that moves them.
 from __future__ import annotations
 
 import itertools
-import math
 from dataclasses import dataclass
 
 import mujoco
@@ -17,6 +16,7 @@ import numpy as np
 from wbcspec.behavior_file.yaml_source import YamlDocument
 from wbcspec.errors import Diagnostic, Severity
 from wbcspec.robot import Robot
+from wbcspec.tasks import behavior_types
 
 # A joint within this of a limit at the start is at it [rad or m].
 AT_LIMIT = 1e-3
@@ -75,7 +75,7 @@ def start_problems(compiled, document: YamlDocument, supports: list[str]) -> lis
     _overlapping_bodies(robot, data, problems)
     _inside_static(robot, data, compiled.spec, problems)
     _targets_out_of_reach(robot, data, compiled.spec, supports, problems)
-    _looks_away(robot, data, compiled.spec, problems)
+    _type_checks(robot, data, compiled.spec, problems)
     return problems.found
 
 
@@ -187,46 +187,15 @@ def _inside_static(robot: Robot, data, spec, problems: _Problems) -> None:
 # --- reach -----------------------------------------------------------------------------------
 
 
-def _looks_away(robot: Robot, data, spec, problems: _Problems) -> None:
-    """A look_at whose target lies more than 90° off its axis at the start: its potential,
-    ½ K_p sin²θ, is least facing away too, so the axis would turn its back to the target."""
-    names = robot.frame_names
+def _type_checks(robot: Robot, data, spec, problems: _Problems) -> None:
+    """Each behavior type's own warnings at the start state (`BehaviorType.start_check`)."""
+    types = behavior_types()
     for index, behavior in enumerate(spec.behaviors):
-        if behavior.type != "look_at" or behavior.frame not in names:
+        check = types[behavior.type].start_check
+        if check is None:
             continue
-        if isinstance(behavior.at, str):
-            if behavior.at not in names:
-                continue
-            target = _frame_body_and_point(robot, data, behavior.at, behavior.at_point)[1]
-        else:
-            target = np.asarray(behavior.at, dtype=float)
-        origin = _frame_body_and_point(robot, data, behavior.frame, (0.0, 0.0, 0.0))[1]
-        ahead = _frame_body_and_point(robot, data, behavior.frame, behavior.axis)[1] - origin
-        offset = target - origin
-        distance = float(np.linalg.norm(offset))
-        if distance == 0.0:
-            continue
-        angle = math.degrees(math.acos(float(np.clip(ahead @ offset / distance, -1.0, 1.0))))
-        if angle > 90.0:
-            problems.add(
-                ("behaviors", index, "at"),
-                f"the target is {angle:.0f}° off the axis at the start: beyond 90° the behavior "
-                "turns the axis' back to it (its error is least facing away too); start closer "
-                "or turn the frame first",
-            )
-
-
-def _frame_body_and_point(robot: Robot, data, frame: str, point) -> tuple[int, np.ndarray]:
-    """MuJoCo body carrying a frame (a site, else a body), and the world position of a point
-    given in the frame."""
-    model = robot.mj_model
-    offset = np.asarray(point, dtype=float)
-    site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, frame)
-    if site >= 0:
-        rotation = data.site_xmat[site].reshape(3, 3)
-        return int(model.site_bodyid[site]), data.site_xpos[site] + rotation @ offset
-    body = robot.mj_body_id(frame)
-    return body, data.xpos[body] + data.xmat[body].reshape(3, 3) @ offset
+        for loc, message in check(robot, data, behavior):
+            problems.add(("behaviors", index, *loc), message)
 
 
 def _ancestors(model, body: int) -> list[int]:
@@ -301,7 +270,7 @@ def _reaches(robot: Robot, data, supports: list[str], body: int, point) -> list[
         return [_chain_reach(robot, data, None, None, root, body, point)]
     reaches = []
     for support in supports:
-        support_body, support_point = _frame_body_and_point(robot, data, support, (0, 0, 0))
+        support_body, support_point = robot.frame_point(data, support, (0, 0, 0))
         reaches.append(_chain_reach(robot, data, support_point, support, support_body, body, point))
     return reaches
 
@@ -341,9 +310,10 @@ def _target_points(behavior, start: np.ndarray) -> list[tuple[tuple, np.ndarray]
 
 def _targets_out_of_reach(robot: Robot, data, spec, supports, problems: _Problems) -> None:
     for index, behavior in enumerate(spec.behaviors):
-        if behavior.type not in ("position", "pose") or behavior.frame not in robot.frame_names:
+        reaches_point = behavior_types()[behavior.type].reaches_point
+        if not reaches_point or behavior.frame not in robot.frame_names:
             continue
-        body, start = _frame_body_and_point(robot, data, behavior.frame, behavior.point)
+        body, start = robot.frame_point(data, behavior.frame, behavior.point)
         axes = [_AXES[axis] for axis in getattr(behavior, "axes", "xyz")]
         reaches = _reaches(robot, data, supports, body, start)
         for loc, target in _target_points(behavior, start):

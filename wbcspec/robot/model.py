@@ -182,6 +182,17 @@ class Robot:
     def mj_body_id(self, name: str) -> int:
         return mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_BODY, name)
 
+    def frame_point(self, data: mujoco.MjData, frame: str, point) -> tuple[int, np.ndarray]:
+        """The MuJoCo body carrying a frame (a site, else a body), and the world position [m] of
+        a point given in the frame, from MuJoCo data after its kinematics."""
+        offset = np.asarray(point, dtype=float)
+        site = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_SITE, frame)
+        if site >= 0:
+            rotation = data.site_xmat[site].reshape(3, 3)
+            return int(self.mj_model.site_bodyid[site]), data.site_xpos[site] + rotation @ offset
+        body = self.mj_body_id(frame)
+        return body, data.xpos[body] + data.xmat[body].reshape(3, 3) @ offset
+
     # --- state map -------------------------------------------------------------------------
 
     def from_mujoco(self, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any, Literal
 
 import numpy as np
@@ -225,11 +226,43 @@ def build_look_at(behavior: LookAtBehavior, context: BuildContext) -> Task | Non
     )
 
 
+def looks_away(robot, data, behavior) -> list[tuple[tuple[str | int, ...], str]]:
+    """`wbc check`'s warning for a target more than 90° off the axis at the start: the
+    potential, ½ K_p sin²θ, is least facing away too, so the axis would turn its back to it."""
+    names = robot.frame_names
+    if behavior.frame not in names:
+        return []
+    if isinstance(behavior.at, str):
+        if behavior.at not in names:
+            return []
+        target = robot.frame_point(data, behavior.at, behavior.at_point)[1]
+    else:
+        target = np.asarray(behavior.at, dtype=float)
+    origin = robot.frame_point(data, behavior.frame, (0.0, 0.0, 0.0))[1]
+    ahead = robot.frame_point(data, behavior.frame, behavior.axis)[1] - origin
+    offset = target - origin
+    distance = float(np.linalg.norm(offset))
+    if distance == 0.0:
+        return []
+    angle = math.degrees(math.acos(float(np.clip(ahead @ offset / distance, -1.0, 1.0))))
+    if angle <= 90.0:
+        return []
+    return [
+        (
+            ("at",),
+            f"the target is {angle:.0f}° off the axis at the start: beyond 90° the behavior "
+            "turns the axis' back to it (its error is least facing away too); start closer "
+            "or turn the frame first",
+        )
+    ]
+
+
 _GAINS: dict[str, Any] = {"stiffness": 100.0, "damping": 20.0}  # of the finite-difference cases
 
 register(
     BehaviorType(
         name="look_at",
+        start_check=looks_away,
         spec=LookAtBehavior,
         task=LookAtTask,
         build=build_look_at,

@@ -156,6 +156,7 @@ _GAINS: dict[str, Any] = {"stiffness": 100.0, "damping": 20.0}  # of the finite-
 register(
     BehaviorType(
         name="pose",
+        reaches_point=True,
         spec=PoseBehavior,
         task=PoseTask,
         build=build_pose,

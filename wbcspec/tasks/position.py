@@ -139,6 +139,7 @@ _GAINS: dict[str, Any] = {"stiffness": 100.0, "damping": 20.0}  # of the finite-
 register(
     BehaviorType(
         name="position",
+        reaches_point=True,
         spec=PositionBehavior,
         task=PointTask,
         build=build_position,

@@ -24,6 +24,10 @@ if TYPE_CHECKING:
     from wbcspec.tasks.spec import BehaviorBase
 
 Builder = Callable[[Any, "BuildContext"], "Task | None"]
+# A type's own check of a behavior at the start state (`wbc check`): the robot, its MuJoCo data
+# after forward kinematics at the initial state and the behavior's spec, to the warnings, each at
+# a path inside the behavior (("at",): its `at` field) with its message.
+StartCheck = Callable[["Robot", Any, Any], "list[tuple[tuple[str | int, ...], str]]"]
 """Builds a behavior's task from its validated spec, or reports its problems to the context
 (unknown frames, joints, ...) and returns None."""
 
@@ -89,6 +93,9 @@ class BehaviorType:
             world, or a pose's position).
         is_barrier: whether it is a barrier acting only inside a zone (its rows outside are
             inactive, not shadowed; plots say "outside its zone").
+        reaches_point: whether its target is a point its frame reaches (`frame`, `point`,
+            maybe `axes`): `wbc check` warns of target points beyond its chain's reach.
+        start_check: its own warnings at the start state (`StartCheck`), None for none.
     """
 
     name: str
@@ -101,6 +108,8 @@ class BehaviorType:
     has_error: bool = True
     draws_target: bool = False
     is_barrier: bool = False
+    reaches_point: bool = False
+    start_check: StartCheck | None = None
 
 
 _TYPES: dict[str, BehaviorType] = {}
