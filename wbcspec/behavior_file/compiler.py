@@ -1,11 +1,14 @@
 """Compile a behavior file against its robot into the controller core's task stack.
 
-Structure is checked by the pydantic schema (`wbcspec.behavior_file.schema`); this module checks what needs
-the robot: names of frames, joints, bodies, keyframes and obstacles, joint-limit violations of
+Structure is checked by the pydantic schema (`wbcspec.behavior_file.schema`); this module checks
+what needs the robot: names of frames, joints, bodies, keyframes and obstacles, joint-limit violations of
 targets, gains too stiff for the control rate, and levels shadowed by higher ones at the initial
 state. Each behavior type's builder is its module's (`wbcspec.tasks`), found in the registry;
 the supports of a floating base are built in `contacts`, the control rate and the gains against
 it checked in `rates`.
+
+(About 550 lines: `compile_behavior` and the stack it builds, with the checks that walk the
+file and the robot together, are kept side by side; each step is a function of its own.)
 """
 
 from __future__ import annotations

@@ -1,5 +1,9 @@
 """What both QP controllers share: one tick's problem (its unknowns, the supports' rows, the
-bounds), the solve of one QP with its bound rows, and the output (`wbcspec.control.qp`)."""
+bounds), the solve of one QP with its bound rows, and the output (`wbcspec.control.qp`).
+
+(About 520 lines, one class: the two controllers differ only in how they call `_solve` on the
+problem `_problem` builds; splitting the class would put the halves of one QP apart.)
+"""
 
 from __future__ import annotations
 
