@@ -74,12 +74,13 @@ class Constant(Trajectory):
         super().__init__()
         self.value = np.array(value, dtype=float)
         self.relative = relative
+        self._held = np.isnan(self.value)
+        self._holds_some = bool(self._held.any())
 
     def value_at(self, tau: float) -> np.ndarray:
         if self.relative:
             return self._origin() + self.value
-        held = np.isnan(self.value)
-        return np.where(held, self._origin(), self.value) if held.any() else self.value
+        return np.where(self._held, self._origin(), self.value) if self._holds_some else self.value
 
     def sample(self, tau: float) -> Sample:
         value = self.value_at(tau)

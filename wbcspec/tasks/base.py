@@ -152,7 +152,7 @@ class Task(ABC):
 
     def compute_potential(self, error: np.ndarray) -> float:
         """U(e) = ½ K_p ‖e‖²."""
-        return 0.5 * self.stiffness * float(error @ error)
+        return 0.5 * self.stiffness * float(error.dot(error))
 
     def reference_derivatives(self, xd_ref: np.ndarray, xdd_ref: np.ndarray) -> tuple:
         """Map the trajectory's derivatives to task velocity coordinates (identity by default)."""

@@ -98,9 +98,11 @@ class JointLimitTask(Task):
 
     def compute_row_activation(self, state: RobotState) -> np.ndarray:
         into_lower, into_upper = self._penetrations(state)
-        return smoothstep_array(
-            np.maximum(into_lower, into_upper) / (ACTIVATION_ZONE * self.margin)
-        )
+        depth = np.maximum(into_lower, into_upper)
+        if not depth.any():
+            # No joint inside its margin (the common case): smoothstep(0) = 0 on every row.
+            return np.zeros(len(depth))
+        return smoothstep_array(depth / (ACTIVATION_ZONE * self.margin))
 
 
 # --- the spec: what a behavior file may say --------------------------------------------------

@@ -194,7 +194,7 @@ class ObstacleTask(Task):
         self._measure(state)
         jacobian = np.zeros((self.dim, state.nv))
         for row in range(self.dim):
-            if not self._normals[row].any():
+            if self._patches[row] is None:  # out of range: its normal is zero
                 continue
             frame_id, lever = self._point_kinematics(state, row)
             frame_jacobian = state.frame_jacobian(frame_id)
@@ -206,7 +206,7 @@ class ObstacleTask(Task):
         drift = np.zeros(self.dim)
         for row in range(self.dim):
             normal, patch = self._normals[row], self._patches[row]
-            if patch is None or not normal.any():  # no patch: the pair is out of range
+            if patch is None:  # no patch: the pair is out of range (its normal is zero)
                 continue
             tangent, robot_patch, obstacle_patch, _ = patch
             frame_id, lever = self._point_kinematics(state, row)
