@@ -57,7 +57,7 @@ from wbcspec.control.soles import (
     support_polygon,
     support_soles,
 )
-from wbcspec.core import DEFAULT_CORE, CoreName, kernels
+from wbcspec.core import DEFAULT_CORE, CoreName, compiled, kernels
 
 # Weight of the tangential forces and yaw moments in the wrench's cost.
 TANGENTIAL_WEIGHT = 0.0
@@ -156,6 +156,11 @@ class SupportSplit:
         self.soles = soles
         # The compiled least-norm split; None: numpy's, below.
         self._least_norm = kernels(core).least_norm_wrench if core == "compiled" else None
+        # The compiled levels' directions and force maps (`wbcspec._core.level_directions`);
+        # None: numpy's, `_level_directions`.
+        self._compiled_directions = (
+            getattr(compiled, "level_directions", None) if core == "compiled" else None
+        )
         self.frame_ids = frame_ids
         self.names = names
         self.base = base
@@ -351,6 +356,34 @@ class SupportSplit:
             taken = own if taken is None else np.vstack((taken, own))
         return directions
 
+    def _directions_and_force_maps(
+        self, state, jacobians: list[np.ndarray | None]
+    ) -> tuple[list[np.ndarray | None], list[np.ndarray | None]]:
+        """Per level (the supports first, theirs None) Q_k of `_level_directions` and its force
+        map A W Q_kᵀ; from the compiled core when it is built (the same spans: its Q_k may
+        differ from numpy's by a rotation within the level, which changes neither the QP's
+        cost ‖y_k‖² nor its solution's force A W Q_kᵀ y_k)."""
+        if self._compiled_directions is not None:
+            size = state.whitening.shape[0]
+            compiled_rows, compiled_maps = self._compiled_directions(
+                state.whitening,
+                state.mass_matrix,
+                [np.zeros((0, size)) if jacobian is None else jacobian for jacobian in jacobians],
+            )
+            directions: list[np.ndarray | None] = [None] + [
+                rows_k if len(rows_k) else None for rows_k in compiled_rows[1:]
+            ]
+            force_maps: list[np.ndarray | None] = [None] + [
+                map_k if map_k.shape[1] else None for map_k in compiled_maps[1:]
+            ]
+            return directions, force_maps
+        directions = self._level_directions(state, jacobians)
+        force_maps = [
+            None if rows_k is None else state.mass_matrix @ (state.whitening @ rows_k.T)
+            for rows_k in directions
+        ]
+        return directions, force_maps
+
     def _admissible(
         self,
         state,
@@ -461,11 +494,7 @@ class SupportSplit:
         B_j = (A W Q_jᵀ)_base, c_j growing a hundredfold per level up (the lowest cheapest).
         """
         base = self.base
-        directions = self._level_directions(state, jacobians)
-        force_maps = [
-            None if rows_k is None else state.mass_matrix @ (state.whitening @ rows_k.T)
-            for rows_k in directions
-        ]
+        directions, force_maps = self._directions_and_force_maps(state, jacobians)
         levels = [index for index in range(1, len(directions)) if directions[index] is not None]
         size = len(target)
         wanted = generalized[base]
