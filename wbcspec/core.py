@@ -18,6 +18,9 @@ either core on random stacks and the shipped files):
   directions' force (eq. 19, or eq. 28 with the level's own inertia) and the update
   Z ← Z (I − V diag(s) Vᵀ). `wbcspec.control.kernels` gives the derivation.
 * `least_norm_wrench` — the supports' least weighted-norm wrench (`wbcspec.control.supports`).
+* `level_directions` — the levels' giving-way directions and force maps of the supports' split;
+  its reference is `SupportSplit._level_directions` in `wbcspec.control.supports`
+  (`tests/test_supports_core.py`), called there, not through `kernels`.
 
 Conventions shared by both: a behavior's rows are a segment [bounds[s], bounds[s + 1]) with a
 factor √w_s / max √w of its level (0: the behavior does not act), and its row scale is that
