@@ -370,11 +370,13 @@ class SupportSplit:
                 state.mass_matrix,
                 [np.zeros((0, size)) if jacobian is None else jacobian for jacobian in jacobians],
             )
-            directions: list[np.ndarray | None] = [None] + [
-                rows_k if len(rows_k) else None for rows_k in compiled_rows[1:]
+            directions: list[np.ndarray | None] = [
+                rows_k if index and len(rows_k) else None
+                for index, rows_k in enumerate(compiled_rows)
             ]
-            force_maps: list[np.ndarray | None] = [None] + [
-                map_k if map_k.shape[1] else None for map_k in compiled_maps[1:]
+            force_maps: list[np.ndarray | None] = [
+                map_k if index and map_k.shape[1] else None
+                for index, map_k in enumerate(compiled_maps)
             ]
             return directions, force_maps
         directions = self._level_directions(state, jacobians)
