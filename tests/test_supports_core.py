@@ -83,7 +83,7 @@ def test_the_compiled_directions_span_what_numpy_spans(seed: int) -> None:
     state = type("State", (), {"whitening": whitening, "mass_matrix": mass})()
     reference = SupportSplit._level_directions(state, jacobians)
     rows, maps = core.compiled.level_directions(  # type: ignore[union-attr]
-        whitening, mass, [np.zeros((0, n)) if j is None else j for j in jacobians]
+        whitening, mass @ whitening, [np.zeros((0, n)) if j is None else j for j in jacobians]
     )
     taken = np.zeros((0, n))
     for index, want in enumerate(reference[1:], start=1):

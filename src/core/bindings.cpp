@@ -51,6 +51,6 @@ NB_MODULE(_core, module) {
              "v_indices"_a, "whitened_total"_a, "bias_whitened"_a, "lower"_a, "upper"_a);
   module.def("least_norm_wrench", &wbcspec::least_norm_wrench, "base_columns"_a, "metric"_a,
              "base_force"_a);
-  module.def("level_directions", &wbcspec::level_directions, "whitening"_a, "mass_matrix"_a,
+  module.def("level_directions", &wbcspec::level_directions, "whitening"_a, "mass_whitening"_a,
              "jacobians"_a);
 }

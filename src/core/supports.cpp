@@ -1,17 +1,18 @@
 // The supports' giving way in Eigen (see supports.hpp). What differs from the numpy reference:
 //
-// * The rows of a level are taken off the directions already taken (T, orthonormal rows) by
-//   expressing them in an orthonormal basis N of what is left (N Nᵀ = I − Tᵀ T): rows N, m x c
-//   with c = n − directions taken, has the singular values of the reference's rows (I − Tᵀ T),
-//   so the same rank decisions, and fewer columns. N is the trailing columns of a Householder QR
-//   of Tᵀ, applied as its reflections (never formed).
-// * A level whose rows N certainly have full rank k = min(m, c) gets its directions from a
-//   Householder QR instead of an SVD: R (k x k) of the QR of (rows N)ᵀ or of rows N, whichever is
-//   taller, has their singular values, σ_min ≥ 1 / ‖R⁻¹‖_F, and when that bound is above twice
-//   the tolerance the SVD's decision (all k kept) is certain. The directions are then the QR's Q
-//   (m ≤ c) or the whole free space N (m > c): a rotation within the level of the SVD's right
-//   singular vectors, the same span, which is all the giving way depends on. Any other level (a
-//   rank it may lose) takes the SVD.
+// * A level whose rows certainly keep all of their m directions gets them from a Householder QR
+//   instead of an SVD. The rows, taken off the directions already taken (T, orthonormal rows) as
+//   the reference takes them, (I − Tᵀ T) rowsᵀ, have the singular values of R (m x m) of their
+//   QR, σ_min ≥ 1 / ‖R⁻¹‖_F; when that bound is above twice the tolerance the SVD's decision (all
+//   m kept) is certain, and the QR's Q is a rotation within the level of the SVD's right
+//   singular vectors: the same span, which is all the giving way depends on.
+// * Any other level (more rows than free directions, or a rank it may lose) is expressed in an
+//   orthonormal basis N of what is left (N Nᵀ = I − Tᵀ T), the trailing columns of a Householder
+//   QR of Tᵀ applied as its reflections: rows N, m x c with c = n − directions taken, has the
+//   singular values of the reference's projected rows, so the same rank decisions. Its full
+//   rank min(m, c), certified the same way, gives the QR's Q or, with more rows than free
+//   directions, the whole free space N; else the SVD of rows N, the smaller matrix, decides.
+// * The force map is (A W) Q_kᵀ, with the state's A W = L, rather than A (W Q_kᵀ): one product.
 #include "supports.hpp"
 
 #include <algorithm>
@@ -25,6 +26,8 @@ namespace {
 // reference's tolerance).
 constexpr double kRankTolerance = 1e-6;
 
+double smallest_singular_bound(const Eigen::HouseholderQR<Eigen::MatrixXd>& qr, Eigen::Index k);
+
 // Orthonormal columns (c x r) spanning the numerically independent columns of `reduced_t`
 // (c x m), the transposed rows of a level in the free basis; `scale` sets the tolerance.
 Eigen::MatrixXd independent_columns(const Eigen::MatrixXd& reduced_t, double scale) {
@@ -35,12 +38,7 @@ Eigen::MatrixXd independent_columns(const Eigen::MatrixXd& reduced_t, double sca
   const bool wide = m > c;
   Eigen::HouseholderQR<Eigen::MatrixXd> qr(
       wide ? Eigen::MatrixXd(reduced_t.transpose()) : reduced_t);
-  const Eigen::Index k = std::min(c, m);
-  const Eigen::MatrixXd upper = qr.matrixQR().topRows(k).triangularView<Eigen::Upper>();
-  const Eigen::MatrixXd inverse =
-      upper.triangularView<Eigen::Upper>().solve(Eigen::MatrixXd::Identity(k, k));
-  const double bound = 1.0 / inverse.norm();
-  if (std::isfinite(bound) && bound > 2.0 * tolerance) {
+  if (smallest_singular_bound(qr, std::min(c, m)) > 2.0 * tolerance) {
     // Full rank k: all m rows' directions (the QR's Q), or, with more rows than free
     // directions, the whole free space.
     if (wide) return Eigen::MatrixXd::Identity(c, c);
@@ -53,18 +51,28 @@ Eigen::MatrixXd independent_columns(const Eigen::MatrixXd& reduced_t, double sca
   return svd.matrixV().leftCols(rank);
 }
 
+// σ_min(R) ≥ 1 / ‖R⁻¹‖_F for the k x k upper triangle R of `qr`; 0 for a singular R.
+double smallest_singular_bound(const Eigen::HouseholderQR<Eigen::MatrixXd>& qr, Eigen::Index k) {
+  const Eigen::MatrixXd upper = qr.matrixQR().topRows(k).triangularView<Eigen::Upper>();
+  const Eigen::MatrixXd inverse =
+      upper.triangularView<Eigen::Upper>().solve(Eigen::MatrixXd::Identity(k, k));
+  const double bound = 1.0 / inverse.norm();
+  return std::isfinite(bound) ? bound : 0.0;
+}
+
 }  // namespace
 
 std::tuple<std::vector<Matrix>, std::vector<Matrix>> level_directions(
-    const MatrixRef& whitening, const MatrixRef& mass_matrix,
+    const MatrixRef& whitening, const MatrixRef& mass_whitening,
     const std::vector<Matrix>& jacobians) {
   const Eigen::Index n = whitening.rows();
   // Plain copies: products with the inputs' runtime strides would miss Eigen's fast kernels.
-  const Eigen::MatrixXd whitening_copy = whitening, mass_copy = mass_matrix;
+  const Eigen::MatrixXd whitening_copy = whitening, mass_whitening_copy = mass_whitening;
   std::vector<Matrix> directions(jacobians.size()), force_maps(jacobians.size());
   // Tᵀ: the directions taken so far (columns), and its QR (whose trailing Q columns are N).
   Eigen::MatrixXd taken_t(n, 0);
   Eigen::HouseholderQR<Eigen::MatrixXd> taken_qr;
+  bool taken_qr_current = false;  // computed only for a level that needs N
   for (std::size_t index = 0; index < jacobians.size(); ++index) {
     const Matrix& jacobian = jacobians[index];
     const Eigen::Index taken = taken_t.cols(), left = n - taken;
@@ -74,9 +82,24 @@ std::tuple<std::vector<Matrix>, std::vector<Matrix>> level_directions(
     const Eigen::MatrixXd rows_t = (jacobian * whitening_copy).transpose();
     const double scale = std::max(rows_t.norm(), 1e-300);
     Eigen::MatrixXd own_t;  // n x r
-    if (taken == 0) {
+    bool found = false;
+    if (taken > 0 && jacobian.rows() <= left) {
+      // The usual level: its rows, taken off T as the reference takes them, (I − Tᵀ T) rowsᵀ,
+      // keep all of their directions; then they are the QR's Q (no basis N needed).
+      const Eigen::MatrixXd projected_t = rows_t - taken_t * (taken_t.transpose() * rows_t);
+      Eigen::HouseholderQR<Eigen::MatrixXd> qr(projected_t);
+      if (smallest_singular_bound(qr, projected_t.cols()) > 2.0 * kRankTolerance * scale) {
+        own_t = qr.householderQ() * Eigen::MatrixXd::Identity(n, projected_t.cols());
+        found = true;
+      }
+    }
+    if (!found && taken == 0) {
       own_t = independent_columns(rows_t, scale);
-    } else {
+    } else if (!found) {
+      if (!taken_qr_current) {
+        taken_qr.compute(taken_t);
+        taken_qr_current = true;
+      }
       // Nᵀ rowsᵀ: the trailing rows of Qᵀ rowsᵀ.
       const Eigen::MatrixXd coordinates = taken_qr.householderQ().adjoint() * rows_t;
       const Eigen::MatrixXd own_free = independent_columns(coordinates.bottomRows(left), scale);
@@ -86,12 +109,12 @@ std::tuple<std::vector<Matrix>, std::vector<Matrix>> level_directions(
     }
     const Eigen::Index rank = own_t.cols();
     if (rank == 0) continue;
-    force_maps[index] = mass_copy * (whitening_copy * own_t);
+    force_maps[index] = mass_whitening_copy * own_t;
     directions[index] = own_t.transpose();
     Eigen::MatrixXd grown(n, taken + rank);
     grown << taken_t, own_t;
     taken_t.swap(grown);
-    if (taken_t.cols() < n) taken_qr.compute(taken_t);
+    taken_qr_current = false;
   }
   return {std::move(directions), std::move(force_maps)};
 }

@@ -367,7 +367,7 @@ class SupportSplit:
             size = state.whitening.shape[0]
             compiled_rows, compiled_maps = self._compiled_directions(
                 state.whitening,
-                state.mass_matrix,
+                state.mass_whitening,
                 [np.zeros((0, size)) if jacobian is None else jacobian for jacobian in jacobians],
             )
             directions: list[np.ndarray | None] = [
