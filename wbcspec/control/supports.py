@@ -187,6 +187,8 @@ class SupportSplit:
         self._wrench_solver = _Solver()
         self._give_way_solver = _Solver()
         self._least_squares_solver = _Solver()
+        self._sense_cache: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
+        self._hessian_cache: dict[tuple[int, ...], np.ndarray] = {}
 
     @classmethod
     def for_supports(
@@ -407,9 +409,7 @@ class SupportSplit:
         equalities = scaled  # J_bᵀ D
         rows = len(equalities)
         constraints = np.vstack((equalities, inequalities))
-        sense = np.zeros(len(constraints), dtype=np.int32)
-        sense[:rows] = 5
-        free_below = np.full(len(limits), -1e30)
+        sense, free_below = self._senses(rows, len(limits))
 
         def nearest_admissible(wanted: np.ndarray):
             """The admissible wrench nearest the least-norm one that realizes base rows `wanted`."""
@@ -469,6 +469,38 @@ class SupportSplit:
             return generalized, least_norm, given_way
         return generalized, metric * solution, given_way
 
+    def _senses(self, equalities: int, bounds: int) -> tuple[np.ndarray, np.ndarray]:
+        """(daqp's constraint senses, equalities first; the bounds' free lower side), made once
+        per shape; copies, as daqp may keep the arrays it is given."""
+        key = (equalities, bounds)
+        cached = self._sense_cache.get(key)
+        if cached is None:
+            sense = np.zeros(equalities + bounds, dtype=np.int32)
+            sense[:equalities] = 5
+            cached = (sense, np.full(bounds, -1e30))
+            self._sense_cache[key] = cached
+        return cached[0].copy(), cached[1].copy()
+
+    def _give_way_hessian(self, widths: tuple[int, ...]) -> np.ndarray:
+        """The giving way's Hessian blockdiag(c_j I (per free level, the lowest first in the
+        variables' order of `_give_way`), the wrench's cost), for the free levels' widths; made
+        once per widths (it depends on nothing else), given as a copy."""
+        hessian = self._hessian_cache.get(widths)
+        if hessian is None:
+            weights = np.concatenate(
+                [
+                    np.full(width, _GIVE_WAY_STEP ** min(position, _GIVE_WAY_LEVELS))
+                    for position, width in zip(range(len(widths) - 1, -1, -1), widths, strict=True)
+                ]
+            )
+            extra = len(weights)
+            size = len(self._cost)
+            hessian = np.zeros((extra + size, extra + size))
+            hessian[np.arange(extra), np.arange(extra)] = weights
+            hessian[extra:, extra:] = self._cost
+            self._hessian_cache[widths] = hessian
+        return hessian.copy()
+
     def _give_way(
         self,
         state,
@@ -500,28 +532,20 @@ class SupportSplit:
         levels = [index for index in range(1, len(directions)) if directions[index] is not None]
         size = len(target)
         wanted = generalized[base]
+        upper = np.concatenate((wanted, limits))
+        lower = np.concatenate((wanted, self._senses(rows, len(limits))[1]))
         for first in range(len(levels) - 1, -1, -1):
             free = levels[first:]
             # `levels`: the levels that have directions (and so force maps).
             widths = [len(cast(np.ndarray, directions[index])) for index in free]
             extra = sum(widths)
-            weights = np.concatenate(
-                [
-                    np.full(width, _GIVE_WAY_STEP ** min(position, _GIVE_WAY_LEVELS))
-                    for position, width in zip(range(len(free) - 1, -1, -1), widths, strict=True)
-                ]
-            )
-            hessian = np.zeros((extra + size, extra + size))
-            hessian[np.arange(extra), np.arange(extra)] = weights
-            hessian[extra:, extra:] = self._cost
+            hessian = self._give_way_hessian(tuple(widths))
             linear = np.concatenate((np.zeros(extra), -target))
             augmented = np.zeros((len(constraints), extra + size))
             augmented[:, extra:] = constraints
             augmented[:rows, :extra] = -np.hstack(
                 [cast(np.ndarray, force_maps[index])[base] for index in free]
             )
-            upper = np.concatenate((wanted, limits))
-            lower = np.concatenate((wanted, np.full(len(limits), -1e30)))
             solution = self._give_way_solver.solve(hessian, linear, augmented, upper, lower, sense)
             if solution is None:
                 continue
