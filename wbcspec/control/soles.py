@@ -21,6 +21,7 @@ whatever the tilt of its frame). Every row is linear in f: G f ≤ g.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Literal
@@ -334,11 +335,18 @@ def sole_corners(sole: Sole, rotation: np.ndarray, origin: np.ndarray) -> np.nda
     """World corners of a support's footprint (its rectangle; a point contact's own point) [m]."""
     if sole.kind == "point":
         return origin[None, :].copy()
+    return origin + _local_corners(sole) @ rotation.T
+
+
+@functools.lru_cache(maxsize=64)
+def _local_corners(sole: Sole) -> np.ndarray:
+    """A flat sole's corners in its frame's axes [m], made once per sole (read-only)."""
     (x, y), (cx, cy) = sole.half_size, sole.centre
     local = np.array(
         [[cx + sx * x, cy + sy * y, -sole.depth] for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
     )
-    return origin + local @ rotation.T
+    local.setflags(write=False)
+    return local
 
 
 def _convex_hull(points: np.ndarray) -> np.ndarray:
@@ -373,10 +381,14 @@ def support_polygon(corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     hull = _convex_hull(corners[:, :2])
     if len(hull) < 3:
         raise ValueError("the supports' footprint has no area: no support polygon")
-    edges = np.roll(hull, -1, axis=0) - hull
+    # Each edge from a vertex to the next (np.roll's values, without its dispatch).
+    edges = np.concatenate((hull[1:], hull[:1])) - hull
     # Counter-clockwise hull: the outward normal of edge e is e rotated by −90°.
-    normals = np.column_stack((edges[:, 1], -edges[:, 0]))
-    normals /= np.linalg.norm(normals, axis=1)[:, None]
+    normals = np.empty_like(edges)
+    normals[:, 0] = edges[:, 1]
+    normals[:, 1] = -edges[:, 0]
+    # ‖n_e‖ as np.linalg.norm(axis=1) computes it, √(Σ n²).
+    normals /= np.sqrt((normals * normals).sum(axis=1))[:, None]
     return normals, np.einsum("ij,ij->i", normals, hull)
 
 
