@@ -373,7 +373,8 @@ class BehaviorFile(_Model):
         obstacle_names = [obstacle.name for obstacle in self.obstacles]
         problems: list[Problem] = []
         for index, behavior in enumerate(self.behaviors):
-            if not isinstance(behavior, ObstacleBehavior):
+            # Whatever the type, a behavior's `obstacles` name obstacles of this file.
+            if not getattr(behavior, "obstacles", None):
                 continue
             problems += [
                 (
