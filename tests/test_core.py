@@ -249,8 +249,10 @@ def test_joint_acceleration_bounds(helpers, seed: int) -> None:
     assert np.all(lower_n <= upper_n)
 
 
-@pytest.mark.parametrize("seed", range(100))
-def test_breaks_bounds(seed: int) -> None:
+def bounds_case(seed: int) -> tuple:
+    """The arguments of `breaks_bounds` for one seed: a random whitening, actuated rows, torque
+    limits, a commanded torque (beyond them on some 30 % of seeds) and joint bounds around the
+    acceleration the whitened force gives."""
     rng = np.random.default_rng(seed)
     n = int(rng.integers(6, 36))
     whitening = np.linalg.cholesky(np.linalg.inv(spd(rng, n)))
@@ -260,11 +262,14 @@ def test_breaks_bounds(seed: int) -> None:
     total, bias = rng.standard_normal(n), rng.standard_normal(n)
     acceleration = whitening[rows] @ (total - bias)
     width = rng.uniform(0.5, 3.0) * np.abs(acceleration).max(initial=1.0)
-    lower, upper = (
-        -width * rng.uniform(0.5, 1.0, len(rows)),
-        width * rng.uniform(0.5, 1.0, len(rows)),
-    )
-    arguments = (commanded, limits, whitening, rows, total, bias, lower, upper)
+    lower = -width * rng.uniform(0.5, 1.0, len(rows))
+    upper = width * rng.uniform(0.5, 1.0, len(rows))
+    return (commanded, limits, whitening, rows, total, bias, lower, upper)
+
+
+@pytest.mark.parametrize("seed", range(100))
+def test_breaks_bounds(seed: int) -> None:
+    arguments = bounds_case(seed)
     assert compiled.breaks_bounds(*arguments) == reference.breaks_bounds(*arguments)
 
 
@@ -445,19 +450,5 @@ def test_a_core_that_cannot_be_used_is_a_one_line_error(monkeypatch) -> None:
 def test_the_bounds_check_cases_break_and_hold() -> None:
     """The random cases of `test_breaks_bounds` include ticks that break a bound and ticks that
     do not."""
-    outcomes = set()
-    for seed in range(100):
-        rng = np.random.default_rng(seed)
-        n = int(rng.integers(6, 36))
-        whitening = np.linalg.cholesky(np.linalg.inv(spd(rng, n)))
-        rows = np.sort(rng.choice(n, size=int(rng.integers(0, n)), replace=False))
-        limits = rng.uniform(10.0, 100.0, n)
-        commanded = limits * rng.uniform(-1.0, 1.0, n) * (1.0 if rng.random() < 0.7 else 1.2)
-        total, bias = rng.standard_normal(n), rng.standard_normal(n)
-        acceleration = whitening[rows] @ (total - bias)
-        width = rng.uniform(0.5, 3.0) * np.abs(acceleration).max(initial=1.0)
-        lower = -width * rng.uniform(0.5, 1.0, len(rows))
-        upper = width * rng.uniform(0.5, 1.0, len(rows))
-        arguments = (commanded, limits, whitening, rows, total, bias, lower, upper)
-        outcomes.add(reference.breaks_bounds(*arguments))
+    outcomes = {reference.breaks_bounds(*bounds_case(seed)) for seed in range(100)}
     assert outcomes == {True, False}
