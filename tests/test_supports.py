@@ -477,3 +477,22 @@ def test_every_shipped_standing_file_keeps_its_wrenches_admissible(name):
     metrics = run_behavior(compiled, controller, duration=2.0, observer=check).metrics
     assert len(ticks) == metrics["ticks"] == 2000
     assert metrics["supports"]["friction_violation_ticks"] == 0
+
+
+@pytest.mark.parametrize(("offset", "outside"), [(0.4, True), (0.03, False)])
+def test_a_com_target_beyond_the_supports_warns(tmp_path, offset, outside):
+    """`wbc check` warns, at the target's line, of a centre-of-mass target whose ground point no
+    stance on the feet holds; one over the feet passes."""
+    path = tmp_path / "lean.yaml"
+    path.write_text(
+        "name: lean\nrobot: humanoid\nbase: floating\nduration: 1.0\n"
+        "initial: {keyframe: stand}\nbehaviors:\n"
+        f"  - {{name: balance, type: com, priority: 0, target: {{offset: [{offset}, 0, 0]}}}}\n"
+    )
+    warnings = [str(w) for w in compile_behavior(path).warnings if "polygon" in w.message]
+    if not outside:
+        assert warnings == []
+        return
+    assert len(warnings) == 1, warnings
+    assert ":7:" in warnings[0] and "behaviors.0.target.offset" in warnings[0], warnings
+    assert "mm outside the supports' polygon" in warnings[0]

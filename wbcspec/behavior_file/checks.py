@@ -8,6 +8,7 @@ pose targets beyond the reach of the kinematic chain that moves them.
 from __future__ import annotations
 
 import itertools
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import mujoco
@@ -16,6 +17,8 @@ import numpy as np
 from wbcspec.behavior_file.yaml_source import YamlDocument
 from wbcspec.errors import Diagnostic, Severity
 from wbcspec.robot import Robot
+from wbcspec.state import RobotState
+from wbcspec.supports import polygon_margin, sole_corners, support_frame_id, support_polygon
 from wbcspec.tasks import behavior_types
 
 # A joint within this of a limit at the start is at it [rad or m].
@@ -60,13 +63,16 @@ def _body_name(model, body: int) -> str:
     return mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, body) or f"body {body}"
 
 
-def start_problems(compiled, document: YamlDocument, supports: list[str]) -> list[Diagnostic]:
+def start_problems(
+    compiled, document: YamlDocument, supports: list[str], support_tasks: Sequence = ()
+) -> list[Diagnostic]:
     """Everything these checks find in a compiled file, warnings and errors.
 
     Args:
         compiled: the `CompiledBehavior` (robot, initial state, spec).
         document: the file, for locations.
         supports: the frames a floating base stands on.
+        support_tasks: their tasks, each with the sole it stands on.
     """
     problems = _Problems(document, [])
     robot = compiled.robot
@@ -76,6 +82,8 @@ def start_problems(compiled, document: YamlDocument, supports: list[str]) -> lis
     _inside_static(robot, data, compiled.spec, problems)
     _targets_out_of_reach(robot, data, compiled.spec, supports, problems)
     _type_checks(robot, data, compiled.spec, problems)
+    if support_tasks:
+        _com_beyond_supports(compiled, support_tasks, problems)
     return problems.found
 
 
@@ -306,6 +314,41 @@ def _target_points(behavior, start: np.ndarray) -> list[tuple[tuple, np.ndarray]
         centre = start + (part(target.offset) if target.offset is not None else 0.0)
         return [(("target", "sine", "amplitude"), centre + np.abs(part(target.sine.amplitude)))]
     return []
+
+
+def _com_beyond_supports(compiled, support_tasks: Sequence, problems: _Problems) -> None:
+    """A centre-of-mass target whose ground projection lies outside the supports' polygon at
+    the start: no stance on these supports holds it (the robot falls towards it)."""
+    state = RobotState(compiled.robot)
+    state.update(compiled.initial_q, compiled.initial_v)
+    corners = [
+        sole_corners(
+            task.sole,
+            state.frame_rotation(support_frame_id(task)),
+            state.frame_translation(support_frame_id(task)),
+        )
+        for task in support_tasks
+    ]
+    try:
+        polygon = support_polygon(np.vstack(corners))
+    except ValueError:  # a footprint with no area (point feet on a line)
+        return
+    types = behavior_types()
+    for index, behavior in enumerate(compiled.spec.behaviors):
+        axes = getattr(behavior, "axes", "xyz")
+        if not types[behavior.type].targets_com or "x" not in axes or "y" not in axes:
+            continue
+        horizontal = [axes.index("x"), axes.index("y")]
+        for loc, target in _target_points(behavior, state.com):
+            margin = polygon_margin(polygon, target[horizontal])
+            if margin < 0.0:
+                problems.add(
+                    ("behaviors", index, *loc),
+                    f"the target is {-margin * 1e3:.0f} mm outside the supports' polygon at the "
+                    "start: no stance on these supports holds the centre of mass there (the "
+                    "robot would fall towards it)",
+                )
+                break
 
 
 def _targets_out_of_reach(robot: Robot, data, spec, supports, problems: _Problems) -> None:

@@ -414,7 +414,7 @@ def compile_behavior(path: Path | str, document: YamlDocument | None = None) -> 
         document=document,
     )
     gain_problems = check_gains(spec, rate, document)
-    start = start_problems(compiled, document, compiled.contacts)
+    start = start_problems(compiled, document, compiled.contacts, supports)
     refused = [problem for problem in gain_problems + start if problem.severity == "error"]
     if refused:
         raise SpecError(str(path), in_file_order(refused))

@@ -383,8 +383,7 @@ class SupportSplit:
             return directions, force_maps
         directions = self._level_directions(state, jacobians)
         force_maps = [
-            None if rows_k is None else state.mass_whitening @ rows_k.T
-            for rows_k in directions
+            None if rows_k is None else state.mass_whitening @ rows_k.T for rows_k in directions
         ]
         return directions, force_maps
 

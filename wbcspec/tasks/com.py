@@ -77,6 +77,7 @@ _GAINS: dict[str, Any] = {"stiffness": 100.0, "damping": 20.0}  # of the finite-
 register(
     BehaviorType(
         name="com",
+        targets_com=True,
         spec=ComBehavior,
         task=ComTask,
         build=build_com,

@@ -96,6 +96,8 @@ class BehaviorType:
         reaches_point: whether its target is a point its frame reaches (`frame`, `point`,
             maybe `axes`): `wbc check` warns of target points beyond its chain's reach.
         start_check: its own warnings at the start state (`StartCheck`), None for none.
+        targets_com: whether its target is the robot's centre of mass: on a floating base
+            `wbc check` warns of a target beyond the supports' polygon (no stance holds it).
     """
 
     name: str
@@ -110,6 +112,7 @@ class BehaviorType:
     is_barrier: bool = False
     reaches_point: bool = False
     start_check: StartCheck | None = None
+    targets_com: bool = False
 
 
 _TYPES: dict[str, BehaviorType] = {}
