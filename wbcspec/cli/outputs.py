@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 from typing import overload
 
@@ -99,3 +101,18 @@ def commit_output(pending: PendingOutput | None) -> Path | None:
     except OSError as error:
         pending.discard()
         raise fail(f"error: cannot write {pending.final}: {error.strerror}") from None
+
+
+@contextlib.contextmanager
+def recorded_into(pending: PendingOutput | None, recording) -> Iterator[None]:
+    """The simulations that write `recording` into `pending`'s temporary file: on any exception
+    (Ctrl-C included) the temporary file is discarded, and the recording is closed either way."""
+    try:
+        yield
+    except BaseException:
+        if pending is not None:
+            pending.discard()
+        raise
+    finally:
+        if recording is not None:
+            recording.close()

@@ -15,7 +15,13 @@ from rich.table import Table
 
 from wbcspec.cli.app import app, compare_app, err, fail, out, say, say_error, termination
 from wbcspec.cli.checks import compile_or_exit
-from wbcspec.cli.outputs import check_outputs, commit_output, fresh_path, pending_output
+from wbcspec.cli.outputs import (
+    check_outputs,
+    commit_output,
+    fresh_path,
+    pending_output,
+    recorded_into,
+)
 from wbcspec.cli.sweeps import plot_results_table
 from wbcspec.controller_names import CONTROLLERS
 from wbcspec.errors import WbcError
@@ -337,15 +343,8 @@ def run(
     recording = None
     if path is not None or live:
         recording = _open_recording(pending and pending.temporary, live, compiled, [name])
-    try:
+    with recorded_into(pending, recording):
         result = _simulate(compiled, name, duration, recording, "", quiet)
-    except BaseException:
-        if pending is not None:
-            pending.discard()
-        raise
-    finally:
-        if recording is not None:
-            recording.close()
     path = commit_output(pending)
     if metrics is not None:
         _write_json(metrics, result.metrics, overwrite)
@@ -395,18 +394,11 @@ def compare_controllers(
     if pending is not None:
         recording = _open_recording(pending.temporary, False, compiled, names)
     results = {}
-    try:
+    with recorded_into(pending, recording):
         for name in names:
             results[name] = _simulate(compiled, name, duration, recording, name, quiet)
             if results[name].interrupted:
                 break
-    except BaseException:
-        if pending is not None:
-            pending.discard()
-        raise
-    finally:
-        if recording is not None:
-            recording.close()
     path = commit_output(pending)
     out.print(_summary_table(results))
     if not quiet:
