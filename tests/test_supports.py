@@ -496,3 +496,20 @@ def test_a_com_target_beyond_the_supports_warns(tmp_path, offset, outside):
     assert len(warnings) == 1, warnings
     assert ":7:" in warnings[0] and "behaviors.0.target.offset" in warnings[0], warnings
     assert "mm outside the supports' polygon" in warnings[0]
+
+
+@pytest.mark.parametrize(("force", "warned"), [(1000.0, True), (60.0, False)])
+def test_a_push_beyond_the_capture_bound_warns(tmp_path, force, warned):
+    """A 0.2 s push whose impulse exceeds the start stance's capture-point bound in its
+    direction (34.8 N s forwards at `stand`) is a warning at its force; a smaller one is not."""
+    path = tmp_path / "shove.yaml"
+    path.write_text(
+        "name: shove\nrobot: humanoid\nbase: floating\nduration: 1.0\n"
+        "initial: {keyframe: stand}\npushes:\n"
+        f"  - {{body: torso_link, force: [{force}, 0, 0], start: 0.5, duration: 0.2}}\n"
+        "behaviors:\n  - {name: balance, type: com, priority: 0, target: hold}\n"
+    )
+    warnings = [str(w) for w in compile_behavior(path).warnings if "capture-point" in w.message]
+    assert len(warnings) == int(warned), warnings
+    if warned:
+        assert "pushes.0.force" in warnings[0] and "200 N s" in warnings[0], warnings

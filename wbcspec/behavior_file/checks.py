@@ -8,6 +8,7 @@ pose targets beyond the reach of the kinematic chain that moves them.
 from __future__ import annotations
 
 import itertools
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -18,7 +19,13 @@ from wbcspec.behavior_file.yaml_source import YamlDocument
 from wbcspec.errors import Diagnostic, Severity
 from wbcspec.robot import Robot
 from wbcspec.state import RobotState
-from wbcspec.supports import polygon_margin, sole_corners, support_frame_id, support_polygon
+from wbcspec.supports import (
+    capture_bounds,
+    polygon_margin,
+    sole_corners,
+    support_frame_id,
+    support_polygon,
+)
 from wbcspec.tasks import behavior_types
 
 # A joint within this of a limit at the start is at it [rad or m].
@@ -82,8 +89,11 @@ def start_problems(
     _inside_static(robot, data, compiled.spec, problems)
     _targets_out_of_reach(robot, data, compiled.spec, supports, problems)
     _type_checks(robot, data, compiled.spec, problems)
-    if support_tasks:
-        _com_beyond_supports(compiled, support_tasks, problems)
+    stance = _stance_at_start(compiled, support_tasks) if support_tasks else None
+    if stance is not None:
+        state, polygon, ground = stance
+        _com_beyond_supports(state, polygon, compiled.spec, problems)
+        _pushes_beyond_capture(robot, state, polygon, ground, compiled.spec, problems)
     return problems.found
 
 
@@ -316,25 +326,32 @@ def _target_points(behavior, start: np.ndarray) -> list[tuple[tuple, np.ndarray]
     return []
 
 
-def _com_beyond_supports(compiled, support_tasks: Sequence, problems: _Problems) -> None:
-    """A centre-of-mass target whose ground projection lies outside the supports' polygon at
-    the start: no stance on these supports holds it (the robot falls towards it)."""
+def _stance_at_start(compiled, support_tasks: Sequence):
+    """(the state at the start, the supports' polygon, the ground's height [m]); None for a
+    footprint with no area (point feet on a line)."""
     state = RobotState(compiled.robot)
     state.update(compiled.initial_q, compiled.initial_v)
-    corners = [
-        sole_corners(
-            task.sole,
-            state.frame_rotation(support_frame_id(task)),
-            state.frame_translation(support_frame_id(task)),
-        )
-        for task in support_tasks
-    ]
+    corners = np.vstack(
+        [
+            sole_corners(
+                task.sole,
+                state.frame_rotation(support_frame_id(task)),
+                state.frame_translation(support_frame_id(task)),
+            )
+            for task in support_tasks
+        ]
+    )
     try:
-        polygon = support_polygon(np.vstack(corners))
-    except ValueError:  # a footprint with no area (point feet on a line)
-        return
+        return state, support_polygon(corners), float(corners[:, 2].mean())
+    except ValueError:
+        return None
+
+
+def _com_beyond_supports(state, polygon, spec, problems: _Problems) -> None:
+    """A centre-of-mass target whose ground projection lies outside the supports' polygon at
+    the start: no stance on these supports holds it (the robot falls towards it)."""
     types = behavior_types()
-    for index, behavior in enumerate(compiled.spec.behaviors):
+    for index, behavior in enumerate(spec.behaviors):
         axes = getattr(behavior, "axes", "xyz")
         if not types[behavior.type].targets_com or "x" not in axes or "y" not in axes:
             continue
@@ -349,6 +366,26 @@ def _com_beyond_supports(compiled, support_tasks: Sequence, problems: _Problems)
                     "robot would fall towards it)",
                 )
                 break
+
+
+def _pushes_beyond_capture(robot, state, polygon, ground: float, spec, problems) -> None:
+    """A push whose horizontal impulse exceeds the capture-point bound of the start stance in
+    its direction (`capture_bounds`): absorbing it takes a step, which no behavior makes."""
+    mass = sum(inertia.mass for inertia in robot.model.inertias)
+    for index, push in enumerate(spec.pushes):
+        force = np.asarray(push.force, dtype=float)
+        impulse = math.hypot(force[0], force[1]) * push.duration
+        if impulse == 0.0:
+            continue
+        angle = math.degrees(math.atan2(force[1], force[0])) % 360.0
+        bound = capture_bounds(mass, state.com, polygon, ground, (angle,))[0]
+        if impulse > bound.impulse:
+            problems.add(
+                ("pushes", index, "force"),
+                f"the push's horizontal impulse, {impulse:.3g} N s, exceeds the start stance's "
+                f"capture-point bound in its direction, {bound.impulse:.3g} N s: absorbing it "
+                "takes a step, and the robot is likely to fall",
+            )
 
 
 def _targets_out_of_reach(robot: Robot, data, spec, supports, problems: _Problems) -> None:
