@@ -66,7 +66,7 @@ figures: $(STAMP)
 # The compiled core built in place (wbcspec/_core) without reinstalling, for a checkout run with
 # another environment's Python: `make core PYTHON_BIN=/path/to/venv/bin/python` (it needs the
 # build requirements of pyproject.toml in that environment).
-PYTHON_BIN ?= $(BIN)/python
+PYTHON_BIN ?= $(abspath $(BIN)/python)
 core:
 	cmake -S . -B build/inplace -G Ninja -DPython_EXECUTABLE=$(PYTHON_BIN) > /dev/null
 	cmake --build build/inplace

@@ -948,9 +948,9 @@ CASES += [f"well-posed {i}" for i in range(8)] + ["blending"]
 @pytest.mark.parametrize("case", CASES)
 def test_shortcuts_give_the_level_by_level_torques(helpers, monkeypatch, case, core):
     """Leading exact levels solved together, and a level that fills the free space solved by
-    one Cholesky factorization, give the torques and diagnostics of the level-by-level
-    eigendecompositions (to 1e-9 of the torque's scale) at states near `stand`, in either
-    numeric core (`wbcspec.core`). The four-level and standing stacks take both shortcuts; the
+    one Cholesky factorization, give the torques and diagnostics of the numpy descent's
+    level-by-level eigendecompositions (to 1e-9 of the torque's scale) at states near `stand`,
+    in either numeric core (`wbcspec.core`; the compiled one descends the whole stack itself). The four-level and standing stacks take both shortcuts; the
     random stacks (zero weights, duplicates, barriers) mostly show that the shortcuts step aside
     when they do not apply."""
     rng = np.random.default_rng(CASES.index(case))
@@ -990,7 +990,6 @@ def test_shortcuts_give_the_level_by_level_torques(helpers, monkeypatch, case, c
         states.append(state)
     taken = {"leading": 0, "fill": 0, "in a branch": 0}
     leading, fill = Hierarchy.exact_leading_levels, kernels.fills_free_space
-    compiled = controller._hierarchy._compiled
 
     def counted_leading(self, tick, start, *args):
         result = leading(self, tick, start, *args)
@@ -1003,28 +1002,33 @@ def test_shortcuts_give_the_level_by_level_torques(helpers, monkeypatch, case, c
         taken["fill"] += result is not None
         return result
 
-    class CountedCompiled:
-        """The compiled kernels, counting the levels that took all of the free space."""
-
-        def __getattr__(self, name):
-            return getattr(compiled, name)
-
-        def descend_level(self, *args):
-            result = compiled.descend_level(*args)
-            taken["fill"] += result[0] == 1
-            return result
-
     with monkeypatch.context() as patch:
         patch.setattr(Hierarchy, "exact_leading_levels", counted_leading)
         patch.setattr(kernels, "fills_free_space", counted_fill)
-        if compiled is not None:
-            patch.setattr(controller._hierarchy, "_compiled", CountedCompiled())
         fast = [controller.compute(state) for state in states]
+    compiled = controller._hierarchy._compiled
+    if compiled is not None:
+        # The compiled descent (`wbcspec._core.DescentStack`) counts its own shortcuts.
+        taken["leading"], taken["in a branch"], taken["fill"] = compiled.shortcuts
+    # The reference: the numpy descent, level by level.
+    reference = PrioritizedController(
+        robot,
+        controller.levels,
+        controller.controller,
+        controller.supports,
+        dataclasses.replace(controller.settings, core="numpy"),
+    )
+    numpy_states = []
+    for state in states:
+        numpy_state = RobotState(robot, core="numpy")
+        numpy_state.update(state.q, state.v, state.time)
+        numpy_states.append(numpy_state)
     with monkeypatch.context() as patch:
         level_by_level(patch)
-        slow = [controller.compute(state) for state in states]
+        slow = [reference.compute(state) for state in numpy_states]
     if case == "blending" and core == "numpy":
-        # The compiled core takes the branches level by level, its faster step there.
+        # The compiled core takes the branches below level 0 level by level, its faster step
+        # there (its leading levels start from Z = I).
         assert taken["in a branch"] >= 3 * len(states), taken
     if case in ("four levels", "standing"):
         assert taken["leading"] >= 3 * len(states) and taken["fill"] == len(states), taken
@@ -1042,15 +1046,26 @@ def test_shortcuts_give_the_level_by_level_torques(helpers, monkeypatch, case, c
             assert abs(ours.min_singular_value - theirs.min_singular_value) < 1e-6
 
 
-def test_a_blend_stacks_and_evaluates_each_level_once_per_decision(helpers, monkeypatch):
+@pytest.mark.parametrize("core", ["numpy", "compiled"])
+def test_a_blend_stacks_and_evaluates_each_level_once_per_decision(helpers, monkeypatch, core):
     """Two behaviors blending at one tick (right hand at level 1, CoM at level 2): every
-    behavior is evaluated once, a level is stacked once per blend decision on its own
-    behaviors (the blending levels three times: undecided, absent, present), and the levels
-    below them once for all four branches."""
+    behavior is evaluated once and four stacks are descended, in either core; in numpy's, a
+    level is stacked once per blend decision on its own behaviors (the blending levels three
+    times: undecided, absent, present), and the levels below them once for all four branches
+    (the compiled core stacks inside its own descent)."""
     from wbcspec.control import descent
     from wbcspec.tasks import Task
 
     controller, tasks, state = blend_setup(helpers, 0)
+    controller = PrioritizedController(
+        controller.robot,
+        controller.levels,
+        controller.controller,
+        settings=dataclasses.replace(controller.settings, core=core),
+    )
+    core_state = RobotState(controller.robot, core=core)
+    core_state.update(state.q, state.v, state.time)
+    state = core_state
     stacked: dict[int, int] = {}
     evaluated: dict[str, int] = {}
     stack_level, evaluate = descent.stack_level, Task.evaluate
@@ -1068,6 +1083,9 @@ def test_a_blend_stacks_and_evaluates_each_level_once_per_decision(helpers, monk
     schedules = {"right_hand": entering_at(0.3), "com": entering_at(0.7)}
     output = compute_with(controller, state, tasks, schedules)
     assert evaluated == {name: 1 for name in output.evaluations}, evaluated
+    assert output.stacks == 4
+    if core == "compiled":
+        return
     blending = {controller.levels[1].priority, controller.levels[2].priority}
     for level in controller.levels:
         expected = 3 if level.priority in blending else 1

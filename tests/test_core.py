@@ -24,7 +24,7 @@ from wbcspec.controller import ControllerSettings, PrioritizedController, Stack
 from wbcspec.runner import run_behavior
 from wbcspec.state import RobotState
 from wbcspec.tasks import PoseTask
-from wbcspec.trajectories import Hold
+from wbcspec.trajectories import Hold, Schedule
 
 ROOT = Path(__file__).resolve().parent.parent
 DC = "dynamically_consistent"
@@ -371,6 +371,61 @@ def test_random_stacks_give_the_same_torques_with_either_core(helpers, base, con
                 assert error <= TOLERANCE, (seed, time, index, error)
     states = 2 * STACKS_PER_CASE
     print(f"{base} {controller_name}: largest difference {worst:.1e}, {bounded}/{states} bounded")
+
+
+def partly_active(reference, compiled, rng: np.random.Generator, time: float) -> None:
+    """The twin stacks' behaviors (not the supports) made partly active at `time`, the same in
+    both: some entering or leaving (a schedule activation strictly between 0 and 1), some
+    with rows partly active as a barrier's in its ramp (each row 0, 1 or in between)."""
+    blend = 0.2
+    for reference_task, compiled_task in zip(reference.tasks, compiled.tasks, strict=True):
+        draw = rng.random()
+        if draw < 0.25:  # entering
+            schedule = (time - rng.uniform(0.02, 0.98) * blend, None)
+        elif draw < 0.4:  # leaving
+            schedule = (0.0, time + rng.uniform(0.02, 0.98) * blend)
+        else:
+            schedule = None
+        if schedule is not None:
+            for task in (reference_task, compiled_task):
+                task.schedule = Schedule(start=schedule[0], stop=schedule[1], blend=blend)
+        if rng.random() < 0.3:
+            kinds = rng.integers(3, size=reference_task.dim)
+            activation = np.where(kinds == 0, 0.0, 1.0)
+            activation[kinds == 2] = rng.uniform(0.01, 0.99, int(np.sum(kinds == 2)))
+            for task in (reference_task, compiled_task):
+                task.compute_row_activation = lambda state, rows=activation: rows.copy()
+
+
+BLEND_CASES = 60
+
+
+@pytest.mark.parametrize("base", ["fixed", "floating"])
+def test_blends_give_the_same_torques_with_either_core(helpers, base):
+    """Random stacks whose behaviors enter, leave and have rows in their activation ramp (up
+    to eight stacks a tick, and beyond `MAX_BLENDS` partial activations the rest softly
+    removed): the compiled descent's stacking, branches and interpolation give numpy's
+    torques to 1e-9 of the torque scale, its diagnostics and the same count of stacks."""
+    robot = helpers.robot("humanoid", base)
+    stacks = []
+    for seed in range(BLEND_CASES):
+        rng = np.random.default_rng(7000 + seed)
+        reference, compiled = twin_controllers(robot, helpers, 6000 + seed, DC, PAPER_ONLY)
+        time = 1.0
+        partly_active(reference, compiled, rng, time)
+        q, v = helpers.near_keyframe(robot, rng, spread=0.1, speed=0.5)
+        outputs = []
+        for controller, core_name in ((reference, "numpy"), (compiled, "compiled")):
+            state = RobotState(robot, core=core_name)
+            state.update(q, v, time)
+            outputs.append(controller.compute(state))
+        reference_output, compiled_output = outputs
+        assert compiled_output.stacks == reference_output.stacks, seed
+        error = agree(compiled_output, reference_output)
+        assert error <= TOLERANCE, (seed, error)
+        stacks.append(reference_output.stacks)
+    # Every kind of tick drawn: no blend, one, two, three (and more, softly removed).
+    assert {1, 2, 4, 8} <= set(stacks), sorted(set(stacks))
 
 
 SHIPPED = sorted(

@@ -16,6 +16,7 @@ import pytest
 
 from wbcspec import core
 from wbcspec.bounds import BoundSettings
+from wbcspec.control.soles import polygon_margin, support_polygon
 from wbcspec.control.supports import SupportSplit
 from wbcspec.controller import ControllerSettings, Level, PrioritizedController
 from wbcspec.state import RobotState
@@ -155,3 +156,35 @@ def test_the_split_gives_the_same_torques_and_wrenches_with_either_directions(
         )
         checked += given_way is not None and bool(given_way.any())
     assert checked >= 3, checked
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_the_compiled_support_margin_is_the_polygons(seed: int) -> None:
+    """`wbcspec._core.support_margin` against `polygon_margin(support_polygon(...))` on random
+    footprints: two rotated soles apart, side by side (collinear heels and toes, the hull's
+    slivers), overlapping, or a few scattered points; the point inside or out. A footprint with
+    no area (collinear points) is NaN in the core, an error in the reference."""
+    rng = np.random.default_rng(seed)
+    for _ in range(50):
+        kind = rng.integers(4)
+        if kind == 3:
+            corners = rng.uniform(-0.3, 0.3, (int(rng.integers(3, 9)), 3))
+        else:
+            soles = []
+            for side in (-1.0, 1.0):
+                angle = 0.0 if kind == 0 else rng.uniform(-0.5, 0.5)
+                rotation = np.array(
+                    [[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]]
+                )
+                local = np.array([[-0.1, -0.05], [0.15, -0.05], [0.15, 0.05], [-0.1, 0.05]])
+                offset = [0.0, side * (0.08 if kind == 2 else 0.12)]
+                soles.append(local @ rotation.T + offset)
+            corners = np.column_stack((np.vstack(soles), np.zeros(8)))
+        point = rng.uniform(-0.4, 0.4, 3)
+        margin = core.compiled.support_margin(corners, point)
+        expected = polygon_margin(support_polygon(corners), point)
+        assert abs(margin - expected) <= 1e-12, (margin, expected)
+    line = np.array([[0.0, 0.0, 0.0], [0.1, 0.1, 0.0], [0.2, 0.2, 0.0]])
+    assert np.isnan(core.compiled.support_margin(line, np.zeros(3)))
+    with pytest.raises(ValueError, match="no area"):
+        support_polygon(line)

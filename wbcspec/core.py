@@ -17,7 +17,14 @@ either core on random stacks and the shipped files):
   symmetric eigendecomposition of B̂ B̂ᵀ with its C² rank blend, the singular floor, the kept
   directions' force (eq. 19, or eq. 28 with the level's own inertia) and the update
   Z ← Z (I − V diag(s) Vᵀ). `wbcspec.control.kernels` gives the derivation.
+* `DescentStack` — the whole descent of a tick (`wbcspec.control.descent`): the levels'
+  stacking under the blend decisions, the blends' branches and their interpolation, the
+  leading exact levels and every level's step, from each level's candidate rows; its reference
+  is the numpy `Hierarchy.descend`, which composes the kernels above (`tests/test_core.py`
+  compares the torques, also on blending stacks).
 * `least_norm_wrench` — the supports' least weighted-norm wrench (`wbcspec.control.supports`).
+* `support_margin` — the capture point's margin in the support polygon (its reference
+  `polygon_margin(support_polygon(...))` in `wbcspec.control.soles`).
 * `level_directions` — the levels' giving-way directions and force maps of the supports' split;
   its reference is `SupportSplit._level_directions` in `wbcspec.control.supports`
   (`tests/test_supports_core.py`), called there, not through `kernels`.

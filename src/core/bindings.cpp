@@ -4,6 +4,8 @@
 #include <nanobind/stl/tuple.h>
 #include <nanobind/stl/vector.h>
 
+#include "descent.hpp"
+
 #include "kernels.hpp"
 #include "supports.hpp"
 
@@ -53,4 +55,14 @@ NB_MODULE(_core, module) {
              "base_force"_a);
   module.def("level_directions", &wbcspec::level_directions, "whitening"_a, "mass_whitening"_a,
              "jacobians"_a);
+  nb::class_<wbcspec::DescentStack>(module, "DescentStack")
+      .def(nb::init<int, const wbcspec::Band&, bool, std::vector<bool>, std::vector<bool>, int>(),
+           "nv"_a, "band"_a, "leading_together"_a, "compensated"_a, "rows_alone"_a,
+           "max_blends"_a)
+      .def("set_level", &wbcspec::DescentStack::set_level, "index"_a, "jacobian"_a, "drift"_a,
+           "command"_a, "activation"_a, "behavior_rows"_a, "sqrt_weights"_a, "scheduled"_a)
+      .def_prop_ro("shortcuts", &wbcspec::DescentStack::shortcuts)
+      .def("solve", &wbcspec::DescentStack::solve, "whitening"_a, "bias_whitened"_a,
+           "free_target"_a);
+  module.def("support_margin", &wbcspec::support_margin, "points"_a, "point"_a);
 }

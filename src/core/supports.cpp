@@ -16,7 +16,9 @@
 #include "supports.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <limits>
 
 namespace wbcspec {
 
@@ -117,6 +119,49 @@ std::tuple<std::vector<Matrix>, std::vector<Matrix>> level_directions(
     taken_qr_current = false;
   }
   return {std::move(directions), std::move(force_maps)};
+}
+
+double support_margin(const MatrixRef& points, const VectorRef& point) {
+  using Point = std::array<double, 2>;
+  // Rounded to a nanometre as numpy's round (rint(x 10⁹) / 10⁹), sorted, duplicates dropped.
+  std::vector<Point> unique;
+  unique.reserve(points.rows());
+  for (Eigen::Index i = 0; i < points.rows(); ++i)
+    unique.push_back({std::rint(points(i, 0) * 1e9) / 1e9, std::rint(points(i, 1) * 1e9) / 1e9});
+  std::sort(unique.begin(), unique.end());
+  unique.erase(std::unique(unique.begin(), unique.end()), unique.end());
+  const double no_area = std::numeric_limits<double>::quiet_NaN();
+  if (unique.size() < 3) return no_area;
+  const auto cross = [](const Point& o, const Point& a, const Point& b) {
+    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]);
+  };
+  // Andrew's monotone chain, each half without its last point: counter-clockwise vertices.
+  std::vector<Point> hull;
+  const auto chain = [&](auto first, auto last) {
+    const std::size_t start = hull.size();
+    for (auto it = first; it != last; ++it) {
+      while (hull.size() >= start + 2 && cross(hull[hull.size() - 2], hull.back(), *it) <= 1e-15)
+        hull.pop_back();
+      hull.push_back(*it);
+    }
+    hull.pop_back();
+  };
+  chain(unique.begin(), unique.end());
+  chain(unique.rbegin(), unique.rend());
+  if (hull.size() < 3) return no_area;
+  double margin = std::numeric_limits<double>::infinity();
+  for (std::size_t e = 0; e < hull.size(); ++e) {
+    const Point& from = hull[e];
+    const Point& to = hull[(e + 1) % hull.size()];
+    // The outward unit normal of a counter-clockwise edge: the edge turned by −90°.
+    double nx = to[1] - from[1], ny = -(to[0] - from[0]);
+    const double length = std::sqrt(nx * nx + ny * ny);
+    nx /= length;
+    ny /= length;
+    const double offset = nx * from[0] + ny * from[1];
+    margin = std::min(margin, offset - (nx * point[0] + ny * point[1]));
+  }
+  return margin;
 }
 
 }  // namespace wbcspec

@@ -1,6 +1,6 @@
-// The supports' giving way in Eigen: the compiled twin of
-// `SupportSplit._level_directions` (wbcspec/control/supports.py, the numpy reference; the math is
-// in its docstring and the module's notes).
+// The supports in Eigen: the compiled twins of `SupportSplit._level_directions`
+// (wbcspec/control/supports.py) and of the support polygon's margin (wbcspec/control/soles.py),
+// the numpy references; the math is in their docstrings and the modules' notes.
 #pragma once
 
 #include <tuple>
@@ -17,5 +17,12 @@ namespace wbcspec {
 std::tuple<std::vector<Matrix>, std::vector<Matrix>> level_directions(
     const MatrixRef& whitening, const MatrixRef& mass_whitening,
     const std::vector<Matrix>& jacobians);
+
+// The signed distance [m] of a ground point to the nearest edge line of the support polygon, the
+// convex hull of the 2D `points` (k x 2, any further columns ignored) rounded to a nanometre
+// (> 0 inside): `polygon_margin(support_polygon(points), point)` of
+// wbcspec/control/soles.py, the reference, by the same monotone chain; NaN when the hull has no
+// area.
+double support_margin(const MatrixRef& points, const VectorRef& point);
 
 }  // namespace wbcspec

@@ -5,9 +5,11 @@ free space Z (Z Zᵀ the projector onto the whitened directions no level above c
 while it is an orthogonal projector, and the whitened force Wᵀ Γ_<k of the levels above
 (`Carried`); each level returns its diagnostics and its own whitened force (`LevelOutcome`). The
 numeric steps are in `wbcspec.control.kernels`, the force law of each level in
-`wbcspec.control.strategies`. Over 500 lines: `Hierarchy` holds both the numpy steps and the
-calls of the compiled core's (`wbcspec.core`) beside each other, so that the two paths of every
-step read side by side.
+`wbcspec.control.strategies`. With the compiled core (`wbcspec.core`) the whole descent below,
+stacking and blends included, is one call of its `DescentStack` (src/core/descent.cpp, step for
+step this module's), given each level's candidate rows once per tick; the numpy descent here
+stays the reference (`tests/test_core.py`). Over 500 lines: `Hierarchy` holds the reference
+descent and the compiled one's call side by side, so that the two read together.
 
 **Schedule blends.** A behavior entering or leaving has a schedule activation a(t) ∈ [0, 1] (a
 C² smoothstep over its blend time). Softly removing its directions as a barrier's rows are
@@ -50,6 +52,7 @@ from __future__ import annotations
 import bisect
 import math
 from dataclasses import dataclass, field
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -61,11 +64,26 @@ from wbcspec.control.strategies import CompensatedLaw, PaperController, Whitened
 from wbcspec.state import RobotState
 from wbcspec.tasks import TaskEvaluation
 
-# The compiled kernels' stand-ins for "every row fully active" and "Z = I" (`wbcspec.core`).
-_ALL_ACTIVE = np.zeros(0)
-_IDENTITY = np.zeros((0, 0))
-for _stand_in in (_ALL_ACTIVE, _IDENTITY):
-    _stand_in.setflags(write=False)
+
+class CompiledDescent(Protocol):
+    """The compiled core's descent (`wbcspec._core.DescentStack`, src/core/descent.hpp): the
+    twin of `Hierarchy.descend` from the root, the levels' candidate rows given level by level."""
+
+    def set_level(
+        self,
+        index: int,
+        jacobian: np.ndarray,
+        drift: np.ndarray,
+        command: np.ndarray,
+        activation: np.ndarray,
+        behavior_rows: list[int],
+        sqrt_weights: list[float],
+        scheduled: list[float],
+    ) -> None: ...
+
+    def solve(
+        self, whitening: np.ndarray, bias_whitened: np.ndarray, free_target: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]: ...
 
 
 @dataclass(slots=True)
@@ -132,10 +150,18 @@ class LevelOutcome:
 @dataclass(slots=True)
 class Descent:
     """The levels from one down: per level its outcome, and the whitened force of what no level
-    controls; the stack's whitened force Wᵀ Γ is the sum of all of them."""
+    controls; the stack's whitened force Wᵀ Γ is the sum of all of them.
+
+    Attributes:
+        stacks: the stacks descended (1, 2^m below m blends).
+        level_forces: the outcomes' forces as the columns of one array (n x levels), when the
+            descent made them so (the compiled core's); None otherwise.
+    """
 
     outcomes: list[LevelOutcome]
     free_force: np.ndarray
+    stacks: int = 1
+    level_forces: np.ndarray | None = None
 
 
 @dataclass(slots=True)
@@ -188,20 +214,101 @@ class Hierarchy:
         self._no_freedom.setflags(write=False)
         self._exact_identity = self.exact_eigenvalue * self.identity
         self._unit_minus_exact_identity = self.identity - self._exact_identity
-        # The compiled core's steps (`wbcspec.core`) in place of the numpy ones of `kernels`,
-        # which stay the reference (settings.core "numpy").
-        self._compiled = None if settings.core == "numpy" else core.kernels(settings.core)
-        if self._compiled is not None:
-            self._band = self._compiled.Band(
-                *self.eigenvalue_band,
-                self.eigenvalue_midpoint,
-                self.eigenvalue_floor,
-                self.exact_eigenvalue,
+        # The whole descent in the compiled core (`wbcspec._core.DescentStack`) in place of the
+        # numpy steps of `kernels` composed below, which stay the reference (settings.core
+        # "numpy").
+        self._compiled: CompiledDescent | None = None
+        if settings.core != "numpy":
+            core.kernels(settings.core)  # a clear error when the compiled core is not built
+            compiled: Any = core.compiled
+            self._compiled = compiled.DescentStack(
+                nv,
+                compiled.Band(
+                    *self.eigenvalue_band,
+                    self.eigenvalue_midpoint,
+                    self.eigenvalue_floor,
+                    self.exact_eigenvalue,
+                ),
+                controller.leading_levels_together,
+                [isinstance(controller.law(index), CompensatedLaw) for index in range(len(levels))],
+                [level.rows_scaled_alone for level in levels],
+                MAX_BLENDS,
             )
+            self._no_rows = np.zeros((0, nv))
+            self._no_values = np.zeros(0)
 
     def solve(self, tick: Tick) -> Descent:
         """Every level's outcome at this tick, and the force of what no level controls."""
+        if self._compiled is not None:
+            return self._compiled_solve(tick)
         return self.descend(tick, 0, self.untouched(), {})
+
+    def _compiled_solve(self, tick: Tick) -> Descent:
+        """`solve` in the compiled core: every behavior whose schedule is above zero evaluated
+        once, each level's candidate rows given to it as they are (its stacking under the
+        blend decisions, the blends' branches and every level's step are the core's)."""
+        assert self._compiled is not None
+        state, evaluations = tick.state, tick.evaluations
+        time = state.time
+        descent = self._compiled
+        for index, level in enumerate(self.levels):
+            parts: list[TaskEvaluation] = []
+            rows: list[int] = []
+            sqrt_weights: list[float] = []
+            schedules: list[float] = []
+            for task in level.tasks:
+                scheduled = task.activation(time)
+                if scheduled <= 0.0:
+                    continue
+                name = task.name
+                evaluation = evaluations.get(name)
+                if evaluation is None:
+                    evaluation = evaluations[name] = task.evaluate(state)
+                parts.append(evaluation)
+                rows.append(len(evaluation.command))
+                sqrt_weights.append(math.sqrt(task.weight))
+                schedules.append(scheduled)
+            if not parts:
+                empty = self._no_values
+                descent.set_level(index, self._no_rows, empty, empty, empty, [], [], [])
+                continue
+            activations = [
+                np.ones(count) if part.activation is None else part.activation
+                for part, count in zip(parts, rows, strict=True)
+            ]
+            if len(parts) == 1:
+                (part,) = parts
+                descent.set_level(
+                    index,
+                    part.jacobian,
+                    part.drift,
+                    part.command,
+                    activations[0],
+                    rows,
+                    sqrt_weights,
+                    schedules,
+                )
+                continue
+            descent.set_level(
+                index,
+                np.vstack([part.jacobian for part in parts]),
+                np.concatenate([part.drift for part in parts]),
+                np.concatenate([part.command for part in parts]),
+                np.concatenate(activations),
+                rows,
+                sqrt_weights,
+                schedules,
+            )
+        forces, counts, smallest, free_force, stacks = descent.solve(
+            tick.whitening, tick.bias_whitened, tick.free_target
+        )
+        outcomes = [
+            LevelOutcome(level.priority, dim, rank, dropped, least, forces[:, index])
+            for index, (level, (dim, rank, dropped), least) in enumerate(
+                zip(self.levels, counts.tolist(), smallest.tolist(), strict=True)
+            )
+        ]
+        return Descent(outcomes, free_force, stacks, forces)
 
     def untouched(self) -> Carried:
         """What the first level starts from: everything free, no force."""
@@ -275,12 +382,6 @@ class Hierarchy:
             indices.append(index)
         if not stacks:
             return nothing
-        if self._compiled is not None:
-            # The compiled kernel starts from Z = I with no force above; below levels that
-            # took directions, its level-by-level step is the faster one.
-            if carried.free is not None:
-                return nothing
-            return self._compiled_leading_levels(tick, start, stacks, indices, empty) or nothing
         whitened_jacobian = (
             stacks[0].jacobian if len(stacks) == 1 else np.vstack([s.jacobian for s in stacks])
         ) @ tick.whitening
@@ -363,7 +464,7 @@ class Hierarchy:
                 free_force = (
                     activation * present.free_force + (1.0 - activation) * absent.free_force
                 )
-                return Descent(outcomes, free_force)
+                return Descent(outcomes, free_force, absent.stacks + present.stacks)
             outcome, carried = self._level(tick, index, stacked, carried)
             outcomes.append(outcome)
         free_force = kernels.free_space_force(
@@ -383,8 +484,6 @@ class Hierarchy:
         if free_rank == 0:
             # The levels above have taken every direction.
             return LevelOutcome(level.priority, dim, 0, dim, 0.0, tick.zero), carried
-        if self._compiled is not None:
-            return self._compiled_level(tick, index, stacked, carried)
         whitened = self.whitened(tick, stacked)
         projected = whitened.scaled_jacobian if free is None else whitened.scaled_jacobian @ free
         law = self.controller.law(index)
@@ -420,83 +519,6 @@ class Hierarchy:
             free_rank -= len(kept.eigenvalues)
         outcome = self._outcome(level, dim, directions.eigenvalues, kept.controlled, force)
         return outcome, Carried(free, free_rank, carried.whitened_force + force)
-
-    def _compiled_leading_levels(
-        self,
-        tick: Tick,
-        first: int,
-        stacks: list[StackedLevel],
-        indices: list[int],
-        empty: dict[int, LevelOutcome],
-    ) -> LeadingLevels | None:
-        """`exact_leading_levels` in the compiled core, from the candidate levels' stacks (the
-        levels from `first` on, with nothing above them)."""
-        assert self._compiled is not None
-        segment_bounds, factors, level_bounds = [0], [], [0]
-        for stacked in stacks:
-            rows = len(stacked.command)
-            bounds, level_factors = core.segment_factors(
-                stacked.sqrt_weight, stacked.segments, rows
-            )
-            segment_bounds += [level_bounds[-1] + bound for bound in bounds[1:]]
-            factors += level_factors
-            level_bounds.append(level_bounds[-1] + rows)
-        single = len(stacks) == 1
-        done, forces, free, smallest = self._compiled.exact_leading_levels(
-            stacks[0].jacobian if single else np.vstack([s.jacobian for s in stacks]),
-            tick.whitening,
-            tick.bias_whitened,
-            stacks[0].command if single else np.concatenate([s.command for s in stacks]),
-            stacks[0].drift if single else np.concatenate([s.drift for s in stacks]),
-            segment_bounds,
-            factors,
-            level_bounds,
-            self.exact_eigenvalue,
-        )
-        if done == 0:
-            return None
-        start = indices[done - 1] + 1
-        done_outcomes = dict(empty)
-        for column, (index, stacked) in enumerate(zip(indices[:done], stacks, strict=False)):
-            dim = len(stacked.command)
-            done_outcomes[index] = LevelOutcome(
-                self.levels[index].priority, dim, dim, 0, float(smallest[column]), forces[:, column]
-            )
-        outcomes = [done_outcomes[index] for index in range(first, start)]
-        carried = Carried(free, self.nv - level_bounds[done], forces.sum(axis=1))
-        return LeadingLevels(start, outcomes, carried)
-
-    def _compiled_level(
-        self, tick: Tick, index: int, stacked: StackedLevel, carried: Carried
-    ) -> tuple[LevelOutcome, Carried]:
-        """`_level` in the compiled core (`wbcspec.core`'s ``descend_level``): a level with rows,
-        some of the free space left."""
-        assert self._compiled is not None
-        level = self.levels[index]
-        dim = len(stacked.command)
-        bounds, factors = core.segment_factors(stacked.sqrt_weight, stacked.segments, dim)
-        kind, force, free, free_rank, rank, dropped, smallest = self._compiled.descend_level(
-            stacked.jacobian,
-            tick.whitening,
-            stacked.command,
-            stacked.drift,
-            _ALL_ACTIVE if stacked.activation is None else stacked.activation,
-            bounds,
-            factors,
-            carried.whitened_force,
-            tick.bias_whitened,
-            _IDENTITY if carried.free is None else carried.free,
-            -1 if carried.free_rank is None else carried.free_rank,
-            isinstance(self.controller.law(index), CompensatedLaw),
-            self._band,
-        )
-        if kind == 0:  # no direction kept
-            return LevelOutcome(level.priority, dim, rank, dropped, smallest, tick.zero), carried
-        outcome = LevelOutcome(level.priority, dim, rank, dropped, smallest, force)
-        whitened_force = carried.whitened_force + force
-        if kind == 1:  # the level took every direction left
-            return outcome, Carried(self._no_freedom, 0, whitened_force)
-        return outcome, Carried(free, None if free_rank < 0 else free_rank, whitened_force)
 
     def _outcome(
         self,

@@ -175,7 +175,9 @@ class PrioritizedController:
         descent = self._hierarchy.solve(tick)
         outcomes, free_force = descent.outcomes, descent.free_force
         # Per level its whitened force (n x levels): the torques are one product.
-        level_forces = np.column_stack([outcome.force for outcome in outcomes])
+        level_forces = descent.level_forces
+        if level_forces is None:
+            level_forces = np.column_stack([outcome.force for outcome in outcomes])
         level_torques = mass_whitening @ level_forces
         torque, commanded, supports, support_jacobian, contact_bound = self._torques(
             state,
@@ -224,6 +226,7 @@ class PrioritizedController:
             evaluations=evaluations,
             supports=supports,
             bounds_active=bounds_active or contact_bound,
+            stacks=descent.stacks,
         )
 
     def _torques(

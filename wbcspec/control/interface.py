@@ -125,6 +125,9 @@ class ControlOutput:
         supports: expected contact wrenches on a floating base.
         bounds_active: an inequality (a torque, joint or contact bound) shaped this tick's
             torque; False means the torque is the paper's, unconstrained.
+        stacks: the stacks the paper's descent solved at this tick: 1, or 2^m while m
+            behaviors or barrier rows blend (`wbcspec.control.descent`); 1 for a QP
+            controller.
     """
 
     torque: np.ndarray
@@ -134,3 +137,4 @@ class ControlOutput:
     evaluations: dict[str, TaskEvaluation]
     supports: SupportForces | None = None
     bounds_active: bool = False
+    stacks: int = 1

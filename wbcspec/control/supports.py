@@ -161,6 +161,11 @@ class SupportSplit:
         self._compiled_directions = (
             getattr(compiled, "level_directions", None) if core == "compiled" else None
         )
+        # The compiled support polygon's margin (`wbcspec._core.support_margin`); None: numpy's,
+        # `polygon_margin(support_polygon(...))`.
+        self._support_margin = (
+            getattr(compiled, "support_margin", None) if core == "compiled" else None
+        )
         self.frame_ids = frame_ids
         self.names = names
         self.base = base
@@ -215,11 +220,12 @@ class SupportSplit:
 
     def footprint(self, state) -> np.ndarray:
         """World corners of every support's footprint at the state (`sole_corners`) [m]."""
-        corners = []
-        for sole, frame in zip(self.soles, self.frame_ids, strict=True):
-            placement = state.frame_placement(frame)
-            corners.append(sole_corners(sole, placement.rotation, placement.translation))
-        return np.vstack(corners)
+        return np.vstack(
+            [
+                sole_corners(sole, state.frame_rotation(frame), state.frame_translation(frame))
+                for sole, frame in zip(self.soles, self.frame_ids, strict=True)
+            ]
+        )
 
     def capture_point(self, state) -> tuple[np.ndarray, float]:
         """(ξ, its margin [m]): the instantaneous capture point ξ = x + ẋ / ω₀ on the ground
@@ -230,6 +236,11 @@ class SupportSplit:
         omega = math.sqrt(GRAVITY / max(float(state.com[2]) - ground, 1e-3))
         point = state.com[:2] + state.com_velocity[:2] / omega
         capture = np.array([point[0], point[1], ground])
+        if self._support_margin is not None:
+            margin = self._support_margin(footprint, capture)
+            if not math.isnan(margin):
+                return capture, margin
+        # The reference, and its error for a footprint with no area.
         return capture, polygon_margin(support_polygon(footprint), capture)
 
     def split(
@@ -312,7 +323,7 @@ class SupportSplit:
         """Per support the axes its bounds are taken in: a sole's frame (its normal the frame's
         z), the world's for a point contact (the floor's normal, whatever the frame's tilt)."""
         return [
-            _WORLD_AXES if sole.kind == "point" else state.frame_placement(frame).rotation
+            _WORLD_AXES if sole.kind == "point" else state.frame_rotation(frame)
             for sole, frame in zip(self.soles, self.frame_ids, strict=True)
         ]
 
@@ -583,8 +594,8 @@ class SupportSplit:
             force = rotation.T @ wrenches[index, :3]
             normal = force[2]
             pulling[index] = normal < 0.0
-            origin = state.frame_placement(self.frame_ids[index]).translation
             if normal > 0.0:
+                origin = state.frame_translation(self.frame_ids[index])
                 ratio[index] = math.hypot(force[0], force[1]) / (sole.friction * normal)
                 if sole.kind == "point":
                     pressure[index] = origin
