@@ -481,10 +481,26 @@ def test_view_of_a_missing_file(no_viewer_spawned: list) -> None:
 
 
 @pytest.mark.slow
-def test_bench_json() -> None:
-    result = wbc("bench", "--json", "--ticks", "2000")
+def test_bench_json(tmp_path) -> None:
+    # A short run with a behavior blending in: its ticks are timed, by the stacks they solved.
+    source = (ROOT / "behaviors/examples/hand_enters_mid_run.yaml").read_text()
+    blending = tmp_path / "blending.yaml"
+    blending.write_text(source.replace("duration: 6.0", "duration: 1.3"))
+    result = wbc("bench", "--json", "--ticks", "2000", "--run", str(blending))
     assert result.exit_code == 0, result.output
     figures = json.loads(result.stdout)
+    (timed,) = figures["runs"].values()
+    assert timed["ticks"] == 1300 and timed["real_time_factor"] > 0.0
+    by_stacks = timed["by_stacks"]
+    # 1 s with the hand absent, then 0.3 s of its blend: two stacks a tick (the blend's first
+    # tick, at activation 0, has one).
+    assert set(by_stacks) == {"1", "2"}, by_stacks
+    assert by_stacks["1"]["ticks"] in (1000, 1001) and by_stacks["2"]["ticks"] >= 299, by_stacks
+    assert by_stacks["1"]["ticks"] + by_stacks["2"]["ticks"] == 1300
+    assert by_stacks["1"]["cost"] == 1.0
+    assert by_stacks["2"]["cost"] == pytest.approx(
+        by_stacks["2"]["median_us"] / by_stacks["1"]["median_us"]
+    )
     assert set(figures["tick_us"]) == {"median", "p99"}
     assert 0.0 < figures["tick_us"]["median"] <= figures["tick_us"]["p99"]
     assert figures["dynamics_floor_us"] > 0.0

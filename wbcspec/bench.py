@@ -1,4 +1,5 @@
-"""Benchmark of the controller tick against the Pinocchio calls it cannot avoid."""
+"""Benchmark of the controller tick against the Pinocchio calls it cannot avoid, and of the ticks
+of whole runs (the multitask files, whose barrier rows blend in and out for much of the run)."""
 
 from __future__ import annotations
 
@@ -14,9 +15,11 @@ from wbcspec.bounds import BoundSettings
 from wbcspec.controller import ControllerSettings, Level, PrioritizedController
 from wbcspec.controller_names import ControllerName
 from wbcspec.core import DEFAULT_CORE, CoreName, compiled
+from wbcspec.loop import Observer, Run, simulate
+from wbcspec.loop import Tick as LoopTick
 from wbcspec.qp_controllers import QP_CONTROLLERS
 from wbcspec.robot import BaseType, load_robot
-from wbcspec.scenario import DEFAULT_CONTACTS
+from wbcspec.scenario import DEFAULT_CONTACTS, Controller, Scenario
 from wbcspec.state import RobotState
 from wbcspec.supports import support_frame_id
 from wbcspec.tasks import ComTask, PointTask, PoseTask, PostureTask, Task
@@ -244,3 +247,46 @@ def _time_in_turn(functions, count: int) -> np.ndarray:
             function()
             samples[row, index] = clock() - began
     return samples * 1e6
+
+
+class _TickTimes(Observer):
+    """Per tick its compute time [µs] and the stacks its descent solved."""
+
+    def __init__(self) -> None:
+        self.times: list[float] = []
+        self.stacks: list[int] = []
+
+    def on_tick(self, run: Run, tick: LoopTick) -> None:
+        self.times.append(tick.compute_time * 1e6)
+        self.stacks.append(tick.output.stacks)
+
+
+def benchmark_run(scenario: Scenario, controller: Controller) -> dict:
+    """Simulate a scenario (no recording, no metrics) and time its controller's ticks.
+
+    Returns:
+        ``{"ticks", "real_time_factor", "tick_us": {"median", "p99"}, "by_stacks"}``:
+        the simulated over the wall time of the whole loop (simulator and checks included),
+        and per count of stacks the ticks descended (1, or 2^m while m behaviors or barrier rows
+        blend) ``{"ticks", "median_us", "cost"}``, the cost the median over the one-stack
+        ticks' median (the blend's cost; None without one-stack ticks).
+    """
+    times = _TickTimes()
+    run = simulate(scenario, controller, [times])
+    samples, stacks = np.array(times.times), np.array(times.stacks)
+    plain = samples[stacks == 1]
+    plain_median = float(np.median(plain)) if len(plain) else None
+    by_stacks = {}
+    for count in sorted(set(stacks.tolist())):
+        median = float(np.median(samples[stacks == count]))
+        by_stacks[str(count)] = {
+            "ticks": int(np.sum(stacks == count)),
+            "median_us": median,
+            "cost": None if plain_median is None else median / plain_median,
+        }
+    return {
+        "ticks": len(samples),
+        "real_time_factor": run.simulated / run.wall_time if run.wall_time > 0 else None,
+        "tick_us": _percentiles(samples),
+        "by_stacks": by_stacks,
+    }

@@ -5,6 +5,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
+#include <string>
 
 namespace wbcspec {
 
@@ -40,10 +42,22 @@ void DescentStack::set_level(int index, Matrix jacobian, Vector drift, Vector co
                              Vector activation, std::vector<int> behavior_rows,
                              std::vector<double> sqrt_weights, std::vector<double> scheduled) {
   Level& level = levels_.at(static_cast<std::size_t>(index));
+  // Inconsistent sizes would read past the arrays: refused (a ValueError in Python).
+  const Eigen::Index rows = command.size();
+  long counted = 0;
+  for (const int count : behavior_rows) counted += count;
+  if (jacobian.rows() != rows || jacobian.cols() != nv_ || drift.size() != rows ||
+      (activation.size() != 0 && activation.size() != rows) || counted != rows ||
+      sqrt_weights.size() != behavior_rows.size() || scheduled.size() != behavior_rows.size())
+    throw std::invalid_argument("DescentStack.set_level: inconsistent sizes of level " +
+                                std::to_string(index));
   level.jacobian = std::move(jacobian);
   level.drift = std::move(drift);
   level.command = std::move(command);
-  level.activation = std::move(activation);
+  // No activations given: every row fully active.
+  level.activation = activation.size() == 0 && level.command.size() != 0
+                         ? Vector(Vector::Ones(level.command.size()))
+                         : std::move(activation);
   level.behavior_rows = std::move(behavior_rows);
   level.sqrt_weights = std::move(sqrt_weights);
   level.scheduled = std::move(scheduled);

@@ -31,7 +31,7 @@ class DescentStack {
 
   // The level's candidate rows at this tick: its behaviors whose schedule activation is above
   // zero, in the level's order, each with its rows' count, √weight, schedule activation and
-  // per row its activation (1 for a behavior without row activations).
+  // per row its activation (1 for a behavior without row activations; none given: all 1).
   void set_level(int index, Matrix jacobian, Vector drift, Vector command, Vector activation,
                  std::vector<int> behavior_rows, std::vector<double> sqrt_weights,
                  std::vector<double> scheduled);

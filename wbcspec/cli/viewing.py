@@ -81,8 +81,19 @@ def bench(
     controller: Annotated[
         str, typer.Option(help=f"The controller timed: {', '.join(CONTROLLERS)}.")
     ] = CONTROLLERS[0],
+    run: Annotated[
+        list[Path] | None,
+        typer.Option(
+            help="A behavior file whose run is timed too (repeatable; default: the checkout's "
+            "paper/multitask.yaml and standing/multitask.yaml)."
+        ),
+    ] = None,
+    runs: Annotated[
+        bool, typer.Option(help="Time the runs of behavior files (--no-runs: the tick alone).")
+    ] = True,
 ) -> None:
-    """Time the controller tick for a 4-level stack on the bundled humanoid."""
+    """Time the controller tick for a 4-level stack on the bundled humanoid, then whole runs
+    of behavior files (their ticks, and what the ticks that blend cost)."""
     from wbcspec.bench import benchmark_tick
 
     check_base(base)
@@ -92,7 +103,9 @@ def bench(
             f"(valid: {', '.join(CONTROLLERS)})",
             2,
         )
+    files = _run_files(run) if runs else []
     figures = benchmark_tick(base, ticks, controller_name=controller)  # type: ignore[arg-type]
+    figures["runs"] = {_shown(path): _benchmark_file(path) for path in files}
     if json_output:
         sys.stdout.write(json.dumps(figures) + "\n")
         return
@@ -125,4 +138,48 @@ def bench(
             f"p99 {bounds['active_us']['p99']:.1f} µs (the posture 1000x stiffer: its torque "
             f"breaks the actuators' limits on every tick)",
         ]
+    for path, timed in figures["runs"].items():
+        lines.append(
+            f"{path}: {timed['ticks']} ticks, {timed['real_time_factor']:.2f}x real time, tick "
+            f"median {timed['tick_us']['median']:.1f} µs, p99 {timed['tick_us']['p99']:.1f} µs"
+        )
+        for count, share in timed["by_stacks"].items():
+            cost = "" if share["cost"] is None else f", {share['cost']:.2f}x a one-stack tick"
+            lines.append(
+                f"  {count} stack{'s' if count != '1' else ''}: {share['ticks']} ticks, "
+                f"median {share['median_us']:.1f} µs{cost}"
+            )
     say("\n".join(lines))
+
+
+# The runs `wbc bench` times by default: the files whose barrier rows blend for much of the run.
+_BENCH_FILES = ("paper/multitask.yaml", "standing/multitask.yaml")
+
+
+def _run_files(asked: list[Path] | None) -> list[Path]:
+    """The behavior files to time: those asked (each must exist), else the default ones of the
+    checkout (none when the package is installed without one)."""
+    if asked:
+        for path in asked:
+            if not path.is_file():
+                raise fail(f"error: --run: behavior file not found: {path}", 2)
+        return asked
+    behaviors = Path(__file__).resolve().parents[2] / "behaviors"
+    return [behaviors / name for name in _BENCH_FILES if (behaviors / name).is_file()]
+
+
+def _shown(path: Path) -> str:
+    """The path relative to the working directory when it is below it."""
+    try:
+        return str(path.resolve().relative_to(Path.cwd()))
+    except ValueError:
+        return str(path)
+
+
+def _benchmark_file(path: Path) -> dict:
+    """`benchmark_run` of the file's scenario under its own controller."""
+    from wbcspec.behavior_file.compiler import compile_behavior
+    from wbcspec.bench import benchmark_run
+
+    compiled = compile_behavior(path)
+    return benchmark_run(compiled.scenario, compiled.build_controller())

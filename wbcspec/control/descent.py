@@ -272,10 +272,6 @@ class Hierarchy:
                 empty = self._no_values
                 descent.set_level(index, self._no_rows, empty, empty, empty, [], [], [])
                 continue
-            activations = [
-                np.ones(count) if part.activation is None else part.activation
-                for part, count in zip(parts, rows, strict=True)
-            ]
             if len(parts) == 1:
                 (part,) = parts
                 descent.set_level(
@@ -283,12 +279,16 @@ class Hierarchy:
                     part.jacobian,
                     part.drift,
                     part.command,
-                    activations[0],
+                    self._no_values if part.activation is None else part.activation,
                     rows,
                     sqrt_weights,
                     schedules,
                 )
                 continue
+            activations = [
+                np.ones(count) if part.activation is None else part.activation
+                for part, count in zip(parts, rows, strict=True)
+            ]
             descent.set_level(
                 index,
                 np.vstack([part.jacobian for part in parts]),
