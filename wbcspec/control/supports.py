@@ -182,6 +182,13 @@ class SupportSplit:
         self._local = [sole.local_bounds(min_normal_force) for sole in soles]
         self._bound_rows = np.cumsum([0, *(len(bounds[0]) for bounds in self._local)])
         self._limits = np.concatenate([bounds[1] for bounds in self._local] or [np.zeros(0)])
+        # G_l blockdiag over the supports: the bounds on the stacked wrenches in their soles'
+        # axes, the same at every state (the world's G of `_world_bounds` is made only when a
+        # bound acts).
+        self._local_bounds = np.zeros((self._bound_rows[-1], self.offsets[-1]))
+        for index, (local, _) in enumerate(self._local):
+            rows = slice(self._bound_rows[index], self._bound_rows[index + 1])
+            self._local_bounds[rows, self.offsets[index] : self.offsets[index + 1]] = local
         self._friction = np.array([sole.friction for sole in soles])
         # Cost ‖u − u₀‖² + w ‖u_t‖² with u_t the tangential forces and yaw moments: the nearest
         # admissible wrench also leans on friction as little as it can (no internal shear).
@@ -281,27 +288,26 @@ class SupportSplit:
         rotations = self._contact_axes(state)
         active = False
         given_way = None
-        bounds = limits = None
-        if self.bounded:
-            bounds = self._world_bounds(rotations)
-            limits = self._limits
-            if np.any(bounds @ wrench > limits):
-                active = True
-                if scaled is None:
-                    scaled = support_jacobian[:, base].T * self.metric
-                generalized, wrench, given_way = self._admissible(
-                    state,
-                    scaled,
-                    bounds,
-                    limits,
-                    wrench,
-                    generalized,
-                    level_torques,
-                    level_jacobians,
-                )
+        local = self._in_sole_axes(rotations, wrench)
+        if self.bounded and np.any(self._local_bounds @ local > self._limits):
+            active = True
+            if scaled is None:
+                scaled = support_jacobian[:, base].T * self.metric
+            bounds, limits = self._world_bounds(rotations), self._limits
+            generalized, wrench, given_way = self._admissible(
+                state,
+                scaled,
+                bounds,
+                limits,
+                wrench,
+                generalized,
+                level_torques,
+                level_jacobians,
+            )
+            local = self._in_sole_axes(rotations, wrench)
         torque = generalized - support_jacobian.T @ wrench
         torque[base] = 0.0
-        forces = self._report(state, rotations, wrench, bounds, limits, active)
+        forces = self._report(state, rotations, wrench, local, active)
         forces.given_way = given_way
         return torque, forces, active
 
@@ -315,9 +321,7 @@ class SupportSplit:
         """The `SupportForces` of stacked world wrenches chosen elsewhere, with each support's
         bounds checked for activity."""
         rotations = self._contact_axes(state)
-        return self._report(
-            state, rotations, wrench, self._world_bounds(rotations), self._limits, True
-        )
+        return self._report(state, rotations, wrench, self._in_sole_axes(rotations, wrench), True)
 
     def _contact_axes(self, state) -> list[np.ndarray]:
         """Per support the axes its bounds are taken in: a sole's frame (its normal the frame's
@@ -326,6 +330,17 @@ class SupportSplit:
             _WORLD_AXES if sole.kind == "point" else state.frame_rotation(frame)
             for sole, frame in zip(self.soles, self.frame_ids, strict=True)
         ]
+
+    def _in_sole_axes(self, rotations: list[np.ndarray], wrench: np.ndarray) -> np.ndarray:
+        """The stacked world wrenches in their supports' axes: [Rᵀ f; Rᵀ m] per support."""
+        local = np.empty_like(wrench)
+        for index, rotation in enumerate(rotations):
+            start, stop = self.offsets[index], self.offsets[index + 1]
+            transposed = rotation.T
+            local[start : start + 3] = transposed @ wrench[start : start + 3]
+            if stop - start == 6:
+                local[start + 3 : stop] = transposed @ wrench[start + 3 : stop]
+        return local
 
     def _world_bounds(self, rotations: list[np.ndarray]) -> np.ndarray:
         """G: the bounds on the stacked world wrenches, G_l blockdiag(Rᵀ, Rᵀ) per support."""
@@ -577,35 +592,37 @@ class SupportSplit:
         state,
         rotations: list[np.ndarray],
         wrench: np.ndarray,
-        bounds: np.ndarray | None,
-        limits: np.ndarray | None,
+        local: np.ndarray,
         active: bool,
     ) -> SupportForces:
+        """The wrenches' report, from the stacked world wrenches and the same in their supports'
+        axes (`_in_sole_axes`); `active`: whether a bound shaped them (each support's bounds
+        are then checked for activity)."""
         count = len(self.soles)
         wrenches = np.zeros((count, 6))
         ratio = np.full(count, math.nan)
         pulling = np.zeros(count, dtype=bool)
         pressure = np.full((count, 3), math.nan)
         bound_active = np.zeros(count, dtype=bool)
-        slack = None if not active else limits - bounds @ wrench
+        slack = None if not active else self._limits - self._local_bounds @ local
+        offsets, dims = self.offsets, self.dims
         for index, (sole, rotation) in enumerate(zip(self.soles, rotations, strict=True)):
-            start = self.offsets[index]
-            wrenches[index, : self.dims[index]] = wrench[start : start + self.dims[index]]
-            force = rotation.T @ wrenches[index, :3]
-            normal = force[2]
+            start = offsets[index]
+            wrenches[index, : dims[index]] = wrench[start : start + dims[index]]
+            fx, fy, normal = local[start : start + 3].tolist()
             pulling[index] = normal < 0.0
             if normal > 0.0:
                 origin = state.frame_translation(self.frame_ids[index])
-                ratio[index] = math.hypot(force[0], force[1]) / (sole.friction * normal)
+                ratio[index] = math.hypot(fx, fy) / (sole.friction * normal)
                 if sole.kind == "point":
                     pressure[index] = origin
                 else:
-                    moment = rotation.T @ wrenches[index, 3:]
+                    mx, my = local[start + 3 : start + 5].tolist()
                     # The moment about the sole's point under the frame (the module's notes).
-                    sole_x = moment[0] - sole.depth * force[1]
-                    sole_y = moment[1] + sole.depth * force[0]
-                    local = np.array([-sole_y / normal, sole_x / normal, -sole.depth])
-                    pressure[index] = origin + rotation @ local
+                    sole_x = mx - sole.depth * fy
+                    sole_y = my + sole.depth * fx
+                    at = np.array([-sole_y / normal, sole_x / normal, -sole.depth])
+                    pressure[index] = origin + rotation @ at
             if slack is not None:
                 rows = slice(self._bound_rows[index], self._bound_rows[index + 1])
                 bound_active[index] = bool(np.any(slack[rows] < _ACTIVE_TOLERANCE))
