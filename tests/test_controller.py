@@ -1026,9 +1026,7 @@ def test_shortcuts_give_the_level_by_level_torques(helpers, monkeypatch, case, c
     with monkeypatch.context() as patch:
         level_by_level(patch)
         slow = [reference.compute(state) for state in numpy_states]
-    if case == "blending" and core == "numpy":
-        # The compiled core takes the branches below level 0 level by level, its faster step
-        # there (its leading levels start from Z = I).
+    if case == "blending":
         assert taken["in a branch"] >= 3 * len(states), taken
     if case in ("four levels", "standing"):
         assert taken["leading"] >= 3 * len(states) and taken["fill"] == len(states), taken

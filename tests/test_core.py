@@ -123,6 +123,13 @@ def test_exact_leading_levels(seed: int) -> None:
         level_bounds.append(level_bounds[-1] + dim)
     jacobian = np.vstack(blocks)
     rows = len(jacobian)
+    # Half the cases below levels above: an orthogonal projector Z onto what they leave (a
+    # random subspace of what the rows leave room for) and their force.
+    free, force = np.zeros((0, 0)), np.zeros(0)
+    taken = int(rng.integers(1, n - rows + 1)) if rows < n else 0
+    if seed % 2 and taken:
+        basis, _ = np.linalg.qr(rng.standard_normal((n, taken)))
+        free, force = np.eye(n) - basis @ basis.T, rng.standard_normal(n)
     arguments = (
         jacobian,
         whitening,
@@ -133,6 +140,8 @@ def test_exact_leading_levels(seed: int) -> None:
         factors,
         level_bounds,
         band()[4],
+        free,
+        force,
     )
     done_c, forces_c, free_c, smallest_c = compiled.exact_leading_levels(*arguments)
     done_n, forces_n, free_n, smallest_n = reference.exact_leading_levels(*arguments)

@@ -126,6 +126,8 @@ class Kernels(Protocol):
         segment_factors: list[float],
         level_bounds: list[int],
         exact_eigenvalue: float,
+        free: np.ndarray,
+        whitened_force: np.ndarray,
     ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]: ...
 
     def descend_level(
@@ -219,24 +221,38 @@ class NumpyKernels:
         segment_factors: list[float],
         level_bounds: list[int],
         exact_eigenvalue: float,
+        free: np.ndarray,
+        whitened_force: np.ndarray,
     ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
         """The leading levels controlled exactly (levels [level_bounds[k], level_bounds[k + 1])
-        of the stacked rows), by `wbcspec.control.kernels.exact_leading_levels`.
+        of the stacked rows), by `wbcspec.control.kernels.exact_leading_levels`, below levels
+        that left the orthogonal projector `free` (size 0: Z = I) and the force
+        `whitened_force` (size 0: none).
 
         Returns:
-            (levels done, their whitened forces n x done, Z = I − Qᵀ Q, each level's smallest
+            (levels done, their whitened forces n x done, Z − Qᵀ Q, each level's smallest
             normalized singular value); (0, …) when the first level is not exact.
         """
         from wbcspec.control import kernels as steps  # which imports this module's users
 
         whitened = jacobian @ whitening
         scale = row_scale(whitened, segment_bounds, segment_factors)
+        above = free if free.size else None
         exact = steps.exact_leading_levels(
-            whitened, scale, level_bounds[:-1], command, drift, bias_whitened, exact_eigenvalue
+            whitened,
+            scale,
+            level_bounds[:-1],
+            command,
+            drift,
+            bias_whitened,
+            exact_eigenvalue,
+            above,
+            whitened_force if whitened_force.size else None,
         )
         if exact is None:
             return 0, _EMPTY_MATRIX, _EMPTY_MATRIX, np.zeros(0)
-        free = np.eye(len(whitening)) - exact.directions.T @ exact.directions
+        left = np.eye(len(whitening)) if above is None else above
+        free = left - exact.directions.T @ exact.directions
         return exact.count, exact.forces, free, np.array(exact.smallest)
 
     @staticmethod

@@ -27,7 +27,7 @@ NB_MODULE(_core, module) {
   module.def("whiten", &wbcspec::whiten, "mass_matrix"_a);
   module.def("exact_leading_levels", &wbcspec::exact_leading_levels, "jacobian"_a, "whitening"_a,
              "bias_whitened"_a, "command"_a, "drift"_a, "segment_bounds"_a, "segment_factors"_a,
-             "level_bounds"_a, "exact_eigenvalue"_a);
+             "level_bounds"_a, "exact_eigenvalue"_a, "free"_a, "whitened_force"_a);
   module.def(
       "descend_level",
       [](const wbcspec::MatrixRef& jacobian, const wbcspec::MatrixRef& whitening,

@@ -194,8 +194,9 @@ DescentStack::Outcome DescentStack::empty() const {
 
 std::optional<std::tuple<int, std::vector<DescentStack::Outcome>, DescentStack::Carried>>
 DescentStack::leading(int start, const Carried& carried, const Choices& choices) {
-  // The compiled kernel starts from Z = I with no force above.
-  if (carried.free_rank <= 0 || carried.free.size() != 0) return std::nullopt;
+  // From Z = I, or from the orthogonal projector the levels above left (its rank known).
+  if (carried.free_rank <= 0) return std::nullopt;
+  const bool above = carried.free.size() != 0;
   std::vector<StackedPtr> stacks;
   std::vector<int> indices;
   std::vector<int> empty_levels;
@@ -233,9 +234,9 @@ DescentStack::leading(int start, const Carried& carried, const Choices& choices)
     rows += static_cast<int>(size);
     level_bounds.push_back(rows);
   }
-  auto [done, forces, free, smallest] =
-      exact_leading_levels(jacobian, whitening_, bias_whitened_, command, drift, segment_bounds,
-                           factors, level_bounds, band_.exact);
+  auto [done, forces, free, smallest] = exact_leading_levels(
+      jacobian, whitening_, bias_whitened_, command, drift, segment_bounds, factors, level_bounds,
+      band_.exact, carried.free, above ? carried.whitened_force : Vector());
   if (done == 0) return std::nullopt;
   const int end = indices[static_cast<std::size_t>(done - 1)] + 1;
   leading_levels_ += end - start;
@@ -256,7 +257,8 @@ DescentStack::leading(int start, const Carried& carried, const Choices& choices)
   }
   Vector force = forces.col(0);
   for (int column = 1; column < done; ++column) force += forces.col(column);
-  Carried left{std::move(free), nv_ - level_bounds[static_cast<std::size_t>(done)],
+  if (above) force = carried.whitened_force + force;
+  Carried left{std::move(free), carried.free_rank - level_bounds[static_cast<std::size_t>(done)],
                std::move(force)};
   return std::make_tuple(end, std::move(outcomes), std::move(left));
 }

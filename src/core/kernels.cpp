@@ -113,12 +113,15 @@ std::tuple<int, Matrix, Matrix, Vector> exact_leading_levels(
     const MatrixRef& jacobian, const MatrixRef& whitening, const VectorRef& bias_whitened,
     const VectorRef& command, const VectorRef& drift, const std::vector<int>& segment_bounds,
     const std::vector<double>& segment_factors, const std::vector<int>& level_bounds,
-    double exact_eigenvalue) {
+    double exact_eigenvalue, const MatrixRef& free_above, const VectorRef& whitened_force) {
   const Eigen::Index n = whitening.rows();
   const auto nothing = [&] { return std::tuple<int, Matrix, Matrix, Vector>{0, Matrix(), Matrix(), Vector()}; };
   const Matrix whitened = jacobian * whitening;
   const Vector scale = row_scale(whitened, segment_bounds, segment_factors);
-  const Matrix normalized = scale.asDiagonal() * whitened;
+  // B̂ = Ŝ J̃ Z: below levels that left a projector Z, the rows in what they leave.
+  const Matrix normalized = free_above.size() == 0
+                                ? Matrix(scale.asDiagonal() * whitened)
+                                : Matrix(scale.asDiagonal() * whitened * free_above);
   const Eigen::MatrixXd gram = gram_lower(normalized);
   int levels = static_cast<int>(level_bounds.size()) - 1;
   Eigen::LLT<Eigen::MatrixXd> factor(gram);
@@ -147,16 +150,28 @@ std::tuple<int, Matrix, Matrix, Vector> exact_leading_levels(
       lower.topLeftCorner(rows, rows).triangularView<Eigen::Lower>().solve(
           Eigen::MatrixXd::Identity(rows, rows));
   const Matrix directions = inverse_lower * normalized.topRows(rows);
-  const Vector target = scale.head(rows).cwiseProduct(
-      command.head(rows) + whitened.topRows(rows) * bias_whitened - drift.head(rows));
+  // t = Ŝ (F* − ẍ⁻): what is left for the levels once the levels above and the bias have acted.
+  const Vector target =
+      whitened_force.size() == 0
+          ? Vector(scale.head(rows).cwiseProduct(command.head(rows) +
+                                                 whitened.topRows(rows) * bias_whitened -
+                                                 drift.head(rows)))
+          : Vector(scale.head(rows).cwiseProduct(
+                command.head(rows) -
+                (whitened.topRows(rows) * (whitened_force - bias_whitened) + drift.head(rows))));
   const Vector along = inverse_lower * target;
   Matrix forces(n, done);
   for (int level = 0; level < done; ++level) {
     const int begin = level_bounds[level], size = level_bounds[level + 1] - begin;
     forces.col(level) = directions.middleRows(begin, size).transpose() * along.segment(begin, size);
   }
+  // What is left: Z − Qᵀ Q.
   Matrix free = -directions.transpose() * directions;
-  free.diagonal().array() += 1.0;
+  if (free_above.size() == 0) {
+    free.diagonal().array() += 1.0;
+  } else {
+    free += free_above;
+  }
   return {done, std::move(forces), std::move(free), smallest.head(done)};
 }
 

@@ -38,12 +38,14 @@ std::tuple<bool, Matrix, Matrix> whiten(const MatrixRef& mass_matrix);
 Vector row_scale(const Matrix& whitened, const std::vector<int>& bounds,
                  const std::vector<double>& factors);
 
-// The leading exact levels, stacked: (done, forces n x done, Z, smallest σ per level done).
+// The leading exact levels, stacked: (done, forces n x done, Z, smallest σ per level done),
+// below levels that left the orthogonal projector `free` (size 0: Z = I, no level above) and the
+// force `whitened_force` (size 0: none).
 std::tuple<int, Matrix, Matrix, Vector> exact_leading_levels(
     const MatrixRef& jacobian, const MatrixRef& whitening, const VectorRef& bias_whitened,
     const VectorRef& command, const VectorRef& drift, const std::vector<int>& segment_bounds,
     const std::vector<double>& segment_factors, const std::vector<int>& level_bounds,
-    double exact_eigenvalue);
+    double exact_eigenvalue, const MatrixRef& free, const VectorRef& whitened_force);
 
 // What one level of the descent did.
 struct LevelStep {
