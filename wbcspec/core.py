@@ -412,27 +412,6 @@ class NumpyKernels:
         return True, metric * (scaled.T @ gram.solve(base_force))
 
 
-def segment_factors(
-    sqrt_weight: float | list[float], segments: list[tuple[int, int]] | None, rows: int
-) -> tuple[list[int], list[float]]:
-    """A stacked level's behaviors as the kernels take them: their rows' bounds and their
-    factors √w / max √w (1 for a lone behavior of nonzero weight, whose weight trades nothing
-    off; 0 for a behavior of zero weight).
-
-    Args:
-        sqrt_weight: √weight of the level's one behavior, or one per segment.
-        segments: per behavior the (start, stop) of its rows; None for one behavior.
-        rows: the level's rows.
-    """
-    if segments is None:
-        assert isinstance(sqrt_weight, float)
-        return [0, rows], [1.0 if sqrt_weight > 0.0 else 0.0]
-    assert isinstance(sqrt_weight, list)
-    largest = max(sqrt_weight)
-    factors = [weight / largest if weight > 0.0 else 0.0 for weight in sqrt_weight]
-    return [0] + [stop for _, stop in segments], factors
-
-
 def kernels(core: CoreName) -> Kernels:
     """The kernels of `core`; a clear error when the compiled ones were asked for and not built."""
     if core == "numpy":
