@@ -335,11 +335,11 @@ def sole_corners(sole: Sole, rotation: np.ndarray, origin: np.ndarray) -> np.nda
     """World corners of a support's footprint (its rectangle; a point contact's own point) [m]."""
     if sole.kind == "point":
         return origin[None, :].copy()
-    return origin + _local_corners(sole) @ rotation.T
+    return origin + local_corners(sole) @ rotation.T
 
 
 @functools.lru_cache(maxsize=64)
-def _local_corners(sole: Sole) -> np.ndarray:
+def local_corners(sole: Sole) -> np.ndarray:
     """A flat sole's corners in its frame's axes [m], made once per sole (read-only)."""
     (x, y), (cx, cy) = sole.half_size, sole.centre
     local = np.array(

@@ -51,8 +51,8 @@ from wbcspec.control.soles import (
     GRAVITY,
     MIN_NORMAL_FORCE,
     Sole,
+    local_corners,
     polygon_margin,
-    sole_corners,
     support_frame_id,
     support_polygon,
     support_soles,
@@ -167,6 +167,15 @@ class SupportSplit:
             getattr(compiled, "support_margin", None) if core == "compiled" else None
         )
         self.frame_ids = frame_ids
+        # Per support its rows of the footprint and a flat sole's corners in its frame's axes
+        # (`sole_corners`; None for a point contact, whose footprint is its point).
+        self._corner_rows: list[tuple[int, int, np.ndarray | None]] = []
+        for sole in soles:
+            start = self._corner_rows[-1][1] if self._corner_rows else 0
+            local = None if sole.kind == "point" else local_corners(sole)
+            count = 1 if local is None else len(local)
+            self._corner_rows.append((start, start + count, local))
+        self._corner_count = self._corner_rows[-1][1] if self._corner_rows else 0
         self.names = names
         self.base = base
         self.bounded = bounded
@@ -226,13 +235,18 @@ class SupportSplit:
         )
 
     def footprint(self, state) -> np.ndarray:
-        """World corners of every support's footprint at the state (`sole_corners`) [m]."""
-        return np.vstack(
-            [
-                sole_corners(sole, state.frame_rotation(frame), state.frame_translation(frame))
-                for sole, frame in zip(self.soles, self.frame_ids, strict=True)
-            ]
-        )
+        """World corners of every support's footprint at the state (`sole_corners`: a flat
+        sole's corners o + c R ᵀ, a point contact's own point) [m]."""
+        corners = np.empty((self._corner_count, 3))
+        for (start, stop, local), frame in zip(self._corner_rows, self.frame_ids, strict=True):
+            origin = state.frame_translation(frame)
+            if local is None:
+                corners[start] = origin
+            else:
+                block = corners[start:stop]
+                np.matmul(local, state.frame_rotation(frame).T, out=block)
+                block += origin
+        return corners
 
     def capture_point(self, state) -> tuple[np.ndarray, float]:
         """(ξ, its margin [m]): the instantaneous capture point ξ = x + ẋ / ω₀ on the ground
@@ -240,9 +254,10 @@ class SupportSplit:
         nearest edge of the supports' polygon (> 0 inside; `polygon_margin`)."""
         footprint = self.footprint(state)
         ground = float(footprint[:, 2].mean())
-        omega = math.sqrt(GRAVITY / max(float(state.com[2]) - ground, 1e-3))
-        point = state.com[:2] + state.com_velocity[:2] / omega
-        capture = np.array([point[0], point[1], ground])
+        x, y, z = state.com.tolist()
+        speed_x, speed_y, _ = state.com_velocity.tolist()
+        omega = math.sqrt(GRAVITY / max(z - ground, 1e-3))
+        capture = np.array([x + speed_x / omega, y + speed_y / omega, ground])
         if self._support_margin is not None:
             margin = self._support_margin(footprint, capture)
             if not math.isnan(margin):
