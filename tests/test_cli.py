@@ -270,6 +270,7 @@ def test_compare_a_chosen_controller(in_tmp_dir: Path) -> None:
         (["bench", "--base", "sideways"], ["sideways", "fixed", "floating"]),
         (["bench", "--ticks", "5"], ["--ticks"]),
         (["bench", "--controller", "fast"], ["fast", *CONTROLLERS]),
+        (["bench", "--run", "missing.yaml"], ["--run", "missing.yaml", "not found"]),
     ],
 )
 def test_bad_options_fail_on_one_line(in_tmp_dir: Path, args: list, words: list[str]) -> None:
@@ -478,6 +479,17 @@ def test_view_opens_the_viewer_on_the_file(
 def test_view_of_a_missing_file(no_viewer_spawned: list) -> None:
     assert "not found" in single_line(wbc("view", "missing.rrd"))
     assert no_viewer_spawned == []
+
+
+def test_bench_refuses_a_bad_file_before_timing(tmp_path) -> None:
+    """A behavior file given to `--run` that does not compile: its errors at their lines, exit
+    code 1, before any timing (no traceback)."""
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: x\nrobot: humanoid\nbehaviors:\n  - {name: a, type: positon}\n")
+    result = wbc("bench", "--run", str(bad))
+    assert result.exit_code == 1
+    assert f"{bad}:4:" in result.stderr and "did you mean 'position'" in result.stderr
+    assert "Traceback" not in result.output and "controller tick" not in result.stdout
 
 
 @pytest.mark.slow

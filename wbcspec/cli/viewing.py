@@ -13,6 +13,7 @@ from typing import Annotated
 import typer
 
 from wbcspec.cli.app import app, check_base, fail, say
+from wbcspec.cli.checks import compile_or_exit
 from wbcspec.controller_names import CONTROLLERS
 
 
@@ -84,8 +85,8 @@ def bench(
     run: Annotated[
         list[Path] | None,
         typer.Option(
-            help="A behavior file whose run is timed too (repeatable; default: the checkout's "
-            "paper/multitask.yaml and standing/multitask.yaml)."
+            help="A behavior file whose run is timed too, under --controller (repeatable; "
+            "default: the checkout's paper/multitask.yaml and standing/multitask.yaml)."
         ),
     ] = None,
     runs: Annotated[
@@ -103,9 +104,14 @@ def bench(
             f"(valid: {', '.join(CONTROLLERS)})",
             2,
         )
-    files = _run_files(run) if runs else []
+    # The files are compiled first, so that a bad one is an error before the minutes of timing.
+    compiled_files = [
+        (path, compile_or_exit(path, quiet=True)) for path in (_run_files(run) if runs else [])
+    ]
     figures = benchmark_tick(base, ticks, controller_name=controller)  # type: ignore[arg-type]
-    figures["runs"] = {_shown(path): _benchmark_file(path) for path in files}
+    figures["runs"] = {
+        _shown(path): _benchmark_file(compiled, controller) for path, compiled in compiled_files
+    }
     if json_output:
         sys.stdout.write(json.dumps(figures) + "\n")
         return
@@ -176,10 +182,8 @@ def _shown(path: Path) -> str:
         return str(path)
 
 
-def _benchmark_file(path: Path) -> dict:
-    """`benchmark_run` of the file's scenario under its own controller."""
-    from wbcspec.behavior_file.compiler import compile_behavior
+def _benchmark_file(compiled, controller: str) -> dict:
+    """`benchmark_run` of a compiled file's scenario under the controller timed."""
     from wbcspec.bench import benchmark_run
 
-    compiled = compile_behavior(path)
-    return benchmark_run(compiled.scenario, compiled.build_controller())
+    return benchmark_run(compiled.scenario, compiled.build_controller(controller))
