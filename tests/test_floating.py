@@ -512,29 +512,27 @@ def test_the_same_push_tips_over_the_narrow_stance_without_contact_bounds(tmp_pa
     assert max(metrics["supports"]["max_displacement_m"].values()) < 0.02
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the floating base's bounded solve bounds the torque of the supports' least-norm "
-    "split; when no admissible wrench realizes its force, the split lets a level give way and "
-    "the torque it realizes breaks the limits again (clipped on every tick): the solve should "
-    "take the wrenches as variables, as the QP controllers do",
-)
 def test_a_step_target_under_joint_limits_keeps_standing(tmp_path):
-    """Joint limits at the top, a hand sent 15 cm at 4 Hz: the torque the file asks for is about
-    twelve times the actuators' limits. The QP controllers keep the robot standing, and so does
-    the fixed base; the paper's controllers on the feet must too."""
+    """Joint limits at the top, the CoM held, a hand sent 15 cm at 4 Hz: the torque the file asks
+    for is about twelve times the actuators' limits at the start. The bounded solve keeps the
+    least-norm wrench admissible (its contact rows), so the supports realize the torque it
+    bounded: the robot stands and no tick's torque is clipped. (Bounding the least-norm split's
+    torque alone, the supports found that wrench inadmissible, let the joint limits give way,
+    realized a torque 1.3-3.4 times the limits, and the clipped run diverged at 0.22 s.)"""
     path = tmp_path / "step.yaml"
     path.write_text(
-        "name: step\nrobot: humanoid\nbase: floating\nduration: 0.5\n"
+        "name: step\nrobot: humanoid\nbase: floating\nduration: 1.0\n"
         "initial: {keyframe: stand}\n"
         "behaviors:\n"
         "  - {name: joint_limits, type: joint_limits, priority: 0}\n"
+        "  - {name: balance, type: com, axes: xy, priority: 1, target: hold}\n"
         "  - {name: right_hand, type: position, frame: right_hand, priority: 2,\n"
         "     gains: {frequency: 4.0, damping_ratio: 1.0}, target: {offset: [0.1, -0.05, 0.1]}}\n"
         "  - {name: posture, type: posture, priority: 3,\n"
         "     gains: {frequency: 1.0, damping_ratio: 1.0}, target: hold}\n"
     )
-    compiled = compile_behavior(path)
-    assert not run_behavior(compiled, "hierarchical_qp").metrics["diverged"]
-    metrics = run_behavior(compiled).metrics
+    metrics = run_behavior(compile_behavior(path)).metrics
     assert not metrics["diverged"], metrics["diverged_reason"]
+    assert not metrics["fell"]
+    assert metrics["constraint_active_fraction"] > 0.1  # the bounded solve did act
+    assert metrics["saturated_ticks"] == 0

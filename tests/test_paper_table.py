@@ -42,6 +42,17 @@ def test_table_follows_the_json() -> None:
     assert paper_table.table(changed) != paper_table.table(figures)
 
 
+def test_a_run_that_diverged_or_fell_says_so_instead_of_its_errors() -> None:
+    figures = paper_table.load_figures(FIGURES)
+    changed = copy.deepcopy(figures)
+    runs = changed["standing_multitask"]["controllers"]
+    runs["weighted_qp"].update(diverged=True, diverged_time_s=1.234)
+    runs["hierarchical_qp"].update(diverged=False, fell=True, fell_at_s=2.5)
+    rows = [row for row in paper_table.table(changed).splitlines() if "CoM, max error" in row]
+    assert len(rows) == 1
+    assert "| diverged at 1.23 s |" in rows[0] and "| fell at 2.50 s |" in rows[0]
+
+
 def test_readme_rewrite_keeps_the_rest(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     folder = tmp_path / "figures"
     shutil.copytree(FIGURES, folder)

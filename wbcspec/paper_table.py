@@ -101,6 +101,9 @@ def _number(value: float, unit: str) -> str:
 def _cell(metrics: dict, row: Row) -> str:
     if metrics.get("diverged"):
         return f"diverged at {metrics.get('diverged_time_s', metrics['duration_s']):.2f} s"
+    if metrics.get("fell"):
+        # A fallen robot's errors are the fall's, not the behaviors'.
+        return f"fell at {metrics['fell_at_s']:.2f} s"
     by_name = {behavior["name"]: behavior for behavior in metrics["behaviors"]}
     values = []
     for name in row.behaviors:

@@ -9,7 +9,11 @@ would know of the joint ranges. Here both are inequalities on the whitened force
 * torque: τ_min ≤ T A W ũ ≤ τ_max, with T the map from the generalized force to actuator
   torques (the identity on a fixed base; on a floating base Γ minus the supports' share);
 * joints: a_min ≤ W (ũ − h̃) ≤ a_max per limited joint, from `JointBounds`: the accelerations
-  that keep the joint inside its range (less a margin) and below its speed limit.
+  that keep the joint inside its range (less a margin) and below its speed limit;
+* contacts, on a floating base with contact bounds: the supports' least-norm wrench
+  f = K (A W ũ)_base kept admissible, G_c f ≤ g_c (`wbcspec.control.supports`), so that the
+  supports realize the very torque the torque rows bound (were that wrench inadmissible, the
+  supports would choose another, whose torque the torque rows know nothing of).
 
 **When they act.** The controller first computes the paper's torque. Only when it breaks a
 bound is the bounded problem solved, so every tick on which no bound is reached gives the
@@ -19,11 +23,11 @@ paper's torques exactly.
 2014, written in the controller's whitened coordinates, where the paper's A⁻¹ metric is
 Euclidean):
 
-1. The bounds themselves are made consistent: the torque bounds are hard, and the joint
-   bounds soft (a slack weighted ``slack_weight``), in the QP
+1. The bounds themselves are made consistent: the torque bounds are hard, and the joint and
+   contact bounds soft (a slack weighted ``slack_weight``), in the QP
    ``min ½‖ũ − ũ*‖² + ½ w‖s‖²`` with ũ* the paper's force. What cannot be avoided (a joint that
-   cannot be stopped within its margin with the torque it has) widens that joint's bound; the
-   result ũ₀ is feasible for every bound that follows.
+   cannot be stopped within its margin with the torque it has, a wrench no admissible one can
+   replace) widens that bound; the result ũ₀ is feasible for every bound that follows.
 2. The levels, most important first. With ũ = ũ₀ + Z y (Z an orthonormal basis of what the
    levels above leave free; the identity before the first), level k solves
    ``min ½‖C_k (B_k ũ − t_k)‖² + ½ yᵀ R_k y + ½ ε ‖y‖²`` subject to every bound, where
@@ -307,9 +311,9 @@ class BoundedHierarchy:
         Args:
             paper_force: ũ*, the paper's whitened force at this tick.
             levels: per level its rows, None for a level with no acting row.
-            constraints: G, the bounds' rows over ũ (torque rows, then joint rows).
+            constraints: G, the bounds' rows over ũ (torque rows, then the soft ones).
             lower, upper: l ≤ G ũ ≤ u.
-            soft: the rows of G that step 1 may widen (the joint bounds).
+            soft: the rows of G that step 1 may widen (the joint and contact bounds).
         """
         settings = self.settings
         n = len(paper_force)
@@ -385,7 +389,7 @@ class BoundedHierarchy:
         upper: np.ndarray,
         soft: slice,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
-        """Step 1: the force nearest the paper's with hard torque and soft joint bounds.
+        """Step 1: the force nearest the paper's with hard torque and soft joint and contact bounds.
 
         Variables [s; ũ] (daqp's simple bounds come first: s ≥ 0), one slack per soft row,
         which widens both of its sides. Returns ũ₀ and the bounds widened to hold at ũ₀.

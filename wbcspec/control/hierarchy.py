@@ -301,31 +301,42 @@ class PrioritizedController:
         support_jacobian: np.ndarray | None,
         joint_bounds: tuple[np.ndarray, np.ndarray],
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, slice]:
-        """The bounds as rows over ũ: (G, l, u, the joint rows) with l ≤ G ũ ≤ u.
+        """The bounds as rows over ũ: (G, l, u, the soft rows) with l ≤ G ũ ≤ u.
 
         Torque rows τ = T A W ũ (T the supports' least-norm split on a floating base), then the
-        joint rows v̇ = W (ũ − h̃) of the bounded joints.
+        joint rows v̇ = W (ũ − h̃) of the bounded joints, then on a floating base with contact
+        bounds the supports' rows G_c K (A W ũ)_base ≤ g_c: the least-norm wrench f = K Γ_base
+        admissible. Without them the torque rows would bound the least-norm split's torque while
+        the supports, finding that wrench inadmissible, realize another split, whose torque may
+        break the limits again (and be clipped). The joint and contact rows are the soft ones
+        (step 1 of `BoundedHierarchy.solve` may widen them where they cannot all hold).
         """
         generalized = mass_whitening
+        contact_rows = np.zeros((0, len(mass_whitening)))
+        contact_limits = np.zeros(0)
         if support_jacobian is not None:
-            generalized = self._support_torque_map(support_jacobian) @ mass_whitening
+            mapping, share = self._support_torque_map(support_jacobian)
+            generalized = mapping @ mass_whitening
+            if self._support_split.bounded:
+                bounds, contact_limits = self._support_split.admissible(state)
+                contact_rows = (bounds @ share) @ mass_whitening[self._base]
         rows = self._joint_bounds.v_indices
         joint_rows = tick.whitening[rows]
         offset = joint_rows @ tick.bias_whitened
         lower, upper = joint_bounds
         torque_lower, torque_upper = self._torque_bounds
-        constraints = np.vstack([generalized[self._actuated_rows], joint_rows])
+        constraints = np.vstack([generalized[self._actuated_rows], joint_rows, contact_rows])
         count = len(self._actuated_rows)
         return (
             constraints,
-            np.concatenate([torque_lower, lower + offset]),
-            np.concatenate([torque_upper, upper + offset]),
-            slice(count, count + len(rows)),
+            np.concatenate([torque_lower, lower + offset, np.full(len(contact_limits), -1e30)]),
+            np.concatenate([torque_upper, upper + offset, contact_limits]),
+            slice(count, count + len(rows) + len(contact_limits)),
         )
 
-    def _support_torque_map(self, support_jacobian: np.ndarray) -> np.ndarray:
-        """T with τ = T Γ: Γ less the supports' least-norm share J_sᵀ f, f = K Γ_base (the split
-        `wbcspec.supports` takes where it is admissible, linear in Γ)."""
+    def _support_torque_map(self, support_jacobian: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(T, K): τ = T Γ is Γ less the supports' least-norm share J_sᵀ f, f = K Γ_base (the
+        split `wbcspec.supports` takes where it is admissible, linear in Γ)."""
         base = self._base
         metric = self._support_split.metric
         scaled = support_jacobian[:, base].T * metric
@@ -333,7 +344,7 @@ class PrioritizedController:
         share = metric[:, None] * (scaled.T @ gram.solve(np.eye(len(scaled))))
         mapping = self._identity.copy()
         mapping[:, base] -= support_jacobian.T @ share
-        return mapping
+        return mapping, share
 
     def _bounded_levels(
         self,
