@@ -99,6 +99,24 @@ class Helpers:
             target=Hold() if target is None else target,
         )
 
+    @staticmethod
+    def feet(robot: Robot) -> list:
+        """Both feet as supports: pose tasks "support/left_foot" and "support/right_foot" held
+        where they are (100 1/s², 20 1/s)."""
+        from wbcspec.tasks import PoseTask
+        from wbcspec.trajectories import Hold
+
+        return [
+            PoseTask(
+                f"support/{foot}",
+                robot.frame_id(foot),
+                target=Hold(),
+                stiffness=100.0,
+                damping=20.0,
+            )
+            for foot in ("left_foot", "right_foot")
+        ]
+
     @classmethod
     def hands_com_posture_levels(cls, robot: Robot) -> list:
         """The benchmark's four levels: left hand, right hand, CoM, posture over all joints."""

@@ -903,14 +903,8 @@ def level_by_level(monkeypatch) -> None:
 
 
 def standing_stack(robot, helpers):
-    feet = [
-        PoseTask(
-            f"support/{foot}", robot.frame_id(foot), target=Hold(), stiffness=100.0, damping=20.0
-        )
-        for foot in ("left_foot", "right_foot")
-    ]
     return PrioritizedController(
-        robot, helpers.hands_com_posture_levels(robot), supports=feet, settings=PAPER
+        robot, helpers.hands_com_posture_levels(robot), supports=helpers.feet(robot), settings=PAPER
     )
 
 

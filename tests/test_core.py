@@ -23,8 +23,7 @@ from wbcspec.bounds import BoundSettings
 from wbcspec.controller import ControllerSettings, PrioritizedController, Stack
 from wbcspec.runner import run_behavior
 from wbcspec.state import RobotState
-from wbcspec.tasks import PoseTask
-from wbcspec.trajectories import Hold, Schedule
+from wbcspec.trajectories import Schedule
 
 ROOT = Path(__file__).resolve().parent.parent
 DC = "dynamically_consistent"
@@ -301,20 +300,7 @@ def twin_controllers(robot, helpers, seed: int, controller_name: str, overrides:
     for core_name in ("numpy", "compiled"):
         with mock.patch.object(test_controller, "PrioritizedController", levels_only):
             drawn = test_controller.random_stack(robot, helpers, np.random.default_rng(seed))
-        supports = (
-            [
-                PoseTask(
-                    f"support/{foot}",
-                    robot.frame_id(foot),
-                    target=Hold(),
-                    stiffness=100.0,
-                    damping=20.0,
-                )
-                for foot in FEET
-            ]
-            if robot.floating
-            else None
-        )
+        supports = helpers.feet(robot) if robot.floating else None
         settings = dataclasses.replace(drawn.settings, core=core_name, **overrides)
         built.append(
             PrioritizedController(robot, drawn.levels, controller_name, supports, settings)

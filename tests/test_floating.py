@@ -24,7 +24,7 @@ from wbcspec.errors import SpecError
 from wbcspec.recording import Recording, controller_metadata, convex_hull_2d
 from wbcspec.runner import run_behavior
 from wbcspec.state import RobotState
-from wbcspec.tasks import ComTask, PoseTask
+from wbcspec.tasks import ComTask
 from wbcspec.trajectories import Hold
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -33,15 +33,6 @@ DC = "dynamically_consistent"
 EQ28 = "non_dynamically_consistent"
 SEEDS = range(12)
 BASE = slice(0, 6)
-
-
-def supports(robot):
-    return [
-        PoseTask(
-            f"support/{name}", robot.frame_id(name), target=Hold(), stiffness=100.0, damping=20.0
-        )
-        for name in ("left_foot", "right_foot")
-    ]
 
 
 def standing_stack(
@@ -59,7 +50,7 @@ def standing_stack(
         contact_bounds=contact_bounds, bounds=BoundSettings(enforce=contact_bounds)
     )
     return PrioritizedController(
-        robot, levels, controller, supports=support_tasks or supports(robot), settings=settings
+        robot, levels, controller, supports=support_tasks or helpers.feet(robot), settings=settings
     )
 
 
@@ -161,7 +152,7 @@ def test_supports_at_rest_do_not_accelerate(humanoid_floating, helpers):
         behaviors.compute(standing_state(robot, helpers, rng, speed=0.0))
         state = standing_state(robot, helpers, rng, time=0.01)
         support_jacobian = np.vstack(
-            [state.frame_jacobian(task.translation.frame_id) for task in supports(robot)]
+            [state.frame_jacobian(task.translation.frame_id) for task in helpers.feet(robot)]
         )
         _, _, vt = np.linalg.svd(support_jacobian)
         v = vt[12:].T @ (vt[12:] @ state.v)

@@ -26,7 +26,7 @@ from wbcspec.qp_controllers import (
 from wbcspec.scenario import Scenario
 from wbcspec.state import RobotState
 from wbcspec.supports import BOUND_MARGIN, FRICTION_MARGIN
-from wbcspec.tasks import PoseTask, PostureTask
+from wbcspec.tasks import PostureTask
 from wbcspec.trajectories import Constant, Hold
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -226,13 +226,7 @@ def test_every_controller_respects_the_torque_limits(helpers, name):
 
 
 def standing(robot, helpers):
-    feet = [
-        PoseTask(
-            f"support/{foot}", robot.frame_id(foot), target=Hold(), stiffness=100.0, damping=20.0
-        )
-        for foot in ("left_foot", "right_foot")
-    ]
-    return helpers.hands_com_posture_levels(robot), feet
+    return helpers.hands_com_posture_levels(robot), helpers.feet(robot)
 
 
 @pytest.mark.parametrize("name", sorted(QP_CONTROLLERS))

@@ -29,7 +29,7 @@ from wbcspec.supports import (
     find_sole,
     support_polygon,
 )
-from wbcspec.tasks import ComTask, PoseTask, PostureTask
+from wbcspec.tasks import ComTask, PostureTask
 from wbcspec.trajectories import Hold
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -57,15 +57,6 @@ def assert_admissible(output, state, controller, tolerance=1e-6):
             assert abs(pressure[0] - cx) <= BOUND_MARGIN * x + 1e-6, (index, pressure)
             assert abs(pressure[1] - cy) <= BOUND_MARGIN * y + 1e-6, (index, pressure)
             assert abs(moment[2]) <= mu * BOUND_MARGIN * min(x, y) * normal + scale
-
-
-def feet(robot):
-    return [
-        PoseTask(
-            f"support/{name}", robot.frame_id(name), target=Hold(), stiffness=100.0, damping=20.0
-        )
-        for name in FEET
-    ]
 
 
 def balance_levels(robot, helpers):
@@ -143,7 +134,9 @@ def test_wrenches_stay_admissible_after_random_pushes(humanoid_floating, helpers
     rng = np.random.default_rng(int(speed * 10))
     active = 0
     for _ in range(6):
-        stack = PrioritizedController(robot, balance_levels(robot, helpers), supports=feet(robot))
+        stack = PrioritizedController(
+            robot, balance_levels(robot, helpers), supports=helpers.feet(robot)
+        )
         state = RobotState(robot)
         state.update(*robot.keyframe("stand"), 0.0)
         stack.compute(state)
@@ -168,12 +161,12 @@ def test_levels_that_do_not_give_way_keep_their_accelerations(humanoid_floating,
         # solve (tests/test_bounds.py) would change the reference too.
         paper = BoundSettings(enforce=False)
         bounded = PrioritizedController(
-            robot, levels, supports=feet(robot), settings=ControllerSettings(bounds=paper)
+            robot, levels, supports=helpers.feet(robot), settings=ControllerSettings(bounds=paper)
         )
         reference = PrioritizedController(
             robot,
             helpers.hands_com_posture_levels(robot),
-            supports=feet(robot),
+            supports=helpers.feet(robot),
             settings=ControllerSettings(contact_bounds=False, bounds=paper),
         )
         state = RobotState(robot)

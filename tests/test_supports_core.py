@@ -20,8 +20,6 @@ from wbcspec.control.soles import polygon_margin, support_polygon
 from wbcspec.control.supports import SupportSplit
 from wbcspec.controller import ControllerSettings, Level, PrioritizedController
 from wbcspec.state import RobotState
-from wbcspec.tasks import PoseTask
-from wbcspec.trajectories import Hold
 
 TOLERANCE = 1e-9
 FEET = ("left_foot", "right_foot")
@@ -117,16 +115,7 @@ def test_the_split_gives_the_same_torques_and_wrenches_with_either_directions(
         q, v = helpers.near_keyframe(robot, rng, speed=1.2)
         outputs = []
         for compiled_directions in (True, False):
-            feet = [
-                PoseTask(
-                    f"support/{name}",
-                    robot.frame_id(name),
-                    target=Hold(),
-                    stiffness=100.0,
-                    damping=20.0,
-                )
-                for name in FEET
-            ]
+            feet = helpers.feet(robot)
             levels: list[Level] = helpers.hands_com_posture_levels(robot)
             controller = PrioritizedController(
                 robot,
