@@ -284,7 +284,6 @@ def test_breaks_bounds(seed: int) -> None:
 # --- the controller with either core ----------------------------------------------------------
 
 STACKS_PER_CASE = 100  # 400 random stacks: both bases, both of the paper's controllers
-FEET = ("left_foot", "right_foot")
 
 
 def twin_controllers(robot, helpers, seed: int, controller_name: str, overrides: dict):

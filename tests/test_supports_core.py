@@ -22,7 +22,6 @@ from wbcspec.controller import ControllerSettings, Level, PrioritizedController
 from wbcspec.state import RobotState
 
 TOLERANCE = 1e-9
-FEET = ("left_foot", "right_foot")
 
 pytestmark = pytest.mark.skipif(core.compiled is None, reason="the compiled core is not built")
 
