@@ -102,6 +102,9 @@ class PrioritizedController:
         self._hierarchy = Hierarchy(self._all_levels, self._paper, self.settings, robot.nv)
         self._support_names = tuple(task.name for task in self.supports)
         self._identity = self._hierarchy.identity
+        # The force of a level that adds none, read-only, shared by every tick.
+        self._zero = np.zeros(robot.nv)
+        self._zero.setflags(write=False)
         self._support_split = SupportSplit.for_supports(
             robot,
             self.supports,
@@ -160,7 +163,6 @@ class PrioritizedController:
         Args:
             state: robot state after `RobotState.update`.
         """
-        n = state.nv
         whitening = state.whitening
         bias_whitened = whitening.T @ state.bias
         mass_whitening = state.mass_whitening  # A W = L, the whitening's by-product
@@ -169,9 +171,7 @@ class PrioritizedController:
             mass_whitening.T @ (-self.settings.null_space_damping * state.v) + bias_whitened
         )
         evaluations: dict[str, TaskEvaluation] = {}
-        zero = np.zeros(n)
-        zero.setflags(write=False)
-        tick = Tick(state, whitening, bias_whitened, free_target, evaluations, zero)
+        tick = Tick(state, whitening, bias_whitened, free_target, evaluations, self._zero)
         descent = self._hierarchy.solve(tick)
         outcomes, free_force = descent.outcomes, descent.free_force
         # Per level its whitened force (n x levels): the torques are one product.
