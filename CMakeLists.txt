@@ -30,7 +30,7 @@ message(STATUS "Eigen ${Eigen3_VERSION}: ${EIGEN3_INCLUDE_DIRS}")
 
 # NOMINSIZE: nanobind optimizes bindings for size (-Os) by default; the kernels want -O3.
 nanobind_add_module(_core NOMINSIZE src/core/bindings.cpp src/core/kernels.cpp
-                    src/core/supports.cpp src/core/descent.cpp)
+                    src/core/supports.cpp src/core/descent.cpp src/core/tasks.cpp)
 target_link_libraries(_core PRIVATE Eigen3::Eigen)
 target_compile_definitions(_core PRIVATE EIGEN_MPL2_ONLY)
 

@@ -65,9 +65,10 @@ figures: $(STAMP)
 
 # The compiled core built in place (wbcspec/_core) without reinstalling, for a checkout run with
 # another environment's Python: `make core PYTHON_BIN=/path/to/venv/bin/python` (it needs the
-# build requirements of pyproject.toml in that environment).
+# build requirements of pyproject.toml, which it installs there first).
 PYTHON_BIN ?= $(abspath $(BIN)/python)
 core:
+	$(PYTHON_BIN) -m pip install --quiet --disable-pip-version-check 'nanobind>=2.9' 'cmeel-eigen>=3.4'
 	cmake -S . -B build/inplace -G Ninja -DPython_EXECUTABLE=$(PYTHON_BIN) > /dev/null
 	cmake --build build/inplace
 

@@ -281,6 +281,62 @@ def test_breaks_bounds(seed: int) -> None:
     assert compiled.breaks_bounds(*arguments) == reference.breaks_bounds(*arguments)
 
 
+@pytest.mark.parametrize("seed", range(200))
+def test_task_command(seed: int) -> None:
+    """The compiled command and potential are `Task.command` and `Task.compute_potential`: set
+    points and trajectories, no speed bound, one over every row (2-norm), a posture's (∞-norm)
+    and a pose's two groups, each group's speed below or above its limit."""
+    from wbcspec.tasks import PointTask, PoseTask, PostureTask
+
+    rng = np.random.default_rng(seed)
+    gains = {
+        "stiffness": rng.uniform(1.0, 400.0),
+        "damping": rng.uniform(0.0, 40.0) * (seed % 7 > 0),
+    }
+    limit = float(rng.choice([np.inf, rng.uniform(0.01, 2.0)]))
+    task = [
+        PointTask("point", 0, max_speed=limit, **gains),
+        PoseTask("pose", 0, max_speed=limit, max_angular_speed=rng.uniform(0.01, 2.0), **gains),
+        PostureTask("posture", [0, 1, 2, 3], [0, 1, 2, 3], 4, max_speed=limit, **gains),
+    ][seed % 3]
+    dim = task.dim
+    error, velocity = rng.standard_normal(dim) * 0.3, rng.standard_normal(dim)
+    trajectory = seed % 2 == 0
+    xd = rng.standard_normal(dim) if trajectory else None
+    xdd = rng.standard_normal(dim) * 5.0 if trajectory else None
+    expected = task.command(None, None, None, error, velocity, xd, xdd)
+    task._bounded_groups()
+    empty = np.zeros(0)
+    command, potential = core.compiled.task_command(
+        error,
+        velocity,
+        empty if xd is None else xd,
+        empty if xdd is None else xdd,
+        task.stiffness,
+        task.damping,
+        task._group_rows,
+    )
+    assert close(command, expected)
+    assert close(potential, task.compute_potential(error))
+
+
+def test_task_command_takes_every_branch() -> None:
+    """The cases above bound some commands and leave others (the seeds reach both)."""
+    from wbcspec.tasks import PointTask
+
+    task = PointTask("point", 0, max_speed=0.5, stiffness=100.0, damping=20.0)
+    task._bounded_groups()
+    empty = np.zeros(0)
+    for error, bounded in ((np.full(3, 0.01), False), (np.full(3, 1.0), True)):
+        plain = 100.0 * error
+        command, _ = core.compiled.task_command(
+            error, np.zeros(3), empty, empty, 100.0, 20.0, task._group_rows
+        )
+        assert (not np.allclose(command, plain)) == bounded
+    with pytest.raises(ValueError, match="sizes"):
+        core.compiled.task_command(np.zeros(3), np.zeros(2), empty, empty, 1.0, 1.0, [])
+
+
 # --- the controller with either core ----------------------------------------------------------
 
 STACKS_PER_CASE = 100  # 400 random stacks: both bases, both of the paper's controllers

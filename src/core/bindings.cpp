@@ -8,6 +8,7 @@
 
 #include "kernels.hpp"
 #include "supports.hpp"
+#include "tasks.hpp"
 
 namespace nb = nanobind;
 using namespace nb::literals;
@@ -25,7 +26,13 @@ NB_MODULE(_core, module) {
       .def_ro("exact", &wbcspec::Band::exact);
 
   module.def("whiten", &wbcspec::whiten, "mass_matrix"_a);
-  module.def("exact_leading_levels", &wbcspec::exact_leading_levels, "jacobian"_a, "whitening"_a,
+  using ExactLeading = std::tuple<int, wbcspec::Matrix, wbcspec::Matrix, wbcspec::Vector> (*)(
+      const wbcspec::MatrixRef&, const wbcspec::MatrixRef&, const wbcspec::VectorRef&,
+      const wbcspec::VectorRef&, const wbcspec::VectorRef&, const std::vector<int>&,
+      const std::vector<double>&, const std::vector<int>&, double, const wbcspec::MatrixRef&,
+      const wbcspec::VectorRef&);
+  module.def("exact_leading_levels", static_cast<ExactLeading>(&wbcspec::exact_leading_levels),
+             "jacobian"_a, "whitening"_a,
              "bias_whitened"_a, "command"_a, "drift"_a, "segment_bounds"_a, "segment_factors"_a,
              "level_bounds"_a, "exact_eigenvalue"_a, "free"_a, "whitened_force"_a);
   module.def(
@@ -64,5 +71,8 @@ NB_MODULE(_core, module) {
       .def_prop_ro("shortcuts", &wbcspec::DescentStack::shortcuts)
       .def("solve", &wbcspec::DescentStack::solve, "whitening"_a, "bias_whitened"_a,
            "free_target"_a);
+  module.def("task_command", &wbcspec::task_command, "error"_a, "velocity"_a,
+             "velocity_reference"_a, "acceleration_reference"_a, "stiffness"_a, "damping"_a,
+             "groups"_a);
   module.def("support_margin", &wbcspec::support_margin, "points"_a, "point"_a);
 }

@@ -183,6 +183,9 @@ DescentStack::stack_decided(int index, const Choices& choices) const {
       stacked.segment_factors.push_back(factor);
     }
   }
+  stacked.rows.whitened = whiten_rows(stacked.jacobian, whitening_, upper_);
+  stacked.rows.scale =
+      row_scale(stacked.rows.whitened, stacked.segment_bounds, stacked.segment_factors);
   return {std::move(made), std::nullopt};
 }
 
@@ -217,26 +220,24 @@ DescentStack::leading(int start, const Carried& carried, const Choices& choices)
   if (stacks.empty()) return std::nullopt;
   rows = 0;
   for (const StackedPtr& stacked : stacks) rows += static_cast<int>(stacked->command.size());
-  Matrix jacobian(rows, nv_);
+  // The levels' whitened rows and scales, stacked (a behavior's scale is its level's).
+  WhitenedRows together{Matrix(rows, nv_), Vector(rows)};
   Vector command(rows), drift(rows);
-  std::vector<int> segment_bounds{0}, level_bounds{0};
-  std::vector<double> factors;
+  std::vector<int> level_bounds{0};
   rows = 0;
   for (const StackedPtr& pointer : stacks) {
     const Stacked& stacked = *pointer;
     const auto size = stacked.command.size();
-    jacobian.middleRows(rows, size) = stacked.jacobian;
+    together.whitened.middleRows(rows, size) = stacked.rows.whitened;
+    together.scale.segment(rows, size) = stacked.rows.scale;
     command.segment(rows, size) = stacked.command;
     drift.segment(rows, size) = stacked.drift;
-    for (std::size_t s = 1; s < stacked.segment_bounds.size(); ++s)
-      segment_bounds.push_back(rows + stacked.segment_bounds[s]);
-    factors.insert(factors.end(), stacked.segment_factors.begin(), stacked.segment_factors.end());
     rows += static_cast<int>(size);
     level_bounds.push_back(rows);
   }
-  auto [done, forces, free, smallest] = exact_leading_levels(
-      jacobian, whitening_, bias_whitened_, command, drift, segment_bounds, factors, level_bounds,
-      band_.exact, carried.free, above ? carried.whitened_force : Vector());
+  auto [done, forces, free, smallest] =
+      exact_leading_levels(together, bias_whitened_, command, drift, level_bounds, band_.exact,
+                           carried.free, above ? carried.whitened_force : Vector());
   if (done == 0) return std::nullopt;
   const int end = indices[static_cast<std::size_t>(done - 1)] + 1;
   leading_levels_ += end - start;
@@ -275,9 +276,9 @@ std::pair<DescentStack::Outcome, DescentStack::Carried> DescentStack::step(
     return {std::move(outcome), carried};
   }
   LevelStep level = descend_level(
-      stacked.jacobian, whitening_, stacked.command, stacked.drift, stacked.activation,
-      stacked.segment_bounds, stacked.segment_factors, carried.whitened_force, bias_whitened_,
-      carried.free, carried.free_rank, compensated_[static_cast<std::size_t>(index)], band_);
+      stacked.rows, stacked.command, stacked.drift, stacked.activation, carried.whitened_force,
+      bias_whitened_, carried.free, carried.free_rank,
+      compensated_[static_cast<std::size_t>(index)], band_);
   outcome.rank = level.rank;
   outcome.dropped = level.dropped;
   outcome.smallest = level.smallest;
@@ -350,6 +351,7 @@ DescentStack::Descent DescentStack::descend(int start, Carried carried, const Ch
 DescentResult DescentStack::solve(const MatrixRef& whitening, const VectorRef& bias_whitened,
                                   const VectorRef& free_target) {
   whitening_ = whitening;
+  upper_ = upper_triangular(whitening_);
   bias_whitened_ = bias_whitened;
   free_target_ = free_target;
   stacks_ = 0;

@@ -54,6 +54,8 @@ class DescentStack {
     Vector activation;  // empty: every row fully active
     std::vector<int> segment_bounds;
     std::vector<double> segment_factors;
+    // J̃ = J W and Ŝ, at the tick's W: every branch through the level reads them.
+    WhitenedRows rows;
   };
   using StackedPtr = std::shared_ptr<const Stacked>;
   struct Level {
@@ -112,6 +114,7 @@ class DescentStack {
   long leading_levels_ = 0, leading_in_branch_ = 0, fills_ = 0;
   // The tick's state (set by `solve`).
   Matrix whitening_;
+  bool upper_ = false;  // W upper triangular (`upper_triangular`)
   Vector bias_whitened_, free_target_;
 };
 

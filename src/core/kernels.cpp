@@ -109,15 +109,44 @@ Vector row_scale(const Matrix& whitened, const std::vector<int>& bounds,
   return scale;
 }
 
+bool upper_triangular(const MatrixRef& whitening) {
+  const Eigen::Index n = whitening.rows();
+  if (whitening.cols() != n) return false;
+  for (Eigen::Index i = 1; i < n; ++i)
+    for (Eigen::Index j = 0; j < i; ++j)
+      if (whitening(i, j) != 0.0) return false;
+  return true;
+}
+
+Matrix whiten_rows(const MatrixRef& jacobian, const MatrixRef& whitening, bool upper) {
+  Matrix whitened(jacobian.rows(), whitening.cols());
+  if (upper) {
+    whitened.noalias() = jacobian * whitening.triangularView<Eigen::Upper>();
+  } else {
+    whitened.noalias() = jacobian * whitening;
+  }
+  return whitened;
+}
+
 std::tuple<int, Matrix, Matrix, Vector> exact_leading_levels(
     const MatrixRef& jacobian, const MatrixRef& whitening, const VectorRef& bias_whitened,
     const VectorRef& command, const VectorRef& drift, const std::vector<int>& segment_bounds,
     const std::vector<double>& segment_factors, const std::vector<int>& level_bounds,
     double exact_eigenvalue, const MatrixRef& free_above, const VectorRef& whitened_force) {
-  const Eigen::Index n = whitening.rows();
+  WhitenedRows rows{whiten_rows(jacobian, whitening, upper_triangular(whitening)), Vector()};
+  rows.scale = row_scale(rows.whitened, segment_bounds, segment_factors);
+  return exact_leading_levels(rows, bias_whitened, command, drift, level_bounds,
+                              exact_eigenvalue, free_above, whitened_force);
+}
+
+std::tuple<int, Matrix, Matrix, Vector> exact_leading_levels(
+    const WhitenedRows& rows_in, const VectorRef& bias_whitened, const VectorRef& command,
+    const VectorRef& drift, const std::vector<int>& level_bounds, double exact_eigenvalue,
+    const MatrixRef& free_above, const VectorRef& whitened_force) {
+  const Matrix& whitened = rows_in.whitened;
+  const Vector& scale = rows_in.scale;
+  const Eigen::Index n = whitened.cols();
   const auto nothing = [&] { return std::tuple<int, Matrix, Matrix, Vector>{0, Matrix(), Matrix(), Vector()}; };
-  const Matrix whitened = jacobian * whitening;
-  const Vector scale = row_scale(whitened, segment_bounds, segment_factors);
   // B̂ = Ŝ J̃ Z: below levels that left a projector Z, the rows in what they leave.
   const Matrix normalized = free_above.size() == 0
                                 ? Matrix(scale.asDiagonal() * whitened)
@@ -182,12 +211,23 @@ LevelStep descend_level(const MatrixRef& jacobian, const MatrixRef& whitening,
                         const VectorRef& whitened_force, const VectorRef& bias_whitened,
                         const MatrixRef& free, int free_rank, bool compensated,
                         const Band& band) {
-  const Eigen::Index n = whitening.rows();
-  const int dim = static_cast<int>(jacobian.rows());
+  WhitenedRows rows{whiten_rows(jacobian, whitening, upper_triangular(whitening)), Vector()};
+  rows.scale = row_scale(rows.whitened, segment_bounds, segment_factors);
+  return descend_level(rows, command, drift, activation, whitened_force, bias_whitened, free,
+                       free_rank, compensated, band);
+}
+
+LevelStep descend_level(const WhitenedRows& rows, const VectorRef& command,
+                        const VectorRef& drift, const VectorRef& activation,
+                        const VectorRef& whitened_force, const VectorRef& bias_whitened,
+                        const MatrixRef& free, int free_rank, bool compensated,
+                        const Band& band) {
+  const Matrix& whitened = rows.whitened;
+  const Vector& scale = rows.scale;
+  const Eigen::Index n = whitened.cols();
+  const int dim = static_cast<int>(whitened.rows());
   const bool identity = free.size() == 0;
   LevelStep step{0, Vector(), Matrix(), free_rank, 0, 0, 0.0};
-  const Matrix whitened = jacobian * whitening;
-  const Vector scale = row_scale(whitened, segment_bounds, segment_factors);
   const Matrix scaled = scale.asDiagonal() * whitened;
   const Matrix projected = identity ? scaled : Matrix(scaled * free);
   Vector target;

@@ -38,6 +38,20 @@ std::tuple<bool, Matrix, Matrix> whiten(const MatrixRef& mass_matrix);
 Vector row_scale(const Matrix& whitened, const std::vector<int>& bounds,
                  const std::vector<double>& factors);
 
+// Whether W is upper triangular, as W = L⁻ᵀ is (`whiten`): its rows J W then cost a triangular
+// product, about two thirds of a dense one at a humanoid's size.
+bool upper_triangular(const MatrixRef& whitening);
+
+// J̃ = J W, with the triangular product when `upper` (W upper triangular).
+Matrix whiten_rows(const MatrixRef& jacobian, const MatrixRef& whitening, bool upper);
+
+// A level's whitened rows J̃ = J W and their scale Ŝ (`row_scale`): made once per stacked level
+// and tick, and shared by every branch of a blend that descends through it.
+struct WhitenedRows {
+  Matrix whitened;
+  Vector scale;
+};
+
 // The leading exact levels, stacked: (done, forces n x done, Z, smallest σ per level done),
 // below levels that left the orthogonal projector `free` (size 0: Z = I, no level above) and the
 // force `whitened_force` (size 0: none).
@@ -46,6 +60,12 @@ std::tuple<int, Matrix, Matrix, Vector> exact_leading_levels(
     const VectorRef& command, const VectorRef& drift, const std::vector<int>& segment_bounds,
     const std::vector<double>& segment_factors, const std::vector<int>& level_bounds,
     double exact_eigenvalue, const MatrixRef& free, const VectorRef& whitened_force);
+
+// The same, from the stacked levels' whitened rows and scales.
+std::tuple<int, Matrix, Matrix, Vector> exact_leading_levels(
+    const WhitenedRows& rows, const VectorRef& bias_whitened, const VectorRef& command,
+    const VectorRef& drift, const std::vector<int>& level_bounds, double exact_eigenvalue,
+    const MatrixRef& free, const VectorRef& whitened_force);
 
 // What one level of the descent did.
 struct LevelStep {
@@ -65,6 +85,13 @@ LevelStep descend_level(const MatrixRef& jacobian, const MatrixRef& whitening,
                         const VectorRef& command, const VectorRef& drift,
                         const VectorRef& activation, const std::vector<int>& segment_bounds,
                         const std::vector<double>& segment_factors,
+                        const VectorRef& whitened_force, const VectorRef& bias_whitened,
+                        const MatrixRef& free, int free_rank, bool compensated,
+                        const Band& band);
+
+// The same, from the level's whitened rows and scale.
+LevelStep descend_level(const WhitenedRows& rows, const VectorRef& command,
+                        const VectorRef& drift, const VectorRef& activation,
                         const VectorRef& whitened_force, const VectorRef& bias_whitened,
                         const MatrixRef& free, int free_rank, bool compensated,
                         const Band& band);

@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from wbcspec import core
 from wbcspec.state import RobotState
 from wbcspec.trajectories import Schedule, Trajectory
 
@@ -43,6 +44,9 @@ if TYPE_CHECKING:
 Indices = Sequence[int] | np.ndarray
 
 AXES = "xyz"
+# A set-point's absent trajectory derivatives, for the compiled command.
+_NO_VALUES = np.zeros(0)
+_NO_VALUES.setflags(write=False)
 # Barrier potentials enter the hierarchy over this outer fraction of their zone. Inside the ramp a
 # barrier only partly owns its direction and lower levels share it, so the ramp is kept thin.
 ACTIVATION_ZONE = 0.03
@@ -116,6 +120,10 @@ class Task(ABC):
         self.schedule = schedule or Schedule()
         self.max_speed = self.default_max_speed if max_speed is None else max_speed
         self._speed_groups: list[tuple[slice, float, float]] | None = None
+        # The speed groups as (start, stop, V_max, order) rows, for the compiled command.
+        self._group_rows: list[tuple[int, int, float, float]] = []
+        # Whether the type keeps the base's command and potential (`_compiled_command`).
+        self._inherits_command: bool | None = None
         self._bound = False
 
     def speed_groups(self) -> list[tuple[slice, float, float]]:
@@ -174,9 +182,7 @@ class Task(ABC):
             plain = stiffness * error - damping * velocity
         else:
             plain = xdd_ref + stiffness * error + damping * (xd_ref - velocity)
-        groups = self._speed_groups
-        if groups is None:
-            groups = self._speed_groups = self.speed_groups() if damping > 0.0 else []
+        groups = self._bounded_groups()
         if not groups:
             return plain
         # ẋ_d = ẋ_ref + (K_p / K_d) e, the velocity the PD term asks for.
@@ -196,6 +202,30 @@ class Task(ABC):
             feed_forward = 0.0 if xdd_ref is None else scale * scale * xdd_ref[rows]
             bounded[rows] = feed_forward + damping * (scale * desired[rows] - velocity[rows])
         return plain if bounded is None else bounded
+
+    def _bounded_groups(self) -> list[tuple[slice, float, float]]:
+        """`speed_groups`, made once (none without damping: no desired velocity to bound)."""
+        groups = self._speed_groups
+        if groups is None:
+            groups = self._speed_groups = self.speed_groups() if self.damping > 0.0 else []
+            self._group_rows = [
+                (*rows.indices(self.dim)[:2], limit, order) for rows, limit, order in groups
+            ]
+        return groups
+
+    def _compiled_command(self, state: RobotState):
+        """The compiled twin of `command` and `compute_potential` (`wbcspec._core.task_command`)
+        for a state of the compiled core and a type that keeps the base's; None: this class's
+        own (the reference)."""
+        if state.core != "compiled" or core.compiled is None:
+            return None
+        inherited = self._inherits_command
+        if inherited is None:
+            kind = type(self)
+            inherited = self._inherits_command = (
+                kind.command is Task.command and kind.compute_potential is Task.compute_potential
+            )
+        return core.compiled.task_command if inherited else None
 
     # --- assembly -------------------------------------------------------------------------
 
@@ -225,14 +255,28 @@ class Task(ABC):
                 reference, xd_ref, xdd_ref = target.sample(tau)
                 xd_ref, xdd_ref = self.reference_derivatives(xd_ref, xdd_ref)
         error = self.compute_error(state, reference)
-        command = self.command(state, jacobian, drift, error, velocity, xd_ref, xdd_ref)
+        compiled = self._compiled_command(state)
+        if compiled is None:
+            command = self.command(state, jacobian, drift, error, velocity, xd_ref, xdd_ref)
+            potential = self.compute_potential(error)
+        else:
+            self._bounded_groups()
+            command, potential = compiled(
+                error,
+                velocity,
+                _NO_VALUES if xd_ref is None else xd_ref,
+                _NO_VALUES if xdd_ref is None else xdd_ref,
+                self.stiffness,
+                self.damping,
+                self._group_rows,
+            )
         return TaskEvaluation(
             jacobian=jacobian,
             drift=drift,
             error=error,
             velocity=velocity,
             command=command,
-            potential=self.compute_potential(error),
+            potential=potential,
             activation=self.compute_row_activation(state),
             reference=reference,
         )
