@@ -69,8 +69,20 @@ NB_MODULE(_core, module) {
       .def("set_level", &wbcspec::DescentStack::set_level, "index"_a, "jacobian"_a, "drift"_a,
            "command"_a, "activation"_a, "behavior_rows"_a, "sqrt_weights"_a, "scheduled"_a)
       .def_prop_ro("shortcuts", &wbcspec::DescentStack::shortcuts)
-      .def("solve", &wbcspec::DescentStack::solve, "whitening"_a, "bias_whitened"_a,
-           "free_target"_a);
+      .def(
+          "solve",
+          [](wbcspec::DescentStack& stack, const wbcspec::MatrixRef& whitening,
+             const wbcspec::MatrixRef& mass_whitening, const wbcspec::VectorRef& bias,
+             const wbcspec::VectorRef& velocity, double damping) {
+            wbcspec::DescentResult r =
+                stack.solve(whitening, mass_whitening, bias, velocity, damping);
+            return nb::make_tuple(std::move(r.level_forces), std::move(r.counts),
+                                  std::move(r.smallest), std::move(r.free_force), r.stacks,
+                                  std::move(r.level_torques), std::move(r.generalized),
+                                  std::move(r.whitened_total), std::move(r.bias_whitened),
+                                  std::move(r.free_target));
+          },
+          "whitening"_a, "mass_whitening"_a, "bias"_a, "velocity"_a, "damping"_a);
   module.def("task_command", &wbcspec::task_command, "error"_a, "velocity"_a,
              "velocity_reference"_a, "acceleration_reference"_a, "stiffness"_a, "damping"_a,
              "groups"_a);

@@ -348,26 +348,47 @@ DescentStack::Descent DescentStack::descend(int start, Carried carried, const Ch
   return descent;
 }
 
-DescentResult DescentStack::solve(const MatrixRef& whitening, const VectorRef& bias_whitened,
-                                  const VectorRef& free_target) {
+DescentResult DescentStack::solve(const MatrixRef& whitening, const MatrixRef& mass_whitening,
+                                  const VectorRef& bias, const VectorRef& velocity,
+                                  double damping) {
+  const Eigen::Index n = nv_;
+  if (whitening.rows() != n || whitening.cols() != n || mass_whitening.rows() != n ||
+      mass_whitening.cols() != n || bias.size() != n || velocity.size() != n)
+    throw std::invalid_argument("DescentStack.solve: inconsistent sizes");
   whitening_ = whitening;
   upper_ = upper_triangular(whitening_);
-  bias_whitened_ = bias_whitened;
-  free_target_ = free_target;
+  DescentResult result;
+  result.bias_whitened.noalias() = whitening_.transpose() * bias;
+  result.free_target.noalias() = mass_whitening.transpose() * (-damping * velocity);
+  result.free_target += result.bias_whitened;
+  bias_whitened_ = result.bias_whitened;
+  free_target_ = result.free_target;
   stacks_ = 0;
   Descent descent = descend(0, Carried{Matrix(), nv_, Vector::Zero(nv_)}, {});
   const auto count = static_cast<Eigen::Index>(descent.outcomes.size());
-  Matrix forces(nv_, count);
-  Eigen::Matrix<int, Eigen::Dynamic, 3, Eigen::RowMajor> counts(count, 3);
-  Vector smallest(count);
+  result.level_forces.resize(n, count);
+  result.counts.resize(count, 3);
+  result.smallest.resize(count);
   for (Eigen::Index i = 0; i < count; ++i) {
     const Outcome& outcome = descent.outcomes[static_cast<std::size_t>(i)];
-    forces.col(i) = outcome.force;
-    counts.row(i) << outcome.dim, outcome.rank, outcome.dropped;
-    smallest[i] = outcome.smallest;
+    result.level_forces.col(i) = outcome.force;
+    result.counts.row(i) << outcome.dim, outcome.rank, outcome.dropped;
+    result.smallest[i] = outcome.smallest;
   }
-  return {std::move(forces), std::move(counts), std::move(smallest),
-          std::move(descent.free_force), stacks_};
+  result.free_force = std::move(descent.free_force);
+  result.stacks = stacks_;
+  result.level_torques.noalias() = mass_whitening * result.level_forces;
+  // The levels' sums column after column, as numpy's and Python's sums of a few columns add
+  // them: the free space's remainder Γ − Σ Γ_k is then its own force to rounding.
+  result.generalized = Vector::Zero(n);
+  result.whitened_total = Vector::Zero(n);
+  for (Eigen::Index i = 0; i < count; ++i) {
+    result.generalized += result.level_torques.col(i);
+    result.whitened_total += result.level_forces.col(i);
+  }
+  result.generalized.noalias() += mass_whitening * result.free_force;
+  result.whitened_total += result.free_force;
+  return result;
 }
 
 }  // namespace wbcspec

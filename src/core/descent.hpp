@@ -17,10 +17,19 @@
 
 namespace wbcspec {
 
-// Per level (n x levels) its whitened force; per level its dim, rank and dropped; per level its
-// smallest σ; the free space's whitened force; the stacks descended (2^m for m blends).
-using DescentResult = std::tuple<Matrix, Eigen::Matrix<int, Eigen::Dynamic, 3, Eigen::RowMajor>,
-                                 Vector, Vector, int>;
+// What a tick's descent gives the controller.
+struct DescentResult {
+  Matrix level_forces;  // per level (n x levels) its whitened force Wᵀ Γ_k
+  Eigen::Matrix<int, Eigen::Dynamic, 3, Eigen::RowMajor> counts;  // per level dim, rank, dropped
+  Vector smallest;        // per level its smallest normalized σ
+  Vector free_force;      // the free space's whitened force
+  int stacks = 1;         // the stacks descended (2^m for m blends)
+  Matrix level_torques;   // A W times level_forces: per level its generalized force Γ_k
+  Vector generalized;     // Γ = Σ Γ_k + A W (free force)
+  Vector whitened_total;  // Wᵀ Γ
+  Vector bias_whitened;   // h̃ = Wᵀ h
+  Vector free_target;     // (A W)ᵀ (−K_d v) + h̃: what the free space is driven to
+};
 
 class DescentStack {
  public:
@@ -42,9 +51,11 @@ class DescentStack {
     return {leading_levels_, leading_in_branch_, fills_};
   }
 
-  // Every level's outcome and the free space's force (`Hierarchy.solve`).
-  DescentResult solve(const MatrixRef& whitening, const VectorRef& bias_whitened,
-                      const VectorRef& free_target);
+  // Every level's outcome and the free space's force (`Hierarchy.solve`) at the state's
+  // W = L⁻ᵀ, A W = L, bias h and velocity v, the free space damped by `damping` [1/s]; and the
+  // products the controller makes of them (`PrioritizedController.compute`).
+  DescentResult solve(const MatrixRef& whitening, const MatrixRef& mass_whitening,
+                      const VectorRef& bias, const VectorRef& velocity, double damping);
 
  private:
   // A level's acting rows under some blend decisions (`StackedLevel`).

@@ -65,6 +65,11 @@ from wbcspec.state import RobotState
 from wbcspec.tasks import TaskEvaluation
 
 
+# A Descent's products before they are made.
+_NOTHING = np.zeros(0)
+_NOTHING.setflags(write=False)
+
+
 class CompiledDescent(Protocol):
     """The compiled core's descent (`wbcspec._core.DescentStack`, src/core/descent.hpp): the
     twin of `Hierarchy.descend` from the root, the levels' candidate rows given level by level."""
@@ -82,8 +87,24 @@ class CompiledDescent(Protocol):
     ) -> None: ...
 
     def solve(
-        self, whitening: np.ndarray, bias_whitened: np.ndarray, free_target: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]: ...
+        self,
+        whitening: np.ndarray,
+        mass_whitening: np.ndarray,
+        bias: np.ndarray,
+        velocity: np.ndarray,
+        damping: float,
+    ) -> tuple[
+        np.ndarray,
+        np.ndarray,
+        np.ndarray,
+        np.ndarray,
+        int,
+        np.ndarray,
+        np.ndarray,
+        np.ndarray,
+        np.ndarray,
+        np.ndarray,
+    ]: ...
 
 
 @dataclass(slots=True)
@@ -154,14 +175,21 @@ class Descent:
 
     Attributes:
         stacks: the stacks descended (1, 2^m below m blends).
-        level_forces: the outcomes' forces as the columns of one array (n x levels), when the
-            descent made them so (the compiled core's); None otherwise.
+        level_forces: the outcomes' forces as the columns of one array (n x levels).
+        level_torques: A W times them, per level its generalized force Γ_k (n x levels).
+        generalized: Γ = Σ Γ_k + A W (free force).
+        whitened_total: Wᵀ Γ.
+        (The last four are the compiled core's own products; `PrioritizedController.compute`
+        makes them for the numpy descent. Empty until then.)
     """
 
     outcomes: list[LevelOutcome]
     free_force: np.ndarray
     stacks: int = 1
-    level_forces: np.ndarray | None = None
+    level_forces: np.ndarray = field(default_factory=lambda: _NOTHING)
+    level_torques: np.ndarray = field(default_factory=lambda: _NOTHING)
+    generalized: np.ndarray = field(default_factory=lambda: _NOTHING)
+    whitened_total: np.ndarray = field(default_factory=lambda: _NOTHING)
 
 
 @dataclass(slots=True)
@@ -198,6 +226,7 @@ class Hierarchy:
         # Per level the names of its behaviors: the blend decisions that concern it.
         self._names = [frozenset(task.name for task in level.tasks) for level in levels]
         self.nv = nv
+        self.null_space_damping = settings.null_space_damping
         threshold = settings.rank_threshold
         # Rank decisions on eigenvalues λ = σ² of the normalized Gram matrix.
         self.eigenvalue_band = kernels.eigenvalue_band(threshold)
@@ -236,6 +265,12 @@ class Hierarchy:
             )
             self._no_rows = np.zeros((0, nv))
             self._no_values = np.zeros(0)
+
+    @property
+    def compiled(self) -> bool:
+        """Whether the descent is the compiled core's (which makes h̃, the free target and
+        the torques' products itself: `Descent`)."""
+        return self._compiled is not None
 
     def solve(self, tick: Tick) -> Descent:
         """Every level's outcome at this tick, and the force of what no level controls."""
@@ -299,8 +334,23 @@ class Hierarchy:
                 sqrt_weights,
                 schedules,
             )
-        forces, counts, smallest, free_force, stacks = descent.solve(
-            tick.whitening, tick.bias_whitened, tick.free_target
+        (
+            forces,
+            counts,
+            smallest,
+            free_force,
+            stacks,
+            level_torques,
+            generalized,
+            whitened_total,
+            tick.bias_whitened,
+            tick.free_target,
+        ) = descent.solve(
+            tick.whitening,
+            state.mass_whitening,
+            state.bias,
+            state.v,
+            self.null_space_damping,
         )
         outcomes = [
             LevelOutcome(level.priority, dim, rank, dropped, least, forces[:, index])
@@ -308,7 +358,9 @@ class Hierarchy:
                 zip(self.levels, counts.tolist(), smallest.tolist(), strict=True)
             )
         ]
-        return Descent(outcomes, free_force, stacks, forces)
+        return Descent(
+            outcomes, free_force, stacks, forces, level_torques, generalized, whitened_total
+        )
 
     def untouched(self) -> Carried:
         """What the first level starts from: everything free, no force."""

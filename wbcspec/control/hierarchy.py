@@ -164,28 +164,34 @@ class PrioritizedController:
             state: robot state after `RobotState.update`.
         """
         whitening = state.whitening
-        bias_whitened = whitening.T @ state.bias
         mass_whitening = state.mass_whitening  # A W = L, the whitening's by-product
-        # Whatever no behavior controls: gravity compensated and damped in joint space.
-        free_target = (
-            mass_whitening.T @ (-self.settings.null_space_damping * state.v) + bias_whitened
-        )
         evaluations: dict[str, TaskEvaluation] = {}
-        tick = Tick(state, whitening, bias_whitened, free_target, evaluations, self._zero)
-        descent = self._hierarchy.solve(tick)
-        outcomes, free_force = descent.outcomes, descent.free_force
-        # Per level its whitened force (n x levels): the torques are one product.
-        level_forces = descent.level_forces
-        if level_forces is None:
-            level_forces = np.column_stack([outcome.force for outcome in outcomes])
-        level_torques = mass_whitening @ level_forces
+        if self._hierarchy.compiled:
+            # The compiled descent makes h̃, the free target and the products below itself.
+            tick = Tick(state, whitening, self._zero, self._zero, evaluations, self._zero)
+            descent = self._hierarchy.solve(tick)
+        else:
+            bias_whitened = whitening.T @ state.bias
+            # Whatever no behavior controls: gravity compensated and damped in joint space.
+            free_target = (
+                mass_whitening.T @ (-self.settings.null_space_damping * state.v) + bias_whitened
+            )
+            tick = Tick(state, whitening, bias_whitened, free_target, evaluations, self._zero)
+            descent = self._hierarchy.solve(tick)
+            # Per level its whitened force (n x levels): the torques are one product.
+            level_forces = np.column_stack([outcome.force for outcome in descent.outcomes])
+            descent.level_forces = level_forces
+            descent.level_torques = mass_whitening @ level_forces
+            descent.generalized = (
+                descent.level_torques.sum(axis=1) + mass_whitening @ descent.free_force
+            )
+            descent.whitened_total = level_forces.sum(axis=1) + descent.free_force
+        outcomes = descent.outcomes
+        level_torques = descent.level_torques
         torque, commanded, supports, support_jacobian, contact_bound = self._torques(
-            state,
-            level_torques.sum(axis=1) + mass_whitening @ free_force,
-            level_torques,
-            evaluations,
+            state, descent.generalized, level_torques, evaluations
         )
-        whitened_total = level_forces.sum(axis=1) + free_force
+        whitened_total = descent.whitened_total
         # The paper's torque stands unless it breaks a torque or joint bound (wbcspec.bounds).
         bounds_active = False
         if self.settings.bounds.enforce:
