@@ -34,6 +34,27 @@ nanobind_add_module(_core NOMINSIZE src/core/bindings.cpp src/core/kernels.cpp
 target_link_libraries(_core PRIVATE Eigen3::Eigen)
 target_compile_definitions(_core PRIVATE EIGEN_MPL2_ONLY)
 
+# The compiled robot state (src/core/model_state.cpp): Pinocchio's algorithms from its headers and
+# Boost's, both from the libpinocchio wheel's prefix (a build requirement, the C++ half of `pin`),
+# compiled here as templates with no link to Pinocchio's library; about 40 s of the build. Without
+# those headers the module is built without it, and RobotState calls Pinocchio from Python.
+execute_process(
+  COMMAND "${Python_EXECUTABLE}" -c
+    "import pathlib, sys; print(next((str(p) for p in (pathlib.Path(e, 'cmeel.prefix', 'include') for e in sys.path) if (p / 'pinocchio/multibody.hpp').is_file() and (p / 'boost/variant.hpp').is_file()), ''))"
+  OUTPUT_STRIP_TRAILING_WHITESPACE OUTPUT_VARIABLE pinocchio_include)
+if(pinocchio_include)
+  message(STATUS "Pinocchio's headers: ${pinocchio_include}")
+  target_sources(_core PRIVATE src/core/model_state.cpp)
+  target_include_directories(_core SYSTEM PRIVATE "${pinocchio_include}")
+  # Pinocchio's own definitions for its Boost variants (its CMake package's), and a relaxed
+  # boost::get: the reduced joint collection has no mimic joint for Pinocchio's checks to find.
+  target_compile_definitions(_core PRIVATE WBCSPEC_WITH_PINOCCHIO BOOST_MPL_LIMIT_LIST_SIZE=30
+    BOOST_MPL_LIMIT_VECTOR_SIZE=30 BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS
+    BOOST_FUSION_INVOKE_MAX_ARITY=12 BOOST_VARIANT_USE_RELAXED_GET_BY_DEFAULT)
+else()
+  message(WARNING "Pinocchio's headers not found: wbcspec._core without the compiled robot state")
+endif()
+
 if(SKBUILD)
   install(TARGETS _core LIBRARY DESTINATION wbcspec)
   # The bundled robots go into a wheel beside the package (`wbcspec.robot.model.ROBOTS_DIR`), so

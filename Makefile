@@ -68,7 +68,8 @@ figures: $(STAMP)
 # build requirements of pyproject.toml, which it installs there first).
 PYTHON_BIN ?= $(abspath $(BIN)/python)
 core:
-	$(PYTHON_BIN) -m pip install --quiet --disable-pip-version-check 'nanobind>=2.9' 'cmeel-eigen>=3.4'
+	$(PYTHON_BIN) -m pip install --quiet --disable-pip-version-check 'nanobind>=2.9' \
+	  'cmeel-eigen>=3.4' 'libpinocchio>=4.1,<5'
 	cmake -S . -B build/inplace -G Ninja -DPython_EXECUTABLE=$(PYTHON_BIN) > /dev/null
 	cmake --build build/inplace
 

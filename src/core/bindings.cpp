@@ -1,12 +1,17 @@
 // Python bindings of the numeric core (wbcspec._core); the numpy twins are in wbcspec/core.py.
 #include <nanobind/eigen/dense.h>
 #include <nanobind/nanobind.h>
+#include <nanobind/stl/pair.h>
+#include <nanobind/stl/string.h>
 #include <nanobind/stl/tuple.h>
 #include <nanobind/stl/vector.h>
 
 #include "descent.hpp"
 
 #include "kernels.hpp"
+#ifdef WBCSPEC_WITH_PINOCCHIO
+#include "model_state.hpp"
+#endif
 #include "supports.hpp"
 #include "tasks.hpp"
 
@@ -76,15 +81,63 @@ NB_MODULE(_core, module) {
              const wbcspec::VectorRef& velocity, double damping) {
             wbcspec::DescentResult r =
                 stack.solve(whitening, mass_whitening, bias, velocity, damping);
-            return nb::make_tuple(std::move(r.level_forces), std::move(r.counts),
-                                  std::move(r.smallest), std::move(r.free_force), r.stacks,
-                                  std::move(r.level_torques), std::move(r.generalized),
-                                  std::move(r.whitened_total), std::move(r.bias_whitened),
-                                  std::move(r.free_target));
+            // One array for the tick's vectors and matrices, columns [level forces | level
+            // torques | free force | Γ | Wᵀ Γ | h̃ | free target] (wbcspec.control.descent
+            // takes views of it): nanobind makes each returned array through numpy's buffer
+            // protocol, about a microsecond apiece.
+            const Eigen::Index n = r.free_force.size(), levels = r.level_forces.cols();
+            // Column-major: each column a contiguous vector.
+            Eigen::MatrixXd packed(n, 2 * levels + 5);
+            packed.leftCols(levels) = r.level_forces;
+            packed.middleCols(levels, levels) = r.level_torques;
+            packed.col(2 * levels) = r.free_force;
+            packed.col(2 * levels + 1) = r.generalized;
+            packed.col(2 * levels + 2) = r.whitened_total;
+            packed.col(2 * levels + 3) = r.bias_whitened;
+            packed.col(2 * levels + 4) = r.free_target;
+            nb::list counts, smallest;
+            for (Eigen::Index k = 0; k < levels; ++k) {
+              counts.append(nb::make_tuple(r.counts(k, 0), r.counts(k, 1), r.counts(k, 2)));
+              smallest.append(r.smallest(k));
+            }
+            return nb::make_tuple(std::move(packed), counts, smallest, r.stacks);
           },
           "whitening"_a, "mass_whitening"_a, "bias"_a, "velocity"_a, "damping"_a);
   module.def("task_command", &wbcspec::task_command, "error"_a, "velocity"_a,
              "velocity_reference"_a, "acceleration_reference"_a, "stiffness"_a, "damping"_a,
              "groups"_a);
+#ifdef WBCSPEC_WITH_PINOCCHIO
+  using wbcspec::ModelDescription;
+  nb::class_<ModelDescription>(module, "ModelDescription")
+      .def(nb::init<>())
+      .def_rw("nq", &ModelDescription::nq)
+      .def_rw("nv", &ModelDescription::nv)
+      .def_rw("joint_names", &ModelDescription::joint_names)
+      .def_rw("joint_types", &ModelDescription::joint_types)
+      .def_rw("parents", &ModelDescription::parents)
+      .def_rw("q_indices", &ModelDescription::q_indices)
+      .def_rw("v_indices", &ModelDescription::v_indices)
+      .def_rw("joint_placements", &ModelDescription::joint_placements)
+      .def_rw("axes", &ModelDescription::axes)
+      .def_rw("inertias", &ModelDescription::inertias)
+      .def_rw("armature", &ModelDescription::armature)
+      .def_rw("gravity", &ModelDescription::gravity)
+      .def_rw("frame_names", &ModelDescription::frame_names)
+      .def_rw("frame_joints", &ModelDescription::frame_joints)
+      .def_rw("frame_parents", &ModelDescription::frame_parents)
+      .def_rw("frame_types", &ModelDescription::frame_types)
+      .def_rw("frame_placements", &ModelDescription::frame_placements);
+  // One packed vector per call (`ModelState::update`'s layout; wbcspec.state views its parts):
+  // nanobind makes each returned array through numpy's buffer protocol, about a microsecond
+  // apiece.
+  nb::class_<wbcspec::ModelState>(module, "ModelState")
+      .def(nb::init<const ModelDescription&, double, const wbcspec::Vector&>(), "description"_a,
+           "com_fraction"_a, "com_fixed"_a)
+      .def_prop_ro("nq", &wbcspec::ModelState::nq)
+      .def_prop_ro("nv", &wbcspec::ModelState::nv)
+      .def("track", &wbcspec::ModelState::track, "frame_id"_a)
+      .def("frames", &wbcspec::ModelState::frames)
+      .def("update", &wbcspec::ModelState::update, "q"_a, "v"_a);
+#endif
   module.def("support_margin", &wbcspec::support_margin, "points"_a, "point"_a);
 }

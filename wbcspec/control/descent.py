@@ -64,7 +64,6 @@ from wbcspec.control.strategies import CompensatedLaw, PaperController, Whitened
 from wbcspec.state import RobotState
 from wbcspec.tasks import TaskEvaluation
 
-
 # A Descent's products before they are made.
 _NOTHING = np.zeros(0)
 _NOTHING.setflags(write=False)
@@ -93,18 +92,12 @@ class CompiledDescent(Protocol):
         bias: np.ndarray,
         velocity: np.ndarray,
         damping: float,
-    ) -> tuple[
-        np.ndarray,
-        np.ndarray,
-        np.ndarray,
-        np.ndarray,
-        int,
-        np.ndarray,
-        np.ndarray,
-        np.ndarray,
-        np.ndarray,
-        np.ndarray,
-    ]: ...
+    ) -> tuple[np.ndarray, list[tuple[int, int, int]], list[float], int]:
+        """(n x (2 levels + 5) array whose columns are the levels' whitened forces, their
+        generalized forces Γ_k, the free space's whitened force, Γ, Wᵀ Γ, h̃ = Wᵀ h and the free
+        target; per level its dim, rank and rows dropped; per level its smallest normalized σ;
+        the stacks descended)."""
+        ...
 
 
 @dataclass(slots=True)
@@ -334,28 +327,26 @@ class Hierarchy:
                 sqrt_weights,
                 schedules,
             )
-        (
-            forces,
-            counts,
-            smallest,
-            free_force,
-            stacks,
-            level_torques,
-            generalized,
-            whitened_total,
-            tick.bias_whitened,
-            tick.free_target,
-        ) = descent.solve(
+        packed, counts, smallest, stacks = descent.solve(
             tick.whitening,
             state.mass_whitening,
             state.bias,
             state.v,
             self.null_space_damping,
         )
+        # Views of the one array the core returns (its columns: `DescentStack.solve`'s binding).
+        levels = len(self.levels)
+        forces = packed[:, :levels]
+        level_torques = packed[:, levels : 2 * levels]
+        free_force = packed[:, 2 * levels]
+        generalized = packed[:, 2 * levels + 1]
+        whitened_total = packed[:, 2 * levels + 2]
+        tick.bias_whitened = packed[:, 2 * levels + 3]
+        tick.free_target = packed[:, 2 * levels + 4]
         outcomes = [
             LevelOutcome(level.priority, dim, rank, dropped, least, forces[:, index])
             for index, (level, (dim, rank, dropped), least) in enumerate(
-                zip(self.levels, counts.tolist(), smallest.tolist(), strict=True)
+                zip(self.levels, counts, smallest, strict=True)
             )
         ]
         return Descent(
