@@ -281,6 +281,56 @@ def test_breaks_bounds(seed: int) -> None:
     assert compiled.breaks_bounds(*arguments) == reference.breaks_bounds(*arguments)
 
 
+def test_bounds_check_is_the_two_steps(helpers) -> None:
+    """The compiled controller's one-call check (`BoundsCheck`: the joints' acceleration bounds
+    at the state, then `breaks_bounds`) decides as the numpy reference's two steps, at random
+    states near `stand` with the paper's torque inside and outside the bounds."""
+    from wbcspec.control.bounds import JointBounds
+
+    robot = helpers.robot("humanoid", "fixed")
+    period = 2e-3
+    joint_bounds = JointBounds(robot, period, BoundSettings(), core="numpy")
+    limits = robot.torque_limits
+    check = joint_bounds.compiled_check(limits)
+    assert check is not None
+    decisions = []
+    for seed in range(80):
+        rng = np.random.default_rng(seed)
+        q, v = helpers.near_keyframe(robot, rng, spread=1.0, speed=float(rng.uniform(0.0, 5.0)))
+        state = RobotState(robot, core="numpy")
+        state.update(q, v, 0.0)
+        bias_whitened = state.whitening.T @ state.bias
+        # The torque of a small acceleration, at times past a limit.
+        acceleration = rng.standard_normal(robot.nv) * float(rng.choice([0.1, 10.0, 300.0]))
+        whitened_total = state.mass_whitening.T @ acceleration + bias_whitened
+        commanded = state.mass_matrix @ acceleration + state.bias
+        lower, upper = joint_bounds.acceleration_bounds(state)
+        expected = reference.breaks_bounds(
+            commanded,
+            limits,
+            state.whitening,
+            joint_bounds.v_indices,
+            whitened_total,
+            bias_whitened,
+            lower,
+            upper,
+        )
+        decided = check.breaks(
+            q,
+            v,
+            state.mass_matrix,
+            state.bias,
+            commanded,
+            state.whitening,
+            whitened_total,
+            bias_whitened,
+        )
+        assert decided == expected, seed
+        decisions.append(decided)
+    # Both outcomes met.
+    assert 0 < sum(decisions) < len(decisions)
+
+
 @pytest.mark.parametrize("seed", range(200))
 def test_task_command(seed: int) -> None:
     """The compiled command and potential are `Task.command` and `Task.compute_potential`: set

@@ -63,6 +63,14 @@ NB_MODULE(_core, module) {
              "max_braking"_a);
   module.def("breaks_bounds", &wbcspec::breaks_bounds, "commanded"_a, "limits"_a, "whitening"_a,
              "v_indices"_a, "whitened_total"_a, "bias_whitened"_a, "lower"_a, "upper"_a);
+  nb::class_<wbcspec::BoundsCheck>(module, "BoundsCheck")
+      .def(nb::init<wbcspec::Indices, wbcspec::Indices, wbcspec::Vector, wbcspec::Vector,
+                    wbcspec::Vector, wbcspec::Vector, double, double, double, wbcspec::Vector>(),
+           "q_indices"_a, "v_indices"_a, "lower"_a, "upper"_a, "max_speed"_a,
+           "joint_torque_limits"_a, "period"_a, "braking_fraction"_a, "max_braking"_a,
+           "limits"_a)
+      .def("breaks", &wbcspec::BoundsCheck::breaks, "q"_a, "v"_a, "mass_matrix"_a, "bias"_a,
+           "commanded"_a, "whitening"_a, "whitened_total"_a, "bias_whitened"_a);
   module.def("least_norm_wrench", &wbcspec::least_norm_wrench, "base_columns"_a, "metric"_a,
              "base_force"_a);
   module.def("level_directions", &wbcspec::level_directions, "whitening"_a, "mass_whitening"_a,

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <utility>
 
 namespace wbcspec {
 
@@ -16,6 +17,27 @@ Eigen::MatrixXd gram_lower(const Rows& rows) {
   Eigen::MatrixXd gram = Eigen::MatrixXd::Zero(rows.rows(), rows.rows());
   gram.selfadjointView<Eigen::Lower>().rankUpdate(rows);
   return gram;
+}
+
+// The smallest eigenvalue of a symmetric matrix (its lower triangle read). A level's own block is
+// a few rows (a point's 3, a pose's 6): fixed-size solvers there, which run the same algorithm
+// without the dynamic one's allocations.
+template <int Size>
+double least_fixed(const Eigen::MatrixXd& gram) {
+  const Eigen::Matrix<double, Size, Size> fixed = gram;
+  return Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, Size, Size>>(fixed,
+                                                                          Eigen::EigenvaluesOnly)
+      .eigenvalues()[0];
+}
+
+double least_eigenvalue(const Eigen::MatrixXd& gram) {
+  switch (gram.rows()) {
+    case 1: return gram(0, 0);
+    case 2: return least_fixed<2>(gram);
+    case 3: return least_fixed<3>(gram);
+    case 6: return least_fixed<6>(gram);
+    default: return Solver(gram, Eigen::EigenvaluesOnly).eigenvalues()[0];
+  }
 }
 
 // C² smoothstep in log₁₀ σ over one decade below √high: 1 at λ ≥ high, 0 at λ ≤ high / 100.
@@ -118,8 +140,39 @@ bool upper_triangular(const MatrixRef& whitening) {
   return true;
 }
 
+namespace {
+
+// Per row of J the column of its one nonzero entry when that entry is 1 (a posture's or a joint
+// limit's selection of joints); empty when any row is not such a selection.
+std::vector<Eigen::Index> selected_columns(const MatrixRef& jacobian) {
+  std::vector<Eigen::Index> columns;
+  columns.reserve(static_cast<std::size_t>(jacobian.rows()));
+  for (Eigen::Index i = 0; i < jacobian.rows(); ++i) {
+    Eigen::Index column = -1;
+    for (Eigen::Index j = 0; j < jacobian.cols(); ++j) {
+      const double entry = jacobian(i, j);
+      if (entry == 0.0) continue;
+      if (entry != 1.0 || column >= 0) return {};
+      column = j;
+    }
+    if (column < 0) return {};
+    columns.push_back(column);
+  }
+  return columns;
+}
+
+}  // namespace
+
 Matrix whiten_rows(const MatrixRef& jacobian, const MatrixRef& whitening, bool upper) {
   Matrix whitened(jacobian.rows(), whitening.cols());
+  // A selection's rows of J W are rows of W, exactly the product's (1·w plus zeros), for a
+  // finite W.
+  const std::vector<Eigen::Index> columns = selected_columns(jacobian);
+  if (!columns.empty()) {
+    for (std::size_t i = 0; i < columns.size(); ++i)
+      whitened.row(static_cast<Eigen::Index>(i)) = whitening.row(columns[i]);
+    return whitened;
+  }
   if (upper) {
     whitened.noalias() = jacobian * whitening.triangularView<Eigen::Upper>();
   } else {
@@ -167,8 +220,7 @@ std::tuple<int, Matrix, Matrix, Vector> exact_leading_levels(
   for (; done < levels; ++done) {
     const int begin = level_bounds[done], size = level_bounds[done + 1] - begin;
     const Eigen::MatrixXd block = lower.block(begin, begin, size, size);
-    Solver solver(gram_lower(block), Eigen::EigenvaluesOnly);
-    const double least = solver.eigenvalues()[0];
+    const double least = least_eigenvalue(gram_lower(block));
     if (least < exact_eigenvalue) break;
     smallest[done] = std::sqrt(least);
   }
@@ -367,6 +419,31 @@ bool breaks_bounds(const VectorRef& commanded, const VectorRef& limits,
     if (acceleration > upper[j] || acceleration < lower[j]) return true;
   }
   return false;
+}
+
+BoundsCheck::BoundsCheck(Indices q_indices, Indices v_indices, Vector lower, Vector upper,
+                         Vector max_speed, Vector joint_torque_limits, double period,
+                         double braking_fraction, double max_braking, Vector limits)
+    : q_indices_(std::move(q_indices)),
+      v_indices_(std::move(v_indices)),
+      lower_(std::move(lower)),
+      upper_(std::move(upper)),
+      max_speed_(std::move(max_speed)),
+      joint_torque_limits_(std::move(joint_torque_limits)),
+      period_(period),
+      braking_fraction_(braking_fraction),
+      max_braking_(max_braking),
+      limits_(std::move(limits)) {}
+
+bool BoundsCheck::breaks(const VectorRef& q, const VectorRef& v, const MatrixRef& mass_matrix,
+                         const VectorRef& bias, const VectorRef& commanded,
+                         const MatrixRef& whitening, const VectorRef& whitened_total,
+                         const VectorRef& bias_whitened) const {
+  const auto [lower, upper] = joint_acceleration_bounds(
+      q, v, mass_matrix, bias, q_indices_, v_indices_, lower_, upper_, max_speed_,
+      joint_torque_limits_, period_, braking_fraction_, max_braking_);
+  return breaks_bounds(commanded, limits_, whitening, v_indices_, whitened_total, bias_whitened,
+                       lower, upper);
 }
 
 }  // namespace wbcspec

@@ -122,4 +122,23 @@ bool breaks_bounds(const VectorRef& commanded, const VectorRef& limits,
                    const VectorRef& whitened_total, const VectorRef& bias_whitened,
                    const VectorRef& lower, const VectorRef& upper);
 
+// The bounds check of one controller, its constant arrays held once: `joint_acceleration_bounds`
+// at the state, then `breaks_bounds` of the paper's torque against them and the torque limits,
+// in one call per tick (the arrays' conversions cost more than the check).
+class BoundsCheck {
+ public:
+  BoundsCheck(Indices q_indices, Indices v_indices, Vector lower, Vector upper, Vector max_speed,
+              Vector joint_torque_limits, double period, double braking_fraction,
+              double max_braking, Vector limits);
+  bool breaks(const VectorRef& q, const VectorRef& v, const MatrixRef& mass_matrix,
+              const VectorRef& bias, const VectorRef& commanded, const MatrixRef& whitening,
+              const VectorRef& whitened_total, const VectorRef& bias_whitened) const;
+
+ private:
+  Indices q_indices_, v_indices_;
+  Vector lower_, upper_, max_speed_, joint_torque_limits_;
+  double period_, braking_fraction_, max_braking_;
+  Vector limits_;
+};
+
 }  // namespace wbcspec

@@ -57,6 +57,7 @@ import daqp
 import eigenpy
 import numpy as np
 
+from wbcspec import core as cores
 from wbcspec.core import DEFAULT_CORE, CoreName, kernels
 from wbcspec.robot import Robot
 from wbcspec.state import RobotState
@@ -168,15 +169,11 @@ class JointBounds:
     def __len__(self) -> int:
         return len(self.v_indices)
 
-    def acceleration_bounds(self, state: RobotState) -> tuple[np.ndarray, np.ndarray]:
-        """(lower, upper) joint accelerations [rad/s²] allowed at this tick, per bounded joint
-        (in the order of `v_indices`)."""
+    def _constants(self) -> tuple:
+        """The bounds' arguments that do not change from tick to tick, in the order of
+        `joint_acceleration_bounds` after the state's."""
         settings = self.settings
-        return self._bounds(
-            state.q,
-            state.v,
-            state.mass_matrix,
-            state.bias,
+        return (
             self.q_indices,
             self.v_indices,
             self.lower,
@@ -187,6 +184,20 @@ class JointBounds:
             settings.braking_fraction,
             settings.max_braking,
         )
+
+    def compiled_check(self, torque_limits: np.ndarray):
+        """The compiled core's check of a torque against these bounds and the torque limits
+        (`wbcspec._core.BoundsCheck`: ``breaks(q, v, A, h, τ, W, Wᵀ Γ, h̃)`` is
+        `acceleration_bounds` at the state, then the reference's ``breaks_bounds``), holding the
+        joints' arrays; None without the compiled core."""
+        if cores.compiled is None:
+            return None
+        return cores.compiled.BoundsCheck(*self._constants(), torque_limits)
+
+    def acceleration_bounds(self, state: RobotState) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) joint accelerations [rad/s²] allowed at this tick, per bounded joint
+        (in the order of `v_indices`)."""
+        return self._bounds(state.q, state.v, state.mass_matrix, state.bias, *self._constants())
 
 
 def joint_acceleration_bounds(

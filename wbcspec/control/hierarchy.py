@@ -120,6 +120,13 @@ class PrioritizedController:
         self._compiled_check = (
             None if self.settings.core == "numpy" else kernels(self.settings.core).breaks_bounds
         )
+        # The compiled core's joint bounds and that check in one call, the joints' constant
+        # arrays held by it (`wbcspec._core.BoundsCheck`); None: the two steps.
+        self._bounds_check = (
+            self._joint_bounds.compiled_check(self._limits)
+            if self.settings.core == "compiled"
+            else None
+        )
         self._bounded = BoundedHierarchy(
             self.settings.bounds,
             self.rank_midpoint,
@@ -194,10 +201,25 @@ class PrioritizedController:
         whitened_total = descent.whitened_total
         # The paper's torque stands unless it breaks a torque or joint bound (wbcspec.bounds).
         bounds_active = False
+        joint_bounds = None
         if self.settings.bounds.enforce:
-            joint_bounds = self._joint_bounds.acceleration_bounds(state)
-            bounds_active = self._breaks_bounds(tick, whitened_total, commanded, joint_bounds)
+            if self._bounds_check is not None:
+                bounds_active = self._bounds_check.breaks(
+                    state.q,
+                    state.v,
+                    state.mass_matrix,
+                    state.bias,
+                    commanded,
+                    tick.whitening,
+                    whitened_total,
+                    tick.bias_whitened,
+                )
+            else:
+                joint_bounds = self._joint_bounds.acceleration_bounds(state)
+                bounds_active = self._breaks_bounds(tick, whitened_total, commanded, joint_bounds)
         if bounds_active:
+            if joint_bounds is None:
+                joint_bounds = self._joint_bounds.acceleration_bounds(state)
             result = self._bounded.solve(
                 whitened_total,
                 self._bounded_levels(state, tick, evaluations, whitened_total),
