@@ -531,9 +531,7 @@ def test_bench_json(tmp_path) -> None:
     assert figures["core"] == "compiled"
     other = figures["other_core"]
     assert other["core"] == "numpy"
-    assert other["ratio"] == pytest.approx(
-        other["tick_us"]["median"] / figures["dynamics_floor_us"]
-    )
+    assert other["ratio"] == pytest.approx(other["tick_us"]["median"] / other["dynamics_floor_us"])
 
 
 # --- live viewer ---------------------------------------------------------------------------

@@ -6,6 +6,7 @@ from __future__ import annotations
 import copy
 import math
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -48,7 +49,8 @@ def benchmark_tick(
         seed: seed of the perturbation.
         controller_name: the controller timed (any of `wbcspec.controller_names.CONTROLLERS`).
         core: the numeric core of the paper's controllers (`wbcspec.core`); the other one is
-            timed in turn with it when the compiled core is built (``other_core``).
+            timed too when the compiled core is built (``other_core``: its ticks in turn with
+            the floor after this core's, and its ratio to that floor).
 
     Returns:
         ``{"tick_us": {"median", "p99"}, "dynamics_floor_us", "ratio", "nv", "levels",
@@ -115,8 +117,9 @@ def benchmark_tick(
         controller.compute(state)
 
     # The other core on the same stack (its own copy of the tasks and its own state), timed in
-    # turn with this one.
-    timed = [tick]
+    # turn with the floor after this one: each core's ticks see only the floor's calls between
+    # them, as a tick sees the rest of a control loop, not the other core's.
+    other_tick: Callable[[], None] | None = None
     other_core: CoreName = "numpy" if core == "compiled" else "compiled"
     if controller_name not in QP_CONTROLLERS and compiled is not None:
         other_state = RobotState(robot, core=other_core)
@@ -128,11 +131,11 @@ def benchmark_tick(
             settings=ControllerSettings(core=other_core),
         )
 
-        def other_tick() -> None:
+        def timed_other() -> None:
             other_state.update(q, v, 0.01)
             other.compute(other_state)
 
-        timed.append(other_tick)
+        other_tick = timed_other
 
     model, data = robot.model, state.data
 
@@ -150,7 +153,7 @@ def benchmark_tick(
                 model, data, frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
             )
 
-    *tick_samples, floor_samples = _time_in_turn((*timed, floor), ticks)
+    tick_samples, floor_samples = _time_in_turn((tick, floor), ticks)
     isolated_floor = float(np.median(_time_in_turn((floor,), ticks)))
     # The paper's controllers: what their bounded solve costs (the QP controllers have theirs in
     # every tick).
@@ -159,15 +162,17 @@ def benchmark_tick(
         if controller_name in QP_CONTROLLERS
         else _bounds_cost(robot, levels, supports, state, q, v, ticks)
     )
-    tick_stats = _percentiles(tick_samples[0])
+    tick_stats = _percentiles(tick_samples)
     dynamics_floor = float(np.median(floor_samples))
     other_stats = None
-    if len(tick_samples) > 1:
-        other_tick_stats = _percentiles(tick_samples[1])
+    if other_tick is not None:
+        other_samples, other_floor = _time_in_turn((other_tick, floor), ticks)
+        other_tick_stats = _percentiles(other_samples)
         other_stats = {
             "core": other_core,
             "tick_us": other_tick_stats,
-            "ratio": other_tick_stats["median"] / dynamics_floor,
+            "dynamics_floor_us": float(np.median(other_floor)),
+            "ratio": other_tick_stats["median"] / float(np.median(other_floor)),
         }
     return {
         "base": base,

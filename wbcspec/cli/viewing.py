@@ -133,7 +133,7 @@ def bench(
         lines.append(
             f"{other['core']} core tick  median {other['tick_us']['median']:.1f} µs, "
             f"p99 {other['tick_us']['p99']:.1f} µs, ratio {other['ratio']:.2f} (the other numeric "
-            f"core, in turn with the tick above)"
+            f"core, in turn with the floor: {other['dynamics_floor_us']:.1f} µs)"
         )
     bounds = figures["bounds"]
     if bounds is not None:
