@@ -110,13 +110,15 @@ class TickBuffers:
         columns = task_rows[-1][2] if task_rows else 0
         self.count = 0
         self.step = 0
-        self.times = np.zeros(capacity)
-        self.xpos = np.zeros((capacity, m.nbody, 3))
-        self.xquat = np.zeros((capacity, m.nbody, 4))
-        self.qpos = np.zeros((capacity, m.nq))
-        self.qvel = np.zeros((capacity, m.nv))
-        self.torque = np.zeros((capacity, robot.nv))
-        self.saturated = np.zeros((capacity, robot.nv), dtype=bool)
+        # Written in full here (np.full, not np.zeros' untouched pages): the loop's first pass
+        # over the rows then takes no page faults.
+        self.times = np.full(capacity, 0.0)
+        self.xpos = np.full((capacity, m.nbody, 3), 0.0)
+        self.xquat = np.full((capacity, m.nbody, 4), 0.0)
+        self.qpos = np.full((capacity, m.nq), 0.0)
+        self.qvel = np.full((capacity, m.nv), 0.0)
+        self.torque = np.full((capacity, robot.nv), 0.0)
+        self.saturated = np.full((capacity, robot.nv), False)
         self.error = np.full((capacity, columns), np.nan)
         self.reference = np.full((capacity, columns), np.nan)
         self.potential = np.full((capacity, len(task_rows)), np.nan)
@@ -171,8 +173,11 @@ class TickBuffers:
         index = self.level_index
         for level in output.levels:
             j = index.get(level.priority)
-            if j is not None:
-                values[j] = (level.rank, level.dropped, level.min_singular_value)
+            if j is not None:  # three scalars: a tuple would be converted to an array first
+                row = values[j]
+                row[0] = level.rank
+                row[1] = level.dropped
+                row[2] = level.min_singular_value
         supports = output.supports
         if supports is not None:
             if self.support_values is None or self.support_forces is None:
@@ -198,7 +203,8 @@ class TickBuffers:
                 self.sample_contacts(time, data)
             if self.floating:
                 self.sample_support(time, data)
-        if self.pushes.shown or applied.any():
+        # count_nonzero: `any`'s reduction costs a microsecond more on this small array.
+        if self.pushes.shown or np.count_nonzero(applied):
             self.sample_pushes(time, data)
         self.step += 1
         self.count = i + 1
