@@ -197,7 +197,7 @@ class RunMetrics(Observer):
     def on_tick(self, run: Run, tick: Tick) -> None:
         output, now = tick.output, tick.time
         self.tick_times[tick.index] = tick.compute_time
-        saturated = output.saturated.any()
+        saturated = np.count_nonzero(output.saturated) > 0  # `any`'s reduction costs more
         if saturated:
             self.saturated_ticks += 1
         if output.bounds_active or saturated:
