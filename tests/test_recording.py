@@ -198,11 +198,12 @@ def test_single_run_verifies_and_reads_back(robot: Robot, tmp_path: Path) -> Non
 
 def test_log_step_cost(robot: Robot, tmp_path: Path) -> None:
     """Print what recording adds per step (not asserted: timing depends on the machine)."""
-    steps = 2 * FLUSH_EVERY
+    every = 2000  # two sends in a few seconds of steps
+    steps = 2 * every
     controller = make_controller(robot)
     tasks, levels = controller_metadata(controller)
     recording = Recording(tmp_path / "cost.rrd")
-    recorder = recording.run("", robot, tasks, levels)
+    recorder = recording.run("", robot, tasks, levels, flush_every=every)
     start = time.perf_counter()
     _, costs, _ = simulate(recorder, robot, controller, steps=steps)
     loop = (time.perf_counter() - start) / steps - float(np.mean(costs))
@@ -210,11 +211,11 @@ def test_log_step_cost(robot: Robot, tmp_path: Path) -> None:
     recording.close()
     close = time.perf_counter() - start
     costs_us = np.array(costs) * 1e6
-    flushes = costs_us[recorder_flush_steps(steps)]
+    flushes = costs_us[recorder_flush_steps(steps, every)]
     amortized = (costs_us.sum() + close * 1e6) / steps
     print(
         f"\nlog_step: median {np.median(costs_us):.1f} µs buffering, "
-        f"flush of {FLUSH_EVERY} steps {np.mean(flushes) / 1e3:.1f} ms, "
+        f"flush of {every} steps {np.mean(flushes) / 1e3:.1f} ms, "
         f"amortized {amortized:.1f} µs/step with close; simulation+control loop "
         f"{loop * 1e6:.0f} µs/step"
     )

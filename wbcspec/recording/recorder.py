@@ -84,9 +84,11 @@ from wbcspec.tasks import behavior_types
 from wbcspec.units import display_scale, display_unit
 
 TIMELINE = "sim_time"
-FLUSH_EVERY = 2000
-"""Ticks buffered between two sends to a file: each send costs a fixed ~0.1 ms per entity, so
-fewer, longer columns keep the recorder's share of a tick small."""
+FLUSH_EVERY = 10_000
+"""Ticks buffered between two sends to a file (10 s at 1 kHz, some 40 MB of buffers for the
+floating humanoid): each send costs a fixed ~0.25 ms per entity, some 60 ms for a run's couple
+of hundred entities, so fewer, longer columns keep the recorder's share of a tick small; a run
+of up to this many ticks sends once, after its loop."""
 LIVE_FLUSH_EVERY = 250
 """Ticks buffered between two sends to a live viewer, which shows them as they come."""
 MARKER_EVERY = 20
