@@ -196,20 +196,28 @@ def test_single_run_verifies_and_reads_back(robot: Robot, tmp_path: Path) -> Non
     np.testing.assert_array_equal(rank, ranks)
 
 
-def test_log_step_cost(robot: Robot, tmp_path: Path) -> None:
-    """Print what recording adds per step (not asserted: timing depends on the machine)."""
+def test_sends_keep_every_step(robot: Robot, tmp_path: Path) -> None:
+    """A run over two sends reads back whole: every step once in each per-step series, at its
+    time. Also prints what recording adds per step (the figures are not asserted: timing
+    depends on the machine)."""
     every = 2000  # two sends in a few seconds of steps
     steps = 2 * every
     controller = make_controller(robot)
     tasks, levels = controller_metadata(controller)
-    recording = Recording(tmp_path / "cost.rrd")
+    path = tmp_path / "cost.rrd"
+    recording = Recording(path)
     recorder = recording.run("", robot, tasks, levels, flush_every=every)
     start = time.perf_counter()
-    _, costs, _ = simulate(recorder, robot, controller, steps=steps)
+    simulator, costs, _ = simulate(recorder, robot, controller, steps=steps)
     loop = (time.perf_counter() - start) / steps - float(np.mean(costs))
     start = time.perf_counter()
     recording.close()
     close = time.perf_counter() - start
+    chunks = read_chunks(path)
+    for entity in ("/behaviors/left_hand/error", "/levels/0/rank", "/saturation"):
+        times, values = scalar_series(chunks, entity)
+        np.testing.assert_allclose(times, np.arange(steps) * simulator.timestep, atol=1e-9)
+        assert np.all(np.isfinite(values)), entity
     costs_us = np.array(costs) * 1e6
     flushes = costs_us[recorder_flush_steps(steps, every)]
     amortized = (costs_us.sum() + close * 1e6) / steps
