@@ -160,7 +160,7 @@ def benchmark_tick(
     bounds = (
         None
         if controller_name in QP_CONTROLLERS
-        else _bounds_cost(robot, levels, supports, state, q, v, ticks)
+        else _bounds_cost(robot, levels, supports, state, q, v, ticks, floor)
     )
     tick_stats = _percentiles(tick_samples)
     dynamics_floor = float(np.median(floor_samples))
@@ -190,13 +190,15 @@ def benchmark_tick(
     }
 
 
-def _bounds_cost(robot, levels, supports, state, q, v, ticks: int) -> dict:
+def _bounds_cost(robot, levels, supports, state, q, v, ticks: int, floor) -> dict:
     """What the torque and joint bounds (`wbcspec.bounds`) cost per tick [µs, median and p99].
 
     ``unchecked``: the bench's stack without the bounds (the paper's torque alone); the bench's
     own tick is the same stack with the bounds checked and, at its state, none reached.
     ``active``: the same stack with the posture 1000 times stiffer, whose torque breaks the
-    actuators' limits, so that every tick solves the bounded hierarchy.
+    actuators' limits, so that every tick solves the bounded hierarchy. Each is timed in turn
+    with the floor, as the bench's tick is (not with the other, whose cache traffic would be
+    in its figures).
     """
     paper = PrioritizedController(
         robot,
@@ -228,10 +230,11 @@ def _bounds_cost(robot, levels, supports, state, q, v, ticks: int) -> dict:
         state.update(q, v, 0.01)
         active[index] += controller.compute(state).bounds_active
 
-    samples = _time_in_turn((lambda: tick(paper, 0), lambda: tick(bounded, 1)), ticks)
+    unchecked = _time_in_turn((lambda: tick(paper, 0), floor), ticks)[0]
+    active_samples = _time_in_turn((lambda: tick(bounded, 1), floor), ticks)[0]
     return {
-        "unchecked_us": _percentiles(samples[0]),
-        "active_us": _percentiles(samples[1]),
+        "unchecked_us": _percentiles(unchecked),
+        "active_us": _percentiles(active_samples),
         # Ticks (warm-up included) on which the stiff stack's torque or joint bounds acted.
         "active_fraction": active[1] / (200 + ticks),
     }
