@@ -179,7 +179,8 @@ class RobotState:
         # at this state (Jacobians, velocities, drifts, rotations, translations).
         self._slots: dict[int, int] = {}
         self._frames: tuple[np.ndarray, ...] = ()
-        # Per frame id, what was read of it at this state (emptied by `update`).
+        # Per frame id, what was read of it at this state (Pinocchio from Python; emptied by
+        # `update`).
         self._frame_jacobians: dict[int, np.ndarray] = {}
         self._frame_velocities: dict[int, np.ndarray] = {}
         self._frame_drifts: dict[int, np.ndarray] = {}
@@ -197,11 +198,6 @@ class RobotState:
         model, data = self.model, self.data
         self.time = time
         self.revision = next(_REVISIONS)
-        self._frame_jacobians.clear()
-        self._frame_velocities.clear()
-        self._frame_drifts.clear()
-        self._frame_rotations.clear()
-        self._frame_translations.clear()
         self.q = q
         self.v = v
         if self._compiled is not None:
@@ -213,6 +209,12 @@ class RobotState:
                 self.bias = self.bias - self.robot.passive_force(q, v)
             self._inverse_mass_matrix = None
             return
+        # What was read of the frames at the last state (the compiled state's are in its arrays).
+        self._frame_jacobians.clear()
+        self._frame_velocities.clear()
+        self._frame_drifts.clear()
+        self._frame_rotations.clear()
+        self._frame_translations.clear()
         self.mass_matrix = pin.crba(model, data, q)
         self.bias = pin.nonLinearEffects(model, data, q, v)
         if self._passive:

@@ -107,9 +107,9 @@ class Tick:
     Attributes:
         state: the updated robot state.
         whitening: W with W Wᵀ = A⁻¹.
-        bias_whitened: h̃ = Wᵀ h.
+        bias_whitened: h̃ = Wᵀ h (set by `Hierarchy.solve`).
         free_target: the whitened force wanted in the space no level controls (gravity
-            compensation plus joint damping), Wᵀ (h − A K_d v).
+            compensation plus joint damping), Wᵀ (h − A K_d v) (set by `Hierarchy.solve`).
         evaluations: per behavior its evaluation at this tick, filled on first use.
         zero: a read-only zero force (n), the force of a level that adds none.
         stacks: per level and the blend decisions that concern it, its stacked rows
@@ -172,8 +172,8 @@ class Descent:
         level_torques: A W times them, per level its generalized force Γ_k (n x levels).
         generalized: Γ = Σ Γ_k + A W (free force).
         whitened_total: Wᵀ Γ.
-        (The last four are the compiled core's own products; `PrioritizedController.compute`
-        makes them for the numpy descent. Empty until then.)
+        (The last four are made by `Hierarchy.solve` for the whole descent; empty in the
+        descents of single branches.)
     """
 
     outcomes: list[LevelOutcome]
@@ -259,17 +259,28 @@ class Hierarchy:
             self._no_rows = np.zeros((0, nv))
             self._no_values = np.zeros(0)
 
-    @property
-    def compiled(self) -> bool:
-        """Whether the descent is the compiled core's (which makes h̃, the free target and
-        the torques' products itself: `Descent`)."""
-        return self._compiled is not None
-
     def solve(self, tick: Tick) -> Descent:
-        """Every level's outcome at this tick, and the force of what no level controls."""
+        """Every level's outcome at this tick, the force of what no level controls and the
+        torques' products (`Descent`); sets the tick's h̃ and free target."""
         if self._compiled is not None:
             return self._compiled_solve(tick)
-        return self.descend(tick, 0, self.untouched(), {})
+        state = tick.state
+        mass_whitening = state.mass_whitening  # A W = L, the whitening's by-product
+        tick.bias_whitened = tick.whitening.T @ state.bias
+        # Whatever no behavior controls: gravity compensated and damped in joint space.
+        tick.free_target = (
+            mass_whitening.T @ (-self.null_space_damping * state.v) + tick.bias_whitened
+        )
+        descent = self.descend(tick, 0, self.untouched(), {})
+        # Per level its whitened force (n x levels): the torques are one product.
+        level_forces = np.column_stack([outcome.force for outcome in descent.outcomes])
+        descent.level_forces = level_forces
+        descent.level_torques = mass_whitening @ level_forces
+        descent.generalized = (
+            descent.level_torques.sum(axis=1) + mass_whitening @ descent.free_force
+        )
+        descent.whitened_total = level_forces.sum(axis=1) + descent.free_force
+        return descent
 
     def _compiled_solve(self, tick: Tick) -> Descent:
         """`solve` in the compiled core: every behavior whose schedule is above zero evaluated

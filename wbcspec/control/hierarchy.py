@@ -40,7 +40,7 @@ from wbcspec.control.stacking import StackedLevel, behavior_segments
 from wbcspec.control.strategies import WhitenedLevel, paper_controller
 from wbcspec.control.supports import SupportForces, SupportSplit
 from wbcspec.controller_names import PAPER_CONTROLLERS, ControllerName
-from wbcspec.core import DEFAULT_CORE, CoreName, kernels
+from wbcspec.core import DEFAULT_CORE, CoreName
 from wbcspec.robot import Robot
 from wbcspec.state import RobotState
 from wbcspec.tasks import Task, TaskEvaluation
@@ -116,12 +116,9 @@ class PrioritizedController:
         self._joint_bounds = JointBounds(
             robot, self.settings.control_period, self.settings.bounds, self.settings.core
         )
-        # The compiled bounds check (`wbcspec.core`); None: numpy's, in `_breaks_bounds`.
-        self._compiled_check = (
-            None if self.settings.core == "numpy" else kernels(self.settings.core).breaks_bounds
-        )
-        # The compiled core's joint bounds and that check in one call, the joints' constant
-        # arrays held by it (`wbcspec._core.BoundsCheck`); None: the two steps.
+        # The compiled core's joint bounds and the check against them in one call, the joints'
+        # constant arrays held by it (`wbcspec._core.BoundsCheck`); None: the numpy reference's
+        # two steps (`_breaks_bounds`).
         self._bounds_check = (
             self._joint_bounds.compiled_check(self._limits)
             if self.settings.core == "compiled"
@@ -170,29 +167,11 @@ class PrioritizedController:
         Args:
             state: robot state after `RobotState.update`.
         """
-        whitening = state.whitening
         mass_whitening = state.mass_whitening  # A W = L, the whitening's by-product
         evaluations: dict[str, TaskEvaluation] = {}
-        if self._hierarchy.compiled:
-            # The compiled descent makes h̃, the free target and the products below itself.
-            tick = Tick(state, whitening, self._zero, self._zero, evaluations, self._zero)
-            descent = self._hierarchy.solve(tick)
-        else:
-            bias_whitened = whitening.T @ state.bias
-            # Whatever no behavior controls: gravity compensated and damped in joint space.
-            free_target = (
-                mass_whitening.T @ (-self.settings.null_space_damping * state.v) + bias_whitened
-            )
-            tick = Tick(state, whitening, bias_whitened, free_target, evaluations, self._zero)
-            descent = self._hierarchy.solve(tick)
-            # Per level its whitened force (n x levels): the torques are one product.
-            level_forces = np.column_stack([outcome.force for outcome in descent.outcomes])
-            descent.level_forces = level_forces
-            descent.level_torques = mass_whitening @ level_forces
-            descent.generalized = (
-                descent.level_torques.sum(axis=1) + mass_whitening @ descent.free_force
-            )
-            descent.whitened_total = level_forces.sum(axis=1) + descent.free_force
+        # The descent sets the tick's h̃ and free target.
+        tick = Tick(state, state.whitening, self._zero, self._zero, evaluations, self._zero)
+        descent = self._hierarchy.solve(tick)
         outcomes = descent.outcomes
         level_torques = descent.level_torques
         torque, commanded, supports, support_jacobian, contact_bound = self._torques(
@@ -300,16 +279,6 @@ class PrioritizedController:
         joint_bounds: tuple[np.ndarray, np.ndarray],
     ) -> bool:
         """Whether the paper's torque leaves a torque limit or a joint's acceleration bound."""
-        if self._compiled_check is not None:
-            return self._compiled_check(
-                commanded,
-                self._limits,
-                tick.whitening,
-                self._joint_bounds.v_indices,
-                whitened_total,
-                tick.bias_whitened,
-                *joint_bounds,
-            )
         # A relative tolerance: a torque at its limit to rounding is not past it.
         slack = 1e-9 * self._limits
         if np.any(commanded > self._limits + slack) or np.any(commanded < -self._limits - slack):

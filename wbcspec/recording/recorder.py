@@ -85,10 +85,10 @@ from wbcspec.units import display_scale, display_unit
 
 TIMELINE = "sim_time"
 FLUSH_EVERY = 10_000
-"""Ticks buffered between two sends to a file (10 s at 1 kHz, some 40 MB of buffers for the
-floating humanoid): each send costs a fixed ~0.25 ms per entity, some 60 ms for a run's couple
-of hundred entities, so fewer, longer columns keep the recorder's share of a tick small; a run
-of up to this many ticks sends once, after its loop."""
+"""Ticks buffered between two sends to a file (10 s at 1 kHz; 23-30 MB of buffers for the
+shipped files): a send costs about 0.2 ms per entity, 35-55 ms for the shipped files' 185-230
+entities, so fewer, longer columns keep the recorder's share of a tick small; a run of up to
+this many ticks sends once, after its loop."""
 LIVE_FLUSH_EVERY = 250
 """Ticks buffered between two sends to a live viewer, which shows them as they come."""
 MARKER_EVERY = 20
